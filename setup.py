@@ -1,0 +1,38 @@
+"""Packaging of manip_design for pip (a virtual environment) and colcon (ament_python)."""
+
+import glob
+import re
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'manip_design'
+
+
+def _version_from_package_xml():
+    # package.xml holds the one version string of the project.
+    with open('package.xml', encoding='utf-8') as stream:
+        return re.search(r'<version>([^<]+)</version>', stream.read()).group(1)
+
+
+setup(
+    name=PACKAGE,
+    version=_version_from_package_xml(),
+    packages=find_packages(include=[PACKAGE, PACKAGE + '.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
+    ],
+    install_requires=['numpy', 'scipy', 'PyYAML'],
+    zip_safe=True,
+    maintainer='manip_design maintainers',
+    maintainer_email='maintainers@manip-design.org',
+    description='Kinematics, dynamics and design optimisation of a planar parallelogram arm.',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    entry_points={
+        'console_scripts': [
+            'manip-design = manip_design.cli:main',
+        ],
+    },
+)
