@@ -1,0 +1,1 @@
+"""manip_design: design and analysis of a planar parallelogram arm (pallet loader)."""

@@ -1,0 +1,213 @@
+"""The design criterion of section 5.1: J(X, xi) over the workspace and its minimum.
+
+At each workspace point X the criterion is J = 1 / (J_pen + J_obj) (eq. 66) with
+
+    J_obj = sigma_max(B(q) J_man^-1(q)) a_nom + ||G(q)||        (eq. 65, N m)
+    J_pen = K2 P2 + K3 P3, or +inf where X is unreachable (K1 = inf),
+    P2 = max(0, sin(gamma_min) - |sin(q1 - alpha)|),
+    P3 = max(0, sin(gamma_min) - |cos(q1 + q2 - alpha)|),
+
+q = IGM(X, xi) on the report's branch. J_obj bounds the actuator torque norm when the end
+effector, at rest, accelerates at a_nom in any direction. Everything broadcasts: designs
+xi of shape (N, 1, 5) against points of shape (M, 2) give values of shape (N, M).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import arm_coefficients
+from .kinematics import Branch, design_xi, igm
+from .params import Design
+from .validation import as_vectors
+
+
+@dataclass(frozen=True)
+class PointValues:
+    """The criterion's parts at each (design, point) pair; every array of shape (...).
+
+    Attributes
+    ----------
+    J : ndarray
+        Criterion value (1/(N m)); 0 where the point is unreachable or singular.
+    J_obj : ndarray
+        Torque bound of eq. (65) (N m); NaN where unreachable, inf where singular.
+    J_pen : ndarray
+        Penalty; inf where unreachable.
+    reachable : ndarray of bool
+        Whether the IGM has a solution.
+    margin : ndarray
+        Smallest of the two angle margins |sin(q1 - alpha)| - sin(gamma_min) and
+        |cos(q1 + q2 - alpha)| - sin(gamma_min); negative where a limit is violated,
+        NaN where unreachable.
+    q_active : ndarray, shape (..., 2)
+        The IGM solution (rad).
+    """
+
+    J: np.ndarray
+    J_obj: np.ndarray
+    J_pen: np.ndarray
+    reachable: np.ndarray
+    margin: np.ndarray
+    q_active: np.ndarray
+
+
+def assemblable(xi):
+    """Return where designs xi of shape (..., 5) can be assembled, shape (...)."""
+    xi = np.asarray(xi, dtype=float)
+    L1, L2, L3, l, alpha = np.moveaxis(xi, -1, 0)  # noqa: E741
+    return ((L1 > 0) & (L2 > 0) & (L3 > 0) & (l > 0) & (np.abs(alpha) < np.pi / 2)
+            & (L3 - l * np.sin(alpha) > 0))
+
+
+def torque_bound(q_active, xi, mass_model, a_nom):
+    """Return J_obj = sigma_max(B J_man^-1) a_nom + ||G|| of eq. (65), shape (...) (N m).
+
+    Inf where J_man is singular. The 2 x 2 algebra is written out so that it
+    vectorises over any number of designs and points.
+    """
+    L1, L2 = xi[..., 0], xi[..., 1]
+    q1, q2 = q_active[..., 0], q_active[..., 1]
+    q12 = q1 + q2
+    coef = arm_coefficients(xi, mass_model)
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
+    coupling = coef.k1 * np.cos(q2)
+    b11, b12, b22 = coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2
+    # J_man^-1 = adj(J_man) / det, det = L1 L2 sin q2.
+    det = L1 * L2 * np.sin(q2)
+    j11, j12 = -L1 * s1 - L2 * s12, -L2 * s12
+    j21, j22 = L1 * c1 + L2 * c12, L2 * c12
+    with np.errstate(divide='ignore', invalid='ignore'):
+        a11 = (b11 * j22 - b12 * j21) / det
+        a12 = (-b11 * j12 + b12 * j11) / det
+        a21 = (b12 * j22 - b22 * j21) / det
+        a22 = (-b12 * j12 + b22 * j11) / det
+        frobenius_sq = a11 ** 2 + a12 ** 2 + a21 ** 2 + a22 ** 2
+        det_a = a11 * a22 - a12 * a21
+        discriminant = np.sqrt(np.maximum(frobenius_sq ** 2 - 4.0 * det_a ** 2, 0.0))
+        sigma_max = np.sqrt(0.5 * (frobenius_sq + discriminant))
+    sigma_max = np.where(det == 0.0, np.inf, sigma_max)
+    gravity_norm = np.hypot(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12)
+    return sigma_max * a_nom + gravity_norm
+
+
+def point_values(points, xi, mass_model, settings):
+    """Evaluate the criterion at every (design, point) pair.
+
+    Parameters
+    ----------
+    points : array-like, shape (..., 2)
+        Workspace points X (m, F0).
+    xi : array-like, shape (..., 5)
+        Designs [L1 L2 L3 l alpha], broadcast against `points`.
+    mass_model : MassModel
+    settings : CriterionSettings
+
+    Returns
+    -------
+    PointValues
+        Designs that cannot be assembled get J = 0 everywhere.
+    """
+    points = as_vectors('points', points, 2)
+    xi = design_xi(xi)
+    solution = igm(points, xi, Branch.REPORT)
+    q_active = solution.q_active
+    reachable = solution.reachable & assemblable(xi)
+    alpha = xi[..., 4]
+    limit = np.sin(settings.gamma_min)
+    with np.errstate(invalid='ignore'):
+        margin2 = np.abs(np.sin(q_active[..., 0] - alpha)) - limit
+        margin3 = np.abs(np.cos(q_active[..., 0] + q_active[..., 1] - alpha)) - limit
+        penalty = (settings.K2 * np.maximum(0.0, -margin2)
+                   + settings.K3 * np.maximum(0.0, -margin3))
+        j_obj = torque_bound(q_active, xi, mass_model, settings.a_nom)
+        total = penalty + j_obj
+        value = np.where(reachable & np.isfinite(total), 1.0 / total, 0.0)
+    return PointValues(
+        J=value,
+        J_obj=np.where(reachable, j_obj, np.nan),
+        J_pen=np.where(reachable, penalty, np.inf),
+        reachable=reachable,
+        margin=np.where(reachable, np.minimum(margin2, margin3), np.nan),
+        q_active=q_active,
+    )
+
+
+def min_criterion(xi, mass_model, settings, points=None):
+    """Return min over the workspace of J for designs xi of shape (N, 5), shape (N,).
+
+    This is the objective of the max-min design problem (eq. 67).
+    """
+    if points is None:
+        points = settings.workspace.points()
+    xi = design_xi(xi)
+    return point_values(points, xi[..., None, :], mass_model, settings).J.min(axis=-1)
+
+
+@dataclass(frozen=True)
+class DesignEvaluation:
+    """The criterion of one design over the workspace.
+
+    Attributes
+    ----------
+    design : Design
+    points : ndarray, shape (M, 2)
+        Workspace points (m, F0).
+    values : PointValues
+        Per-point values, arrays of shape (M,).
+    min_J : float
+        The smallest J over the workspace (1/(N m)).
+    tau_max : float
+        1 / min_J: the worst-case torque bound (N m); inf if some point fails.
+    worst_index : int
+        Index of the point where J is smallest (the first of ties).
+    feasible : bool
+        Every point reachable and within the angle limits (J_pen = 0 everywhere).
+    min_margin : float
+        Smallest angle margin over the workspace; negative if a limit is violated, NaN
+        if a point is unreachable.
+    """
+
+    design: Design
+    points: np.ndarray
+    values: PointValues
+    min_J: float
+    tau_max: float
+    worst_index: int
+    feasible: bool
+    min_margin: float
+
+    @property
+    def worst_point(self):
+        """Return the workspace point where J is smallest, shape (2,) (m)."""
+        return self.points[self.worst_index]
+
+
+def evaluate_design(design, mass_model, settings):
+    """Evaluate the criterion of one design over its workspace grid.
+
+    Parameters
+    ----------
+    design : Design
+    mass_model : MassModel
+    settings : CriterionSettings
+
+    Returns
+    -------
+    DesignEvaluation
+    """
+    points = settings.workspace.points()
+    values = point_values(points, design.xi, mass_model, settings)
+    worst = int(np.argmin(values.J))
+    min_j = float(values.J[worst])
+    all_reachable = bool(np.all(values.reachable))
+    return DesignEvaluation(
+        design=design,
+        points=points,
+        values=values,
+        min_J=min_j,
+        tau_max=1.0 / min_j if min_j > 0.0 else float('inf'),
+        worst_index=worst,
+        feasible=all_reachable and bool(np.all(values.J_pen == 0.0)),
+        min_margin=float(np.min(values.margin)) if all_reachable else float('nan'),
+    )

@@ -1,0 +1,146 @@
+"""Closed-form dynamics of the parallelogram arm, vectorised for the hot paths.
+
+Every moving link's centre of mass follows p = const + a e(q1) + b e(q1 + q2), with
+e(t) = [cos t, sin t], and the link either turns with q1, turns with q1 + q2, or only
+translates (links 3 and 6). Summing the links' kinetic and potential energies gives the
+equations of motion of eq. (44),
+
+    B(q) qdd + C(q, qd) qd + G(q) = tau,
+
+in five lumped coefficients, the same form as a serial two-link arm:
+
+    B11 = k0 + 2 k1 cos q2,  B12 = k2 + k1 cos q2,  B22 = k2,
+    G1 = g1 cos q1 + g2 cos(q1 + q2),  G2 = g2 cos(q1 + q2).
+
+This is a derivation independent of the chain-cutting method of `chain_dynamics`; the two
+are cross-checked in the tests. Joint torques in N m, joints in rad.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import design_xi
+from .mass_properties import link_inertias
+from .validation import as_vectors
+
+
+@dataclass(frozen=True)
+class ArmCoefficients:
+    """Lumped dynamic coefficients of the arm, each of shape (...) over designs.
+
+    Attributes
+    ----------
+    k0, k1, k2 : ndarray
+        Inertia coefficients (kg m^2).
+    g1, g2 : ndarray
+        Gravity coefficients (N m).
+    """
+
+    k0: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    g1: np.ndarray
+    g2: np.ndarray
+
+
+def arm_coefficients(design, mass_model):
+    """Return the lumped coefficients for designs xi of shape (..., 5)."""
+    xi = design_xi(design)
+    L1, L2 = xi[..., 0], xi[..., 1]
+    links = link_inertias(xi, mass_model)
+    izz = {name: link.inertia_diag[..., 2] for name, link in links.items()}
+    # (link, a, b): the CoM's lever arms along e(q1) and e(q1 + q2).
+    levers = (
+        ('link1', L1 + links['link1'].com[..., 0], 0.0),
+        ('link2', L1 + links['link2'].com[..., 0], 0.0),
+        ('link3', L1, 0.0),
+        ('link4', L1, L2 + links['link4'].com[..., 0]),
+        ('link5', L1, L2 + links['link5'].com[..., 0]),
+        ('link6', L1, L2),
+    )
+    k0 = izz['link1'] + izz['link2'] + izz['link4'] + izz['link5']
+    k2 = izz['link4'] + izz['link5']
+    k1 = g1 = g2 = 0.0
+    for name, a, b in levers:
+        mass = links[name].mass
+        k0 = k0 + mass * (a ** 2 + b ** 2)
+        k1 = k1 + mass * a * b
+        k2 = k2 + mass * b ** 2
+        g1 = g1 + mass * a
+        g2 = g2 + mass * b
+    gravity = mass_model.gravity
+    return ArmCoefficients(k0=k0, k1=k1, k2=k2, g1=gravity * g1, g2=gravity * g2)
+
+
+def mass_matrix(q_active, design, mass_model):
+    """Return the joint-space inertia matrix B(q), shape (..., 2, 2) (kg m^2)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    coef = arm_coefficients(design, mass_model)
+    coupling = coef.k1 * np.cos(q_active[..., 1])
+    b11, b12, b22 = np.broadcast_arrays(coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2)
+    return np.stack([np.stack([b11, b12], axis=-1), np.stack([b12, b22], axis=-1)], axis=-2)
+
+
+def velocity_torques(q_active, qd_active, design, mass_model):
+    """Return the centrifugal and Coriolis torques C(q, qd) qd, shape (..., 2) (N m)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    qd_active = as_vectors('qd_active', qd_active, 2)
+    coef = arm_coefficients(design, mass_model)
+    h = coef.k1 * np.sin(q_active[..., 1])
+    qd1, qd2 = qd_active[..., 0], qd_active[..., 1]
+    return np.stack(np.broadcast_arrays(-h * (2.0 * qd1 * qd2 + qd2 ** 2), h * qd1 ** 2), axis=-1)
+
+
+def gravity_torques(q_active, design, mass_model):
+    """Return the gravity torques G(q), shape (..., 2) (N m)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    coef = arm_coefficients(design, mass_model)
+    c1 = np.cos(q_active[..., 0])
+    c12 = np.cos(q_active[..., 0] + q_active[..., 1])
+    return np.stack(np.broadcast_arrays(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12), axis=-1)
+
+
+def inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model):
+    """Return the actuator torques tau = B qdd + C qd + G, shape (..., 2) (N m).
+
+    Parameters
+    ----------
+    q_active, qd_active, qdd_active : array-like, shape (..., 2)
+        Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2).
+    design : Design or array-like, shape (..., 5)
+    mass_model : MassModel
+    """
+    qdd_active = as_vectors('qdd_active', qdd_active, 2)
+    inertia = mass_matrix(q_active, design, mass_model)
+    return (np.einsum('...ij,...j->...i', inertia, qdd_active)
+            + velocity_torques(q_active, qd_active, design, mass_model)
+            + gravity_torques(q_active, design, mass_model))
+
+
+def forward_dynamics(q_active, qd_active, tau, design, mass_model):
+    """Return the joint accelerations qdd = B^-1 (tau - C qd - G), shape (..., 2) (rad/s^2)."""
+    tau = as_vectors('tau', tau, 2)
+    bias = (velocity_torques(q_active, qd_active, design, mass_model)
+            + gravity_torques(q_active, design, mass_model))
+    inertia = mass_matrix(q_active, design, mass_model)
+    return np.linalg.solve(inertia, (tau - bias)[..., None])[..., 0]
+
+
+def kinetic_energy(q_active, qd_active, design, mass_model):
+    """Return the kinetic energy 0.5 qd^T B qd, shape (...) (J)."""
+    qd_active = as_vectors('qd_active', qd_active, 2)
+    inertia = mass_matrix(q_active, design, mass_model)
+    return 0.5 * np.einsum('...i,...ij,...j->...', qd_active, inertia, qd_active)
+
+
+def potential_energy(q_active, design, mass_model):
+    """Return the gravitational potential energy, zero with every link at y = 0 (J).
+
+    Constant offsets (the base offset of Chain 2, the CoMs of the translating links)
+    are left out: only differences of potential energy have meaning.
+    """
+    q_active = as_vectors('q_active', q_active, 2)
+    coef = arm_coefficients(design, mass_model)
+    return (coef.g1 * np.sin(q_active[..., 0])
+            + coef.g2 * np.sin(q_active[..., 0] + q_active[..., 1]))

@@ -1,0 +1,220 @@
+"""Closed-form kinematics of the parallelogram arm (eqs. 20-24, 37-41).
+
+Active joints q_active = [q1 q2] (rad); end-effector point X = O3 = [x y] in the base
+frame F0 (m); passive joints [q3 q1bar q2bar q3bar q4bar] (rad). Every function
+broadcasts over leading axes of its arrays and of the design xi, shape (..., 5).
+"""
+
+from dataclasses import dataclass
+import enum
+
+import numpy as np
+
+from .errors import SingularityError
+from .params import cut_link_angle, Design
+from .validation import as_vectors
+
+PASSIVE_JOINT_NAMES = ('q3', 'q1b', 'q2b', 'q3b', 'q4b')
+# dQ_passive / dQ_active of eq. (37): constant for this mechanism.
+PASSIVE_JACOBIAN = np.array([
+    [-1.0, -1.0],
+    [1.0, 0.0],
+    [-1.0, 0.0],
+    [1.0, 1.0],
+    [-1.0, -1.0],
+])
+# H = dQ_chains / dQ_active of eq. (50), rows [q1 q2 q3 | q1b q2b q3b q4b].
+CHAIN_JACOBIAN = np.vstack([np.eye(2), PASSIVE_JACOBIAN])
+# A configuration counts as singular when |det J_man| < this fraction of L1 L2, i.e.
+# when |sin q2| is below it.
+SINGULARITY_TOLERANCE = 1e-9
+
+
+class Branch(str, enum.Enum):
+    """The two solutions of the IGM.
+
+    REPORT takes s2 = +sqrt(1 - c2^2), q2 in (0, pi): the only one that keeps the
+    parallelogram angles within limits over the workspace. OTHER is the mirror solution.
+    """
+
+    REPORT = 'report'
+    OTHER = 'other'
+
+
+@dataclass(frozen=True)
+class IgmSolution:
+    """Result of the inverse geometric model.
+
+    Attributes
+    ----------
+    q_active : ndarray, shape (..., 2)
+        [q1 q2] (rad); NaN where the point is unreachable.
+    reachable : ndarray of bool, shape (...)
+        Whether the wrist point O2 lies within the reach of links 1 and 4.
+    """
+
+    q_active: np.ndarray
+    reachable: np.ndarray
+
+
+def design_xi(design):
+    """Return xi of shape (..., 5) from a Design or an array of designs."""
+    if isinstance(design, Design):
+        return design.xi
+    return as_vectors('xi', design, 5)
+
+
+def passive_joints(q_active, design):
+    """Return the passive joints [q3 q1b q2b q3b q4b] of eq. (20), shape (..., 5) (rad)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    xi = design_xi(design)
+    q1, q2 = q_active[..., 0], q_active[..., 1]
+    alpha, beta = xi[..., 4], cut_link_angle(xi)
+    return np.stack(np.broadcast_arrays(
+        np.pi - q1 - q2,
+        q1,
+        0.75 * np.pi + alpha - q1,
+        q1 + q2 - 0.75 * np.pi - alpha,
+        np.pi + beta - q1 - q2,
+    ), axis=-1)
+
+
+def dgm(q_active, design):
+    """Return the end-effector point X = O3 = [x y] (m, F0) of eq. (21), shape (..., 2)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    xi = design_xi(design)
+    L1, L2, L3 = xi[..., 0], xi[..., 1], xi[..., 2]
+    q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
+    return np.stack(np.broadcast_arrays(
+        L2 * np.cos(q12) + L1 * np.cos(q1) - L3,
+        L2 * np.sin(q12) + L1 * np.sin(q1),
+    ), axis=-1)
+
+
+def igm(x_ee, design, branch=Branch.REPORT):
+    """Solve the inverse geometric model of eq. (22).
+
+    Parameters
+    ----------
+    x_ee : array-like, shape (..., 2)
+        End-effector points X = [x y] (m, F0).
+    design : Design or array-like, shape (..., 5)
+        Design(s) xi.
+    branch : Branch
+        Which of the two solutions.
+
+    Returns
+    -------
+    IgmSolution
+    """
+    x_ee = as_vectors('x_ee', x_ee, 2)
+    xi = design_xi(design)
+    L1, L2, L3 = xi[..., 0], xi[..., 1], xi[..., 2]
+    # Link 6 stays horizontal, so the wrist O2 sits L3 to the right of X.
+    wrist_x, wrist_y = x_ee[..., 0] + L3, x_ee[..., 1]
+    reach_sq = wrist_x ** 2 + wrist_y ** 2
+    c2 = (reach_sq - L1 ** 2 - L2 ** 2) / (2.0 * L1 * L2)
+    # A wrist exactly on the base axis (possible only for L1 = L2) leaves q1 undefined.
+    reachable = (np.abs(c2) <= 1.0) & (reach_sq > 0.0)
+    sign = 1.0 if Branch(branch) is Branch.REPORT else -1.0
+    s2 = sign * np.sqrt(np.clip(1.0 - c2 ** 2, 0.0, None))
+    with np.errstate(invalid='ignore', divide='ignore'):
+        s1 = (c2 * L2 * wrist_y + L1 * wrist_y - wrist_x * s2 * L2) / reach_sq
+        c1 = (wrist_y * s2 * L2 + wrist_x * c2 * L2 + wrist_x * L1) / reach_sq
+    q_active = np.stack([np.arctan2(s1, c1), np.arctan2(s2, c2)], axis=-1)
+    q_active = np.where(reachable[..., None], q_active, np.nan)
+    return IgmSolution(q_active=q_active, reachable=reachable)
+
+
+def jacobian(q_active, design):
+    """Return J_man = dX / dq_active of eq. (39), shape (..., 2, 2) (m/rad)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    xi = design_xi(design)
+    L1, L2 = xi[..., 0], xi[..., 1]
+    q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
+    return _matrix(-L1 * s1 - L2 * s12, -L2 * s12, L1 * c1 + L2 * c12, L2 * c12)
+
+
+def jacobian_dot(q_active, qd_active, design):
+    """Return dJ_man/dt for joint rates qd_active (rad/s), shape (..., 2, 2) (m/s)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    qd_active = as_vectors('qd_active', qd_active, 2)
+    xi = design_xi(design)
+    L1, L2 = xi[..., 0], xi[..., 1]
+    q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
+    w1, w12 = qd_active[..., 0], qd_active[..., 0] + qd_active[..., 1]
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
+    return _matrix(
+        -L1 * c1 * w1 - L2 * c12 * w12, -L2 * c12 * w12,
+        -L1 * s1 * w1 - L2 * s12 * w12, -L2 * s12 * w12)
+
+
+def _matrix(a11, a12, a21, a22):
+    a11, a12, a21, a22 = np.broadcast_arrays(a11, a12, a21, a22)
+    return np.stack([np.stack([a11, a12], axis=-1), np.stack([a21, a22], axis=-1)], axis=-2)
+
+
+def dik(q_active, qd_active, qdd_active, design):
+    """Direct kinematics of velocities and accelerations, eqs. (39, 40).
+
+    Parameters
+    ----------
+    q_active, qd_active, qdd_active : array-like, shape (..., 2)
+        Joint positions (rad), rates (rad/s) and accelerations (rad/s^2).
+    design : Design or array-like, shape (..., 5)
+
+    Returns
+    -------
+    xd_ee, xdd_ee : ndarray, shape (..., 2)
+        End-effector velocity (m/s) and acceleration (m/s^2) in F0.
+    """
+    qdd_active = as_vectors('qdd_active', qdd_active, 2)
+    jac = jacobian(q_active, design)
+    jac_dot = jacobian_dot(q_active, qd_active, design)
+    qd_active = as_vectors('qd_active', qd_active, 2)
+    xd_ee = np.einsum('...ij,...j->...i', jac, qd_active)
+    xdd_ee = np.einsum('...ij,...j->...i', jac_dot, qd_active) + np.einsum(
+        '...ij,...j->...i', jac, qdd_active)
+    return xd_ee, xdd_ee
+
+
+def iik(q_active, xd_ee, xdd_ee, design):
+    """Inverse kinematics of velocities and accelerations, eq. (41).
+
+    Parameters
+    ----------
+    q_active : array-like, shape (..., 2)
+        Joint positions (rad), e.g. from `igm`.
+    xd_ee, xdd_ee : array-like, shape (..., 2)
+        End-effector velocity (m/s) and acceleration (m/s^2) in F0.
+    design : Design or array-like, shape (..., 5)
+
+    Returns
+    -------
+    qd_active, qdd_active : ndarray, shape (..., 2)
+        Joint rates (rad/s) and accelerations (rad/s^2).
+
+    Raises
+    ------
+    SingularityError
+        If J_man is singular (links 1 and 4 aligned) at any of the configurations.
+    """
+    xd_ee = as_vectors('xd_ee', xd_ee, 2)
+    xdd_ee = as_vectors('xdd_ee', xdd_ee, 2)
+    jac = jacobian(q_active, design)
+    require_regular(q_active, design)
+    qd_active = np.linalg.solve(jac, xd_ee[..., None])[..., 0]
+    jac_dot = jacobian_dot(q_active, qd_active, design)
+    rhs = xdd_ee - np.einsum('...ij,...j->...i', jac_dot, qd_active)
+    qdd_active = np.linalg.solve(jac, rhs[..., None])[..., 0]
+    return qd_active, qdd_active
+
+
+def require_regular(q_active, design):
+    """Raise SingularityError where |det J_man| = L1 L2 |sin q2| is too small to invert."""
+    q_active = as_vectors('q_active', q_active, 2)
+    if np.any(np.abs(np.sin(q_active[..., 1])) < SINGULARITY_TOLERANCE):
+        raise SingularityError(
+            'J_man is singular: links 1 and 4 are aligned (sin q2 = 0), the end effector '
+            'cannot move along them')

@@ -1,0 +1,381 @@
+"""Model parameters: the design xi, the mass model mu and the criterion's settings.
+
+Every parameter set is a frozen dataclass validated on construction, so an object that
+exists is a mechanism that can be assembled. Lengths in m, angles in rad, masses in kg.
+"""
+
+from dataclasses import dataclass, field, fields, replace
+import enum
+import math
+from pathlib import Path
+import sys
+
+import numpy as np
+import yaml
+
+from .errors import AssemblyError, ParameterError
+
+DESIGN_NAMES = ('L1', 'L2', 'L3', 'l', 'alpha')
+MASS_NAMES = ('r1', 'r2', 'rho', 'M', 'Mmot')
+CONFIG_FILE_NAME = 'model.yaml'
+
+
+class InertiaReading(str, enum.Enum):
+    """How the link inertias of eq. (12) are read.
+
+    REPORT is eq. (12) exactly as printed, which reproduces the report's Table 3;
+    PHYSICAL uses solid cylinders about their centres of mass.
+    """
+
+    REPORT = 'report'
+    PHYSICAL = 'physical'
+
+
+def _finite(name, value):
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f'{name} must be a number, got {value!r}') from None
+    if not math.isfinite(number):
+        raise ParameterError(f'{name} must be finite, got {number}')
+    return number
+
+
+def _positive(name, value):
+    number = _finite(name, value)
+    if number <= 0.0:
+        raise ParameterError(f'{name} must be positive, got {number}')
+    return number
+
+
+def _non_negative(name, value):
+    number = _finite(name, value)
+    if number < 0.0:
+        raise ParameterError(f'{name} must not be negative, got {number}')
+    return number
+
+
+@dataclass(frozen=True)
+class Design:
+    """Kinematic design parameters xi = [L1 L2 L3 l alpha] (eq. 8).
+
+    Attributes
+    ----------
+    L1, L2, L3 : float
+        Lengths of links 1, 4 and 6 (m).
+    l : float
+        Leg of the triangular link 3, the offset of the parallelogram (m).
+    alpha : float
+        Orientation of the parallelogram offset at the base (rad).
+    """
+
+    L1: float = 0.6
+    L2: float = 0.5
+    L3: float = 0.2
+    l: float = 0.15  # noqa: E741 (the report's name)
+    alpha: float = 0.0
+
+    def __post_init__(self):
+        for name in ('L1', 'L2', 'L3', 'l'):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        alpha = _finite('alpha', self.alpha)
+        if abs(alpha) >= math.pi / 2:
+            raise AssemblyError(f'alpha must lie in (-pi/2, pi/2), got {alpha}')
+        object.__setattr__(self, 'alpha', alpha)
+        # Link 6 closes the loop only if the cut link points the way eq. (4) assumes.
+        if self.L3 - self.l * math.sin(alpha) <= 0.0:
+            raise AssemblyError(
+                f'L3 - l sin(alpha) must be positive for link 6 to close the loop, '
+                f'got L3={self.L3}, l={self.l}, alpha={alpha}')
+
+    @property
+    def xi(self):
+        """Return xi = [L1 L2 L3 l alpha] as an array of shape (5,)."""
+        return np.array([self.L1, self.L2, self.L3, self.l, self.alpha])
+
+    @classmethod
+    def from_xi(cls, xi):
+        """Build a design from xi = [L1 L2 L3 l alpha], shape (5,)."""
+        values = np.asarray(xi, dtype=float)
+        if values.shape != (5,):
+            raise ParameterError(
+                f'xi must have shape (5,) = [L1 L2 L3 l alpha], got shape {values.shape}')
+        return cls(*values.tolist())
+
+    @property
+    def L_cut(self):  # noqa: N802 (the report's name)
+        """Length L of the massless cut link closing Chain 2 (m)."""
+        return cut_link_length(self.xi)
+
+    @property
+    def beta(self):
+        """End correction angle beta of Chain 2, eq. (4) (rad)."""
+        return cut_link_angle(self.xi)
+
+
+def cut_link_length(xi):
+    """Length L of the cut link, L^2 = L3^2 + l^2 - 2 L3 l cos(pi/2 - alpha).
+
+    Parameters
+    ----------
+    xi : array-like, shape (..., 5)
+        Designs [L1 L2 L3 l alpha].
+
+    Returns
+    -------
+    L : ndarray, shape (...)
+        Cut link length (m).
+    """
+    xi = np.asarray(xi, dtype=float)
+    L3, l, alpha = xi[..., 2], xi[..., 3], xi[..., 4]  # noqa: E741
+    return np.sqrt(L3 ** 2 + l ** 2 - 2.0 * L3 * l * np.sin(alpha))
+
+
+def cut_link_angle(xi):
+    """End correction angle beta = asin(l sin(pi/2 - alpha) / L) of eq. (4), shape (...)."""
+    xi = np.asarray(xi, dtype=float)
+    return np.arcsin(xi[..., 3] * np.cos(xi[..., 4]) / cut_link_length(xi))
+
+
+@dataclass(frozen=True)
+class MassModel:
+    """Dynamic parameters mu = [r1 r2 rho M Mmot] (eq. 9) and the inertia reading.
+
+    Attributes
+    ----------
+    r1, r2 : float
+        Radii of the rods of links 1, 4 and of links 2, 5 (m); the plate thicknesses of
+        links 6 and 3.
+    rho : float
+        Density of all links (kg/m^3).
+    M : float
+        Payload, a point mass at the centre of mass of link 6 (kg).
+    Mmot : float
+        Mass of the actuator of q2, carried by link 1 at the elbow (kg).
+    gravity : float
+        Magnitude of gravity acting along -y0 (m/s^2).
+    inertia : InertiaReading
+        How eq. (12) is read.
+    """
+
+    r1: float = 0.05
+    r2: float = 0.03
+    rho: float = 2800.0
+    M: float = 50.0
+    Mmot: float = 30.0
+    gravity: float = 9.81
+    inertia: InertiaReading = InertiaReading.REPORT
+
+    def __post_init__(self):
+        for name in ('r1', 'r2', 'rho'):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        for name in ('M', 'Mmot', 'gravity'):
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+        object.__setattr__(self, 'inertia', parse_inertia_reading(self.inertia))
+
+    @property
+    def mu(self):
+        """Return mu = [r1 r2 rho M Mmot] as an array of shape (5,)."""
+        return np.array([self.r1, self.r2, self.rho, self.M, self.Mmot])
+
+    @classmethod
+    def from_mu(cls, mu, **kwargs):
+        """Build a mass model from mu = [r1 r2 rho M Mmot], shape (5,)."""
+        values = np.asarray(mu, dtype=float)
+        if values.shape != (5,):
+            raise ParameterError(
+                f'mu must have shape (5,) = [r1 r2 rho M Mmot], got shape {values.shape}')
+        return cls(*values.tolist(), **kwargs)
+
+
+def parse_inertia_reading(value):
+    """Return the InertiaReading named by `value` ('report' or 'physical')."""
+    try:
+        return InertiaReading(value)
+    except ValueError:
+        names = ', '.join(reading.value for reading in InertiaReading)
+        raise ParameterError(f'inertia must be one of {names}, got {value!r}') from None
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The rectangle of required end-effector positions and its grid (eq. 54).
+
+    Attributes
+    ----------
+    lower_left, upper_right : tuple of float
+        Opposite corners LB and RU in the base frame F0 (m).
+    step : tuple of float
+        Grid steps (dx, dy) (m).
+    """
+
+    lower_left: tuple = (-0.97, 0.2)
+    upper_right: tuple = (-0.12, 0.7)
+    step: tuple = (0.10625, 0.125)
+
+    def __post_init__(self):
+        lower = _pair('lower_left', self.lower_left)
+        upper = _pair('upper_right', self.upper_right)
+        step = tuple(_positive(f'step[{i}]', value) for i, value in enumerate(
+            _pair('step', self.step)))
+        for axis in range(2):
+            if upper[axis] < lower[axis]:
+                raise ParameterError(
+                    f'upper_right[{axis}] = {upper[axis]} lies below '
+                    f'lower_left[{axis}] = {lower[axis]}')
+        object.__setattr__(self, 'lower_left', lower)
+        object.__setattr__(self, 'upper_right', upper)
+        object.__setattr__(self, 'step', step)
+
+    @property
+    def shape(self):
+        """Grid size (M1, M2) along x and y."""
+        return tuple(
+            int(math.floor((self.upper_right[i] - self.lower_left[i]) / self.step[i] + 1e-9)) + 1
+            for i in range(2))
+
+    def points(self):
+        """Return the grid points, x-major, as an array of shape (M1 * M2, 2) (m, frame F0)."""
+        xs, ys = (self.lower_left[i] + self.step[i] * np.arange(self.shape[i])
+                  for i in range(2))
+        grid_x, grid_y = np.meshgrid(xs, ys, indexing='ij')
+        return np.column_stack([grid_x.ravel(), grid_y.ravel()])
+
+
+def _pair(name, value):
+    values = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else (value,)
+    if len(values) != 2:
+        raise ParameterError(f'{name} must hold 2 numbers, got {len(values)}')
+    return tuple(_finite(f'{name}[{i}]', v) for i, v in enumerate(values))
+
+
+@dataclass(frozen=True)
+class CriterionSettings:
+    """Settings of the design criterion J(X, xi) of section 5.1.
+
+    Attributes
+    ----------
+    workspace : Workspace
+        The required positions X_opt.
+    gamma_min : float
+        Smallest allowed angle in the parallelograms (rad).
+    K2, K3 : float
+        Penalty weights of the two parallelogram angle limits.
+    a_nom : float
+        Norm of the end-effector acceleration of eq. (65) (m/s^2).
+    """
+
+    workspace: Workspace = field(default_factory=Workspace)
+    gamma_min: float = math.radians(15.0)
+    K2: float = 1e8
+    K3: float = 1e8
+    a_nom: float = 1.0
+
+    def __post_init__(self):
+        gamma_min = _non_negative('gamma_min', self.gamma_min)
+        if gamma_min >= math.pi / 2:
+            raise ParameterError(f'gamma_min must lie in [0, pi/2), got {gamma_min}')
+        object.__setattr__(self, 'gamma_min', gamma_min)
+        for name in ('K2', 'K3', 'a_nom'):
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Everything the model needs: design, mass model and criterion settings."""
+
+    design: Design = field(default_factory=Design)
+    mass: MassModel = field(default_factory=MassModel)
+    criterion: CriterionSettings = field(default_factory=CriterionSettings)
+
+    def with_design(self, design):
+        """Return a copy with another design."""
+        return replace(self, design=design)
+
+
+def default_config_path():
+    """Return the path of the packaged defaults, config/model.yaml.
+
+    Looks in the source tree first (a development checkout), then in the installed share
+    directory of the package.
+    """
+    candidates = [Path(__file__).resolve().parents[1] / 'config' / CONFIG_FILE_NAME]
+    candidates.append(Path(sys.prefix) / 'share' / 'manip_design' / 'config' / CONFIG_FILE_NAME)
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f'{CONFIG_FILE_NAME} not found in ' + ', '.join(map(str, candidates)))
+
+
+def load_params(path=None):
+    """Load and validate model parameters from a YAML file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        YAML file with the sections `design`, `mass` and `criterion`, each optional;
+        anything it leaves out keeps the packaged default. Default: the packaged defaults.
+
+    Returns
+    -------
+    params : ModelParams
+
+    Raises
+    ------
+    ParameterError
+        If the file cannot be read or a value is invalid.
+    """
+    defaults = _read_yaml(default_config_path())
+    overrides = _read_yaml(path) if path is not None else {}
+    return params_from_dict(_merge(defaults, overrides))
+
+
+def _read_yaml(path):
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except OSError as error:
+        raise ParameterError(f'cannot read {path}: {error.strerror}') from None
+    except yaml.YAMLError as error:
+        raise ParameterError(f'{path} is not valid YAML: {error}') from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ParameterError(f'{path} must hold a mapping at the top level')
+    return data
+
+
+def _merge(base, override):
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def params_from_dict(data):
+    """Build ModelParams from a nested mapping like config/model.yaml."""
+    unknown = set(data) - {'design', 'mass', 'criterion'}
+    if unknown:
+        raise ParameterError(f'unknown section(s): {", ".join(sorted(unknown))}')
+    criterion = dict(data.get('criterion', {}))
+    workspace = Workspace(**_only_fields(Workspace, criterion.pop('workspace', {}), 'workspace'))
+    return ModelParams(
+        design=Design(**_only_fields(Design, data.get('design', {}), 'design')),
+        mass=MassModel(**_only_fields(MassModel, data.get('mass', {}), 'mass')),
+        criterion=CriterionSettings(
+            workspace=workspace,
+            **_only_fields(CriterionSettings, criterion, 'criterion')),
+    )
+
+
+def _only_fields(cls, mapping, section):
+    if not isinstance(mapping, dict):
+        raise ParameterError(f'section {section} must be a mapping')
+    names = {f.name for f in fields(cls)}
+    unknown = set(mapping) - names
+    if unknown:
+        raise ParameterError(f'unknown key(s) in {section}: {", ".join(sorted(unknown))}')
+    return mapping
