@@ -1,0 +1,40 @@
+"""The manip-design command line: the core's computations for people and scripts.
+
+Each command group lives in a module of this package with a `register(subparsers)`
+function; `main` builds the parser from them and maps the core's errors to exit code 2.
+"""
+
+import sys
+
+from .common import CliParser
+from ..errors import ManipDesignError
+
+PROG = 'manip-design'
+
+
+def _command_modules():
+    from . import model_commands
+    return (model_commands,)
+
+
+def build_parser():
+    """Return the argument parser with every command registered."""
+    parser = CliParser(prog=PROG, description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True,
+                                       parser_class=CliParser)
+    for module in _command_modules():
+        module.register(subparsers)
+    return parser
+
+
+def main(argv=None):
+    """Run the command line; return the process exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args) or 0
+    except (ManipDesignError, FileNotFoundError) as error:
+        print(f'{PROG}: error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'{PROG}: interrupted', file=sys.stderr)
+        return 130

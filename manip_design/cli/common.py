@@ -1,0 +1,91 @@
+"""What every command shares: design options, number parsing, output and errors."""
+
+import argparse
+import json
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..params import Design, load_params, MassModel, parse_inertia_reading
+
+
+class CliParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
+def finite_float(text):
+    """Parse a finite float (argparse type); NaN and inf are refused."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'not a finite number: {text!r}')
+    return value
+
+
+def add_design_options(parser):
+    """Add --xi, --mu, --params and --inertia to a command's parser."""
+    group = parser.add_argument_group('design')
+    group.add_argument('--params', metavar='FILE.yaml',
+                       help='YAML file overriding the packaged config/model.yaml')
+    group.add_argument('--xi', nargs=5, type=finite_float,
+                       metavar=('L1', 'L2', 'L3', 'l', 'alpha'),
+                       help='kinematic design parameters (m, m, m, m, rad)')
+    group.add_argument('--mu', nargs=5, type=finite_float,
+                       metavar=('r1', 'r2', 'rho', 'M', 'Mmot'),
+                       help='dynamic parameters (m, m, kg/m^3, kg, kg)')
+    group.add_argument('--inertia', choices=['report', 'physical'],
+                       help='reading of the link inertias (default: from the parameters)')
+
+
+def params_from_args(args):
+    """Return the ModelParams that a command's design options select."""
+    params = load_params(args.params)
+    design, mass = params.design, params.mass
+    if args.xi is not None:
+        design = Design.from_xi(args.xi)
+    if args.mu is not None:
+        mass = MassModel.from_mu(args.mu, gravity=mass.gravity, inertia=mass.inertia)
+    if args.inertia is not None:
+        mass = MassModel.from_mu(mass.mu, gravity=mass.gravity,
+                                 inertia=parse_inertia_reading(args.inertia))
+    return type(params)(design=design, mass=mass, criterion=params.criterion)
+
+
+def jsonable(value):
+    """Convert numpy arrays and scalars to JSON types; NaN and inf become null."""
+    if isinstance(value, dict):
+        return {str(key): jsonable(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if hasattr(value, 'value'):  # enums
+        return value.value
+    return value
+
+
+def emit(args, payload, text):
+    """Print `payload` as one JSON object with --json, otherwise the readable `text`."""
+    if getattr(args, 'json', False):
+        print(json.dumps(jsonable(payload)))
+    else:
+        print(text)
+
+
+def require_count(name, values, count):
+    """Raise InputError unless `values` holds exactly `count` numbers."""
+    if len(values) != count:
+        raise InputError(f'{name} needs {count} numbers, got {len(values)}')
+    return values
