@@ -1,0 +1,32 @@
+"""Shared fixtures: the report's parameters and seeded random designs and configurations."""
+
+import numpy as np
+import pytest
+
+from manip_design.params import Design, load_params
+
+
+@pytest.fixture(scope='session')
+def report_params():
+    """The packaged defaults: the report's model."""
+    return load_params()
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator, so every run draws the same cases."""
+    return np.random.default_rng(20151217)
+
+
+def random_designs(rng, count):
+    """Return `count` assemblable designs near the report's, shape (count, 5)."""
+    nominal = Design().xi
+    spread = np.array([0.15, 0.15, 0.1, 0.05, 0.3])
+    return nominal + rng.uniform(-1.0, 1.0, size=(count, 5)) * spread
+
+
+def random_configurations(rng, count):
+    """Return `count` active-joint configurations away from singularity, shape (count, 2)."""
+    q1 = rng.uniform(-np.pi, np.pi, count)
+    q2 = rng.uniform(0.2, np.pi - 0.2, count)
+    return np.column_stack([q1, q2])

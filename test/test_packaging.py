@@ -1,0 +1,62 @@
+"""Packaging: the core never imports ROS, and there is one version string."""
+
+import ast
+from importlib import metadata
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+import manip_design
+
+PACKAGE_DIR = Path(manip_design.__file__).parent
+ROOT = PACKAGE_DIR.parent
+ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
+               'geometry_msgs', 'action_msgs', 'launch', 'ament_index_python')
+ROS_SUBPACKAGES = ('ros', 'msg', 'srv', 'action')
+
+
+def core_modules():
+    for path in sorted(PACKAGE_DIR.rglob('*.py')):
+        relative = path.relative_to(PACKAGE_DIR)
+        if relative.parts[0] not in ROS_SUBPACKAGES:
+            yield path
+
+
+def imported_names(path):
+    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            module = node.module or ''
+            yield module
+            if node.level and not module:
+                yield from (alias.name for alias in node.names)
+
+
+def test_core_sources_import_no_ros():
+    offenders = []
+    for path in core_modules():
+        for name in imported_names(path):
+            top = name.split('.')[0]
+            if top in ROS_MODULES or top in ROS_SUBPACKAGES or name.startswith(
+                    tuple(f'manip_design.{sub}' for sub in ROS_SUBPACKAGES)):
+                offenders.append(f'{path.relative_to(ROOT)}: {name}')
+    assert not offenders, offenders
+
+
+def test_importing_the_core_loads_no_ros_module():
+    modules = sorted('manip_design.' + '.'.join(path.relative_to(PACKAGE_DIR).with_suffix(
+        '').parts) for path in core_modules() if path.name != '__init__.py')
+    script = ('import sys\n' + ''.join(f'import {name}\n' for name in modules)
+              + f'print(sorted(m for m in sys.modules if m.split(".")[0] in {ROS_MODULES!r}))')
+    output = subprocess.run([sys.executable, '-c', script], check=True, capture_output=True,
+                            text=True).stdout
+    assert output.strip() == '[]'
+
+
+def test_one_version_string():
+    package_xml = (ROOT / 'package.xml').read_text(encoding='utf-8')
+    version = re.search(r'<version>([^<]+)</version>', package_xml).group(1)
+    assert metadata.version('manip_design') == version
+    assert manip_design.__version__ == version
