@@ -17,11 +17,13 @@ are cross-checked in the tests. Joint torques in N m, joints in rad.
 """
 
 from dataclasses import dataclass
+import functools
 
 import numpy as np
 
 from .kinematics import design_xi
 from .mass_properties import link_inertias
+from .params import Design
 from .validation import as_vectors
 
 
@@ -45,8 +47,22 @@ class ArmCoefficients:
 
 
 def arm_coefficients(design, mass_model):
-    """Return the lumped coefficients for designs xi of shape (..., 5)."""
-    xi = design_xi(design)
+    """Return the lumped coefficients for a Design or designs xi of shape (..., 5)."""
+    if isinstance(design, Design):
+        # One design is asked for again and again (services, trajectories): cache it.
+        return _cached_coefficients(design, mass_model)
+    return _coefficients(design_xi(design), mass_model)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_coefficients(design, mass_model):
+    coef = _coefficients(design.xi, mass_model)
+    for value in vars(coef).values():
+        value.setflags(write=False)
+    return coef
+
+
+def _coefficients(xi, mass_model):
     L1, L2 = xi[..., 0], xi[..., 1]
     links = link_inertias(xi, mass_model)
     izz = {name: link.inertia_diag[..., 2] for name, link in links.items()}
@@ -76,7 +92,10 @@ def arm_coefficients(design, mass_model):
 def mass_matrix(q_active, design, mass_model):
     """Return the joint-space inertia matrix B(q), shape (..., 2, 2) (kg m^2)."""
     q_active = as_vectors('q_active', q_active, 2)
-    coef = arm_coefficients(design, mass_model)
+    return _mass_matrix(q_active, arm_coefficients(design, mass_model))
+
+
+def _mass_matrix(q_active, coef):
     coupling = coef.k1 * np.cos(q_active[..., 1])
     b11, b12, b22 = np.broadcast_arrays(coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2)
     return np.stack([np.stack([b11, b12], axis=-1), np.stack([b12, b22], axis=-1)], axis=-2)
@@ -86,7 +105,10 @@ def velocity_torques(q_active, qd_active, design, mass_model):
     """Return the centrifugal and Coriolis torques C(q, qd) qd, shape (..., 2) (N m)."""
     q_active = as_vectors('q_active', q_active, 2)
     qd_active = as_vectors('qd_active', qd_active, 2)
-    coef = arm_coefficients(design, mass_model)
+    return _velocity_torques(q_active, qd_active, arm_coefficients(design, mass_model))
+
+
+def _velocity_torques(q_active, qd_active, coef):
     h = coef.k1 * np.sin(q_active[..., 1])
     qd1, qd2 = qd_active[..., 0], qd_active[..., 1]
     return np.stack(np.broadcast_arrays(-h * (2.0 * qd1 * qd2 + qd2 ** 2), h * qd1 ** 2), axis=-1)
@@ -95,7 +117,10 @@ def velocity_torques(q_active, qd_active, design, mass_model):
 def gravity_torques(q_active, design, mass_model):
     """Return the gravity torques G(q), shape (..., 2) (N m)."""
     q_active = as_vectors('q_active', q_active, 2)
-    coef = arm_coefficients(design, mass_model)
+    return _gravity_torques(q_active, arm_coefficients(design, mass_model))
+
+
+def _gravity_torques(q_active, coef):
     c1 = np.cos(q_active[..., 0])
     c12 = np.cos(q_active[..., 0] + q_active[..., 1])
     return np.stack(np.broadcast_arrays(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12), axis=-1)
@@ -111,20 +136,22 @@ def inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model):
     design : Design or array-like, shape (..., 5)
     mass_model : MassModel
     """
+    q_active = as_vectors('q_active', q_active, 2)
+    qd_active = as_vectors('qd_active', qd_active, 2)
     qdd_active = as_vectors('qdd_active', qdd_active, 2)
-    inertia = mass_matrix(q_active, design, mass_model)
-    return (np.einsum('...ij,...j->...i', inertia, qdd_active)
-            + velocity_torques(q_active, qd_active, design, mass_model)
-            + gravity_torques(q_active, design, mass_model))
+    coef = arm_coefficients(design, mass_model)
+    return (np.einsum('...ij,...j->...i', _mass_matrix(q_active, coef), qdd_active)
+            + _velocity_torques(q_active, qd_active, coef) + _gravity_torques(q_active, coef))
 
 
 def forward_dynamics(q_active, qd_active, tau, design, mass_model):
     """Return the joint accelerations qdd = B^-1 (tau - C qd - G), shape (..., 2) (rad/s^2)."""
+    q_active = as_vectors('q_active', q_active, 2)
+    qd_active = as_vectors('qd_active', qd_active, 2)
     tau = as_vectors('tau', tau, 2)
-    bias = (velocity_torques(q_active, qd_active, design, mass_model)
-            + gravity_torques(q_active, design, mass_model))
-    inertia = mass_matrix(q_active, design, mass_model)
-    return np.linalg.solve(inertia, (tau - bias)[..., None])[..., 0]
+    coef = arm_coefficients(design, mass_model)
+    bias = _velocity_torques(q_active, qd_active, coef) + _gravity_torques(q_active, coef)
+    return np.linalg.solve(_mass_matrix(q_active, coef), (tau - bias)[..., None])[..., 0]
 
 
 def kinetic_energy(q_active, qd_active, design, mass_model):

@@ -4,17 +4,18 @@ Each command group lives in a module of this package with a `register(subparsers
 function; `main` builds the parser from them and maps the core's errors to exit code 2.
 """
 
+import os
 import sys
 
-from .common import CliParser
+from .common import CliParser, one_line
 from ..errors import ManipDesignError
 
 PROG = 'manip-design'
 
 
 def _command_modules():
-    from . import model_commands
-    return (model_commands,)
+    from . import model_commands, trajectory_commands
+    return (model_commands, trajectory_commands)
 
 
 def build_parser():
@@ -33,8 +34,13 @@ def main(argv=None):
     try:
         return args.handler(args) or 0
     except (ManipDesignError, FileNotFoundError) as error:
-        print(f'{PROG}: error: {error}', file=sys.stderr)
+        print(f'{PROG}: error: {one_line(error)}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f'{PROG}: interrupted', file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader (head, a pager) left early; point stdout at nothing so that the flush
+        # at exit does not fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1

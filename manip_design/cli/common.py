@@ -14,7 +14,12 @@ class CliParser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
 
     def error(self, message):
-        self.exit(2, f'{self.prog}: error: {message}\n')
+        self.exit(2, f'{self.prog}: error: {one_line(message)}\n')
+
+
+def one_line(message):
+    """Return `message` with its line breaks and runs of spaces folded into single spaces."""
+    return ' '.join(str(message).split())
 
 
 def finite_float(text):
@@ -89,3 +94,29 @@ def require_count(name, values, count):
     if len(values) != count:
         raise InputError(f'{name} needs {count} numbers, got {len(values)}')
     return values
+
+
+def format_table(header, rows, align=None, indent='  '):
+    """Return rows of cells as aligned text columns under `header`.
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column titles.
+    rows : sequence of sequence of str
+        The cells, already formatted.
+    align : str, optional
+        One letter per column, 'l' or 'r'. Default: the first column left, the others right
+        (labels, then numbers).
+    indent : str
+        Prefix of every line.
+    """
+    table = [list(header)] + [list(row) for row in rows]
+    align = align or 'l' + 'r' * (len(header) - 1)
+    widths = [max(len(row[column]) for row in table) for column in range(len(header))]
+    lines = []
+    for row in table:
+        cells = [cell.ljust(width) if side == 'l' else cell.rjust(width)
+                 for cell, width, side in zip(row, widths, align)]
+        lines.append(indent + '  '.join(cells).rstrip())
+    return '\n'.join(lines)

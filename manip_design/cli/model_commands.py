@@ -1,5 +1,447 @@
-"""Commands over the model: dgm, igm, idm, criterion, summary."""
+"""Commands over the model: dgm, igm, idm, criterion, summary.
+
+With --json each command prints one JSON object; without it, aligned tables with units.
+Angles in rad, lengths in m, torques in N m, everything in the base frame F0.
+"""
+
+from dataclasses import dataclass
+import enum
+
+import numpy as np
+
+from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from .. import dynamics
+from ..criterion import evaluate_design
+from ..errors import InputError, SingularityError
+from ..kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
+from ..mass_properties import link_inertias, LINK_NAMES
+from ..params import DESIGN_NAMES, InertiaReading, MASS_NAMES
+
+ACTIVE_JOINT_NAMES = ('q1', 'q2')
+DESIGN_UNITS = ('m', 'm', 'm', 'm', 'rad')
+DESIGN_MEANINGS = (
+    'link 1, base joint to elbow',
+    'link 4, elbow to wrist',
+    'link 6, wrist to end point O3',
+    'parallelogram offset',
+    'orientation of the offset at the base',
+)
+MASS_UNITS = ('m', 'm', 'kg/m^3', 'kg', 'kg')
+MASS_MEANINGS = (
+    'rod radius of links 1, 4',
+    'rod radius of links 2, 5',
+    'density',
+    'payload on link 6',
+    'actuator of q2, on link 1',
+)
+# Links 3 and 6 only translate: their rotational inertia never acts.
+TRANSLATING_LINKS = ('link3', 'link6')
+# The summary's sample motion: the end effector, at rest, lifts at a_nom along +y0.
+SAMPLE_DIRECTION = np.array([0.0, 1.0])
+NO_VALUE = '-'
+INERTIA_READING_NOTES = {
+    InertiaReading.REPORT: 'eq. (12) as printed (reproduces the published table)',
+    InertiaReading.PHYSICAL: 'solid cylinders about their CoM, motor as a point mass',
+}
+
+
+class IdmMethod(str, enum.Enum):
+    """How the idm command computes the inverse dynamics."""
+
+    CLOSED_FORM = 'closed-form'
+    PINOCCHIO = 'pinocchio'
+
+
+class BranchChoice(str, enum.Enum):
+    """Which IGM solutions the igm command reports."""
+
+    REPORT = 'report'
+    OTHER = 'other'
+    BOTH = 'both'
+
+    @property
+    def branches(self):
+        """Return the kinematics.Branch values this choice asks for."""
+        if self is BranchChoice.BOTH:
+            return (Branch.REPORT, Branch.OTHER)
+        return (Branch(self.value),)
+
+
+@dataclass(frozen=True)
+class IdmTerms:
+    """The inverse dynamics at one configuration (eq. 44).
+
+    Attributes
+    ----------
+    tau : ndarray, shape (2,)
+        Actuator torques B qdd + C qd + G (N m).
+    B : ndarray, shape (2, 2)
+        Joint-space inertia matrix (kg m^2).
+    C_qd : ndarray, shape (2,)
+        Centrifugal and Coriolis torques (N m).
+    G : ndarray, shape (2,)
+        Gravity torques (N m).
+    """
+
+    tau: np.ndarray
+    B: np.ndarray
+    C_qd: np.ndarray
+    G: np.ndarray
 
 
 def register(subparsers):
     """Add this module's commands to the manip-design parser."""
+    parser = _add_command(subparsers, 'dgm', _run_dgm,
+                          'direct geometric model: end-effector point and passive joints',
+                          'x, y (m); passive = [q3 q1b q2b q3b q4b] (rad)')
+    parser.add_argument('q1', type=finite_float, metavar='Q1', help='active joint q1 (rad)')
+    parser.add_argument('q2', type=finite_float, metavar='Q2', help='active joint q2 (rad)')
+
+    parser = _add_command(subparsers, 'igm', _run_igm,
+                          'inverse geometric model: active and passive joints of a point',
+                          'reachable; branches; q = one [q1 q2] per branch (rad); passive = '
+                          'one [q3 q1b q2b q3b q4b] per branch; q and passive are empty '
+                          'lists where the point is unreachable (still exit code 0)')
+    parser.add_argument('x', type=finite_float, metavar='X', help='end-effector x (m)')
+    parser.add_argument('y', type=finite_float, metavar='Y', help='end-effector y (m)')
+    parser.add_argument('--branch', choices=[choice.value for choice in BranchChoice],
+                        default=BranchChoice.REPORT.value,
+                        help='report: s2 = +sqrt (the one within the angle limits, default); '
+                             'other: the mirror solution; both')
+
+    parser = _add_command(subparsers, 'idm', _run_idm,
+                          'inverse dynamic model: actuator torques, B, C qd and G',
+                          'method; q, qd, qdd (rad, rad/s, rad/s^2); tau, C_qd, G (N m); '
+                          'B (kg m^2)')
+    parser.add_argument('--q', nargs=2, type=finite_float, required=True,
+                        metavar=('Q1', 'Q2'), help='active joints (rad)')
+    parser.add_argument('--method', choices=[method.value for method in IdmMethod],
+                        default=IdmMethod.CLOSED_FORM.value,
+                        help='closed-form: the lumped equations of motion (default); '
+                             'pinocchio: the method of the report, the cut chains through '
+                             'recursive Newton-Euler')
+    motion = parser.add_argument_group(
+        'motion', 'joint rates or end-effector motion, not both; what is left out is zero')
+    motion.add_argument('--qd', nargs=2, type=finite_float, metavar=('QD1', 'QD2'),
+                        help='joint rates (rad/s)')
+    motion.add_argument('--qdd', nargs=2, type=finite_float, metavar=('QDD1', 'QDD2'),
+                        help='joint accelerations (rad/s^2)')
+    motion.add_argument('--xd', nargs=2, type=finite_float, metavar=('XD', 'YD'),
+                        help='end-effector velocity (m/s), mapped by the IIK')
+    motion.add_argument('--xdd', nargs=2, type=finite_float, metavar=('XDD', 'YDD'),
+                        help='end-effector acceleration (m/s^2), mapped by the IIK')
+
+    _add_command(subparsers, 'criterion', _run_criterion,
+                 'design criterion J over the workspace grid, its minimum and worst point',
+                 'min_J (1/(N m)); tau_max = 1/min_J (N m, null if a point fails); '
+                 'worst_point (m); feasible; min_margin; grid_shape; points = '
+                 '[{x, y, J, J_obj, J_pen}]')
+    _add_command(subparsers, 'summary', _run_summary,
+                 'the model of one design: parameters, masses, criterion, a sample IGM/IDM',
+                 'design; mass; links = {name: {mass, Izz}}; criterion; sample (at the '
+                 'worst point)')
+
+
+def _add_command(subparsers, name, handler, description, json_keys):
+    parser = subparsers.add_parser(name, help=description, description=description,
+                                   epilog=f'--json keys: {json_keys}')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    add_design_options(parser)
+    parser.set_defaults(handler=handler)
+    return parser
+
+
+def _numbers(values, decimals=4):
+    return [f'{value:.{decimals}f}' for value in np.ravel(values)]
+
+
+def _vector(values, decimals=4):
+    return '[' + ' '.join(_numbers(values, decimals)) + ']'
+
+
+def _run_dgm(args):
+    params = params_from_args(args)
+    q_active = np.array([args.q1, args.q2])
+    x_ee = dgm(q_active, params.design)
+    passive = passive_joints(q_active, params.design)
+    rows = [('x', f'{x_ee[0]:.4f}', 'm'), ('y', f'{x_ee[1]:.4f}', 'm')]
+    rows += [(name, f'{value:.4f}', 'rad') for name, value in zip(PASSIVE_JOINT_NAMES, passive)]
+    text = (f'DGM at q = {_vector(q_active)} rad\n'
+            + format_table(('', 'value', 'unit'), rows, align='lrl'))
+    emit(args, {'x': x_ee[0], 'y': x_ee[1], 'passive': passive}, text)
+
+
+def _run_igm(args):
+    params = params_from_args(args)
+    x_ee = np.array([args.x, args.y])
+    branches = BranchChoice(args.branch).branches
+    solutions = [igm(x_ee, params.design, branch) for branch in branches]
+    # Both branches share one reach test (|cos q2| <= 1).
+    reachable = bool(solutions[0].reachable)
+    q_active = [solution.q_active for solution in solutions] if reachable else []
+    passive = [passive_joints(q, params.design) for q in q_active]
+    payload = {'reachable': reachable, 'branches': [branch.value for branch in branches],
+               'q': q_active, 'passive': passive}
+    emit(args, payload, _igm_text(x_ee, branches, q_active, passive))
+
+
+def _igm_text(x_ee, branches, q_active, passive):
+    title = f'IGM of X = {_vector(x_ee)} m'
+    if not q_active:
+        return title + ': unreachable (the wrist lies beyond the reach of links 1 and 4)'
+    header = ('branch',) + ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
+    rows = [(branch.value, *_numbers(q), *_numbers(p))
+            for branch, q, p in zip(branches, q_active, passive)]
+    return title + ', joints in rad\n' + format_table(header, rows)
+
+
+def _run_idm(args):
+    params = params_from_args(args)
+    q_active = np.array(args.q)
+    qd_active, qdd_active = _joint_motion(args, q_active, params.design)
+    compute = IDM_METHODS[IdmMethod(args.method)]
+    terms = compute(q_active, qd_active, qdd_active, params)
+    payload = {'method': args.method, 'q': q_active, 'qd': qd_active, 'qdd': qdd_active,
+               'tau': terms.tau, 'B': terms.B, 'C_qd': terms.C_qd, 'G': terms.G}
+    emit(args, payload, _idm_text(args.method, q_active, qd_active, qdd_active, terms))
+
+
+def _joint_motion(args, q_active, design):
+    """Return (qd, qdd) from --qd/--qdd or, through the IIK, from --xd/--xdd."""
+    joint_space = args.qd is not None or args.qdd is not None
+    task_space = args.xd is not None or args.xdd is not None
+    if joint_space and task_space:
+        raise InputError('give either --qd/--qdd or --xd/--xdd, not both')
+    if task_space:
+        return iik(q_active, _or_zero(args.xd), _or_zero(args.xdd), design)
+    return _or_zero(args.qd), _or_zero(args.qdd)
+
+
+def _or_zero(values):
+    return np.zeros(2) if values is None else np.array(values)
+
+
+def closed_form_terms(q_active, qd_active, qdd_active, params):
+    """Return the IdmTerms of the closed-form dynamics at one configuration.
+
+    Parameters
+    ----------
+    q_active, qd_active, qdd_active : ndarray, shape (2,)
+        Active joints (rad), rates (rad/s) and accelerations (rad/s^2).
+    params : ModelParams
+    """
+    design, mass = params.design, params.mass
+    return IdmTerms(
+        tau=dynamics.inverse_dynamics(q_active, qd_active, qdd_active, design, mass),
+        B=dynamics.mass_matrix(q_active, design, mass),
+        C_qd=dynamics.velocity_torques(q_active, qd_active, design, mass),
+        G=dynamics.gravity_torques(q_active, design, mass),
+    )
+
+
+def pinocchio_terms(q_active, qd_active, qdd_active, params):
+    """Return the IdmTerms of the report's chain-cutting method at one configuration.
+
+    Parameters
+    ----------
+    q_active, qd_active, qdd_active : ndarray, shape (2,)
+        Active joints (rad), rates (rad/s) and accelerations (rad/s^2).
+    params : ModelParams
+    """
+    # Pinocchio doubles the start-up time of the command line; only this path needs it.
+    from .. import chain_dynamics
+
+    models = chain_dynamics.build_models(params.design, params.mass)
+    data = chain_dynamics.create_data(models)
+    return IdmTerms(
+        tau=chain_dynamics.inverse_dynamics(models, data, q_active, qd_active, qdd_active),
+        B=chain_dynamics.mass_matrix(models, data, q_active),
+        C_qd=chain_dynamics.velocity_torques(models, data, q_active, qd_active),
+        G=chain_dynamics.gravity_torques(models, data, q_active),
+    )
+
+
+IDM_METHODS = {IdmMethod.CLOSED_FORM: closed_form_terms, IdmMethod.PINOCCHIO: pinocchio_terms}
+
+
+def _idm_text(method, q_active, qd_active, qdd_active, terms):
+    header = ('joint', 'q (rad)', 'qd (rad/s)', 'qdd (rad/s^2)', 'tau (N m)', 'C qd (N m)',
+              'G (N m)', 'B (kg m^2)')
+    columns = (_numbers(q_active), _numbers(qd_active), _numbers(qdd_active),
+               _numbers(terms.tau, 2), _numbers(terms.C_qd, 2), _numbers(terms.G, 2))
+    rows = [(name, *(column[joint] for column in columns), _vector(terms.B[joint]))
+            for joint, name in enumerate(ACTIVE_JOINT_NAMES)]
+    return (f'IDM ({method}): tau = B qdd + C qd + G\n'
+            + format_table(header, rows))
+
+
+def _run_criterion(args):
+    params = params_from_args(args)
+    evaluation = evaluate_design(params.design, params.mass, params.criterion)
+    payload = _criterion_payload(evaluation)
+    payload['grid_shape'] = params.criterion.workspace.shape
+    payload['points'] = [
+        {'x': point[0], 'y': point[1], 'J': j, 'J_obj': j_obj, 'J_pen': j_pen}
+        for point, j, j_obj, j_pen in zip(
+            evaluation.points, evaluation.values.J, evaluation.values.J_obj,
+            evaluation.values.J_pen)]
+    text = '\n'.join([_criterion_grid(evaluation, params.criterion.workspace.shape),
+                      _criterion_line(evaluation)])
+    emit(args, payload, text)
+
+
+def _criterion_payload(evaluation):
+    return {'min_J': evaluation.min_J, 'tau_max': evaluation.tau_max,
+            'worst_point': evaluation.worst_point, 'feasible': evaluation.feasible,
+            'min_margin': evaluation.min_margin}
+
+
+def _criterion_grid(evaluation, shape):
+    """Return the grid of J_obj per point, y upwards, x across."""
+    values = evaluation.values
+    x_values = evaluation.points[::shape[1], 0]
+    y_values = evaluation.points[:shape[1], 1]
+    cells = [_grid_cell(index, values, evaluation.worst_index)
+             for index in range(len(evaluation.points))]
+    cells = np.array(cells, dtype=object).reshape(shape)
+    header = ('y \\ x (m)',) + tuple(f'{x:.3f}' for x in x_values)
+    rows = [(f'{y_values[row]:.3f}', *cells[:, row]) for row in reversed(range(shape[1]))]
+    return ('Criterion J = 1 / (J_obj + J_pen) on the workspace grid; cells: J_obj (N m)\n'
+            '  [ ] worst point, * angle limit violated (J_pen > 0), - unreachable\n'
+            + format_table(header, rows, align='r' * len(header)))
+
+
+def _grid_cell(index, values, worst_index):
+    if not values.reachable[index]:
+        cell = NO_VALUE
+    else:
+        cell = f'{values.J_obj[index]:.1f}' + ('*' if values.J_pen[index] > 0.0 else '')
+    return f'[{cell}]' if index == worst_index else cell
+
+
+def _criterion_line(evaluation):
+    return (f'min_J = {evaluation.min_J:.4e} 1/(N m)   '
+            f'tau_max = 1/min_J = {evaluation.tau_max:.2f} N m   '
+            f'worst point = {_vector(evaluation.worst_point, 3)} m\n'
+            f'feasible: {_yes_no(evaluation.feasible)}   '
+            f'smallest angle margin: {_margin_text(evaluation.min_margin)}')
+
+
+def _yes_no(flag):
+    return 'yes' if flag else 'no'
+
+
+def _margin_text(margin):
+    # The margin is a difference of sines, so it has no unit; NaN means a point is missing.
+    return 'n/a (unreachable points)' if np.isnan(margin) else f'{margin:.4f}'
+
+
+def _run_summary(args):
+    params = params_from_args(args)
+    evaluation = evaluate_design(params.design, params.mass, params.criterion)
+    links = link_inertias(params.design.xi, params.mass)
+    sample = _sample(evaluation, params)
+    payload = {
+        'design': dict(zip(DESIGN_NAMES, params.design.xi)),
+        'mass': {**dict(zip(MASS_NAMES, params.mass.mu)), 'gravity': params.mass.gravity,
+                 'inertia': params.mass.inertia},
+        'links': {name: {'mass': links[name].mass, 'Izz': links[name].inertia_diag[2]}
+                  for name in LINK_NAMES},
+        'criterion': _criterion_payload(evaluation),
+        'sample': sample,
+    }
+    title = (f'manip_design model summary: xi = {_vector(params.design.xi)}, '
+             f'inertia reading {params.mass.inertia.value}')
+    sections = (title, _parameters_text(params), _links_text(links),
+                _summary_criterion_text(evaluation, params.criterion),
+                _sample_text(sample))
+    emit(args, payload, '\n\n'.join(sections))
+
+
+def _sample(evaluation, params):
+    """Return the IGM and a lifting IDM at the criterion's worst point, as a mapping."""
+    x_ee = evaluation.worst_point
+    solution = igm(x_ee, params.design, Branch.REPORT)
+    sample = {'x': x_ee, 'reachable': bool(solution.reachable)}
+    if not sample['reachable']:
+        return sample
+    q_active = solution.q_active
+    xdd_ee = params.criterion.a_nom * SAMPLE_DIRECTION
+    sample.update(q=q_active, passive=passive_joints(q_active, params.design),
+                  xd=np.zeros(2), xdd=xdd_ee, singular=False)
+    try:
+        qd_active, qdd_active = iik(q_active, np.zeros(2), xdd_ee, params.design)
+    except SingularityError:
+        sample['singular'] = True
+        return sample
+    terms = closed_form_terms(q_active, qd_active, qdd_active, params)
+    sample.update(qd=qd_active, qdd=qdd_active, tau=terms.tau, G=terms.G,
+                  tau_norm=np.linalg.norm(terms.tau),
+                  J_obj=evaluation.values.J_obj[evaluation.worst_index])
+    return sample
+
+
+def _parameters_text(params):
+    design_rows = [(name, f'{value:.4f}', unit, meaning) for name, value, unit, meaning
+                   in zip(DESIGN_NAMES, params.design.xi, DESIGN_UNITS, DESIGN_MEANINGS)]
+    mass_rows = [(name, f'{value:g}', unit, meaning) for name, value, unit, meaning
+                 in zip(MASS_NAMES, params.mass.mu, MASS_UNITS, MASS_MEANINGS)]
+    mass_rows.append(('g', f'{params.mass.gravity:g}', 'm/s^2', 'gravity, along -y0'))
+    reading = params.mass.inertia
+    return '\n'.join([
+        'Design xi (kinematic parameters)',
+        format_table(('', 'value', 'unit', ''), design_rows, align='lrll'),
+        '',
+        f'Mass model mu (dynamic parameters); inertia reading: {reading.value}, '
+        f'{INERTIA_READING_NOTES[reading]}',
+        format_table(('', 'value', 'unit', ''), mass_rows, align='lrll'),
+    ])
+
+
+def _links_text(links):
+    rows = []
+    for name in LINK_NAMES:
+        izz = (NO_VALUE + ' (translates)' if name in TRANSLATING_LINKS
+               else f'{links[name].inertia_diag[2]:.4f}')
+        rows.append((name, f'{links[name].mass:.3f}', izz))
+    total = sum(float(links[name].mass) for name in LINK_NAMES)
+    rows.append(('total', f'{total:.3f}', ''))
+    return 'Links (mass includes the motor on link 1 and the payload on link 6)\n' + (
+        format_table(('link', 'mass (kg)', 'Izz about CoM (kg m^2)'), rows))
+
+
+def _summary_criterion_text(evaluation, settings):
+    workspace = settings.workspace
+    columns, rows_count = workspace.shape
+    rows = [
+        ('min_J', f'{evaluation.min_J:.4e}', '1/(N m)'),
+        ('tau_max = 1/min_J', f'{evaluation.tau_max:.2f}', 'N m'),
+        ('worst point', _vector(evaluation.worst_point, 3), 'm'),
+        ('feasible', _yes_no(evaluation.feasible), ''),
+        ('smallest angle margin', _margin_text(evaluation.min_margin), ''),
+    ]
+    return (f'Design criterion over the {columns} x {rows_count} workspace grid from '
+            f'{_vector(workspace.lower_left, 3)} to {_vector(workspace.upper_right, 3)} m '
+            f'(gamma_min = {np.degrees(settings.gamma_min):g} deg, a_nom = {settings.a_nom:g} '
+            f'm/s^2)\n' + format_table(('', 'value', 'unit'), rows, align='lrl'))
+
+
+def _sample_text(sample):
+    title = f'Sample at the worst point X = {_vector(sample["x"], 3)} m'
+    if not sample['reachable']:
+        return title + ': unreachable'
+    lines = [title,
+             f'  IGM (report branch)  q = {_vector(sample["q"])} rad',
+             f'  passive joints       {" ".join(PASSIVE_JOINT_NAMES)} = '
+             f'{_vector(sample["passive"])} rad']
+    if sample['singular']:
+        return '\n'.join(lines + ['  IDM: J_man is singular here, no end-effector motion maps'])
+    rows = [(name, qdd, g, tau) for name, qdd, g, tau in zip(
+        ACTIVE_JOINT_NAMES, _numbers(sample['qdd']), _numbers(sample['G'], 2),
+        _numbers(sample['tau'], 2))]
+    lines += [f'  IDM: at rest, lifting at xdd = {_vector(sample["xdd"], 2)} m/s^2',
+              format_table(('joint', 'qdd (rad/s^2)', 'G (N m)', 'tau (N m)'), rows,
+                           indent='    '),
+              f'  |tau| = {sample["tau_norm"]:.2f} N m <= J_obj = {sample["J_obj"]:.2f} N m '
+              '(the bound over every direction of xdd)']
+    return '\n'.join(lines)

@@ -1,0 +1,131 @@
+"""Commands over trajectories and the report: trajectory, report.
+
+Positions in m in the base frame F0, times in s, joints in rad, torques in N m.
+"""
+
+import csv
+import sys
+
+import numpy as np
+
+from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from ..errors import InputError
+from ..trajectory import load_trajectory_config, sample_trajectory, TrajectoryConfig
+
+CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
+               'qdd2', 'tau1', 'tau2')
+# Enough digits to round-trip a float64.
+CSV_FORMAT = '{:.17g}'
+
+
+def register(subparsers):
+    """Add this module's commands to the manip-design parser."""
+    description = ('the demo trajectory: straight segments through points with a trapezoidal '
+                   'speed profile, the joint motion by IGM and IIK, the torques by the IDM')
+    parser = subparsers.add_parser('trajectory', help=description, description=description)
+    parser.add_argument('--points', nargs='+', type=finite_float, metavar='X Y',
+                        help='the path X1 Y1 X2 Y2 ... (m, at least two points; default: '
+                             'config/trajectory.yaml)')
+    parser.add_argument('--vmax', type=finite_float, metavar='V',
+                        help='speed limit along the path (m/s)')
+    parser.add_argument('--amax', type=finite_float, metavar='A',
+                        help='acceleration limit along the path (m/s^2)')
+    parser.add_argument('--rate', type=finite_float, metavar='HZ', help='sampling rate (Hz)')
+    output = parser.add_mutually_exclusive_group()
+    output.add_argument('--json', action='store_true',
+                        help='print one JSON object with every sample')
+    output.add_argument('--csv', metavar='FILE',
+                        help='write every sample to a CSV file and print the summary')
+    add_design_options(parser)
+    parser.set_defaults(handler=_run_trajectory)
+
+
+def trajectory_config_from_args(args):
+    """Return the TrajectoryConfig of the packaged defaults overridden by the options."""
+    defaults = load_trajectory_config()
+    points = defaults.points if args.points is None else _pairs(args.points)
+    return TrajectoryConfig(
+        points=points,
+        v_max_mps=defaults.v_max_mps if args.vmax is None else args.vmax,
+        a_max_mps2=defaults.a_max_mps2 if args.amax is None else args.amax,
+        rate_hz=defaults.rate_hz if args.rate is None else args.rate)
+
+
+def _pairs(values):
+    if len(values) % 2:
+        raise InputError(f'--points needs pairs X Y, got {len(values)} numbers')
+    return np.reshape(values, (-1, 2))
+
+
+def _run_trajectory(args):
+    params = params_from_args(args)
+    config = trajectory_config_from_args(args)
+    plan = config.plan()
+    samples = sample_trajectory(plan, params, config.rate_hz)
+    if args.csv:
+        write_csv(args.csv, samples)
+    payload = {
+        'duration': plan.duration_s,
+        'segment_durations': plan.segment_durations_s,
+        'points': plan.points,
+        'rate': config.rate_hz,
+        'xi': params.design.xi,
+        'peak_tau': samples.peak_tau_nm,
+        'peak_tau_norm': samples.peak_tau_norm_nm,
+        'samples': [
+            {'t': t, 'x': x[0], 'y': x[1], 'q': q, 'qd': qd, 'qdd': qdd, 'tau': tau}
+            for t, x, q, qd, qdd, tau in zip(samples.t_s, samples.x_ee, samples.q_active,
+                                             samples.qd_active, samples.qdd_active,
+                                             samples.tau_nm)],
+    }
+    emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
+
+
+def write_csv(path, samples):
+    """Write one row per sample with the columns CSV_COLUMNS (SI units, rad)."""
+    columns = np.column_stack([samples.t_s, samples.x_ee, samples.xd_ee, samples.xdd_ee,
+                               samples.q_active, samples.qd_active, samples.qdd_active,
+                               samples.tau_nm])
+    try:
+        with open(path, 'w', encoding='utf-8', newline='') as stream:
+            writer = csv.writer(stream)
+            writer.writerow(CSV_COLUMNS)
+            writer.writerows([CSV_FORMAT.format(value) for value in row] for row in columns)
+    except OSError as error:
+        raise InputError(f'cannot write {path}: {error.strerror}') from None
+
+
+def trajectory_text(plan, samples, rate_hz, csv_path=None):
+    """Return the readable summary: the segments' timing and the peak torques."""
+    rows = []
+    for number, segment in enumerate(plan.segments, start=1):
+        rows.append((
+            str(number), _pair(segment.start), _pair(segment.end), f'{segment.length_m:.4f}',
+            'triangular' if segment.triangular else 'trapezoidal',
+            f'{segment.v_peak_mps:.4f}', f'{segment.t_start_s:.4f}',
+            f'{segment.duration_s:.4f}'))
+    header = ('segment', 'from (m)', 'to (m)', 'length (m)', 'profile', 'v_peak (m/s)',
+              'start (s)', 'duration (s)')
+    lines = [
+        f'Trajectory through {len(plan.points)} points, v_max = {plan.v_max_mps:g} m/s, '
+        f'a_max = {plan.a_max_mps2:g} m/s^2',
+        format_table(header, rows, align='rllrlrrr'),
+        f'  total duration {plan.duration_s:.4f} s; {len(samples.t_s)} samples at '
+        f'{rate_hz:g} Hz',
+        f'  peak |tau1| = {samples.peak_tau_nm[0]:.2f} N m, peak |tau2| = '
+        f'{samples.peak_tau_nm[1]:.2f} N m, peak |tau| = {samples.peak_tau_norm_nm:.2f} N m',
+        f'  smallest parallelogram angle margin along the path: '
+        f'{np.min(samples.angle_margin):.4f} (negative: a limit is violated)',
+    ]
+    if csv_path:
+        lines.append(f'  samples written to {csv_path}')
+    return '\n'.join(lines)
+
+
+def _pair(values):
+    return '[' + ' '.join(f'{value:.3f}' for value in values) + ']'
+
+
+def print_progress(message):
+    """Print one progress line on stderr."""
+    print(message, file=sys.stderr, flush=True)
