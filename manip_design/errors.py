@@ -23,3 +23,7 @@ class UnreachableError(ManipDesignError):
 
 class SingularityError(ManipDesignError):
     """The configuration is singular where a regular one is needed (J_man not invertible)."""
+
+
+class ConvergenceError(ManipDesignError):
+    """A numerical method (loop closure, integration) failed to converge."""

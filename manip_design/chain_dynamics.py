@@ -1,0 +1,223 @@
+"""The report's inverse dynamics (eqs. 42-50): cut the loops, run each chain with Pinocchio.
+
+The mechanism is cut at joints q4b and q2 into Chain 1 (links 1, 4, 6) and Chain 2
+(links 2, 3, 5 and the massless cut link). Each chain's recursive Newton-Euler inverse
+dynamics runs on the chain coordinates q_chains = H q_active (positions from eq. 20),
+and the principle of virtual work maps the chain torques to the actuators,
+tau = H^T tau_chains (eq. 47). H is constant for this mechanism, so qdd_chains =
+H qdd_active exactly. As in Pinocchio, a `ChainModels` is the constant model and a
+`ChainData` the workspace each algorithm writes into; one data per thread.
+
+Joints in rad, torques in N m, gravity along -y0 of the base frame F0.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
+from .errors import InputError
+from .kinematics import CHAIN_JACOBIAN, passive_joints
+from .mass_properties import link_inertias
+from .params import Design, MassModel
+from .validation import as_vectors
+
+CHAIN1_LINKS = ('link1', 'link4', 'link6')
+# The cut link between joint q4b and F3 carries no mass.
+CHAIN2_LINKS = ('link2', 'link3', 'link5', None)
+CHAIN1_JOINT_NAMES = ('q1', 'q2', 'q3')
+CHAIN2_JOINT_NAMES = ('q1b', 'q2b', 'q3b', 'q4b')
+
+
+@dataclass(frozen=True)
+class ChainModels:
+    """Pinocchio models of both open chains of one design (constant; build once).
+
+    Attributes
+    ----------
+    design : Design
+    mass_model : MassModel
+    chain1 : pinocchio.Model
+        Chain 1: joints q1, q2, q3 carrying links 1, 4, 6.
+    chain2 : pinocchio.Model
+        Chain 2: joints q1b .. q4b carrying links 2, 3, 5 and the massless cut link.
+    """
+
+    design: Design
+    mass_model: MassModel
+    chain1: pin.Model
+    chain2: pin.Model
+
+
+@dataclass(frozen=True)
+class ChainData:
+    """Per-call workspace of both chains (pinocchio.Data, written by every algorithm)."""
+
+    chain1: pin.Data
+    chain2: pin.Data
+
+
+def build_models(design, mass_model):
+    """Build the Pinocchio models of Chain 1 and Chain 2.
+
+    Parameters
+    ----------
+    design : Design
+    mass_model : MassModel
+        Masses, centres of mass and inertias come from `link_inertias`, each expressed in
+        its link's D-H frame; gravity is [0, -mass_model.gravity, 0] in F0.
+
+    Returns
+    -------
+    ChainModels
+    """
+    if not isinstance(design, Design):
+        raise InputError(f'design must be a Design, got {type(design).__name__}')
+    if not isinstance(mass_model, MassModel):
+        raise InputError(f'mass_model must be a MassModel, got {type(mass_model).__name__}')
+    links = link_inertias(design.xi, mass_model)
+    gravity = pin.Motion(np.array([0.0, -mass_model.gravity, 0.0]), np.zeros(3))
+    return ChainModels(
+        design=design, mass_model=mass_model,
+        chain1=_chain_model(chain_1(design), CHAIN1_JOINT_NAMES,
+                            [links[name] for name in CHAIN1_LINKS], gravity),
+        chain2=_chain_model(chain_2(design), CHAIN2_JOINT_NAMES,
+                            [links.get(name) for name in CHAIN2_LINKS], gravity))
+
+
+def _chain_model(chain, joint_names, bodies, gravity):
+    model = pin.Model()
+    model.name = '_'.join(joint_names)
+    model.gravity = gravity
+    parent, placement = 0, pin.SE3(chain.base)
+    for joint, (name, body) in enumerate(zip(joint_names, bodies)):
+        joint_id = model.addJoint(parent, pin.JointModelRZ(), placement, name)
+        # The joint frame is F_{i-1} turned by q_i; the link's D-H frame F_i sits at
+        # Trans(z, d) Trans(x, a) Rot(x, alpha) from it (eq. 6 with theta = 0).
+        link_frame = pin.SE3(dh_transform(0.0, chain.a[joint], chain.d[joint],
+                                          chain.alpha[joint]))
+        model.appendBodyToJoint(joint_id, _body_inertia(body), link_frame)
+        parent, placement = joint_id, link_frame
+    return model
+
+
+def _body_inertia(body):
+    if body is None:
+        return pin.Inertia.Zero()
+    return pin.Inertia(float(body.mass), np.asarray(body.com, dtype=float),
+                       np.diag(body.inertia_diag))
+
+
+def create_data(models):
+    """Return a fresh ChainData workspace for `models`."""
+    return ChainData(chain1=models.chain1.createData(), chain2=models.chain2.createData())
+
+
+def _one_configuration(name, value):
+    array = as_vectors(name, value, ACTIVE_COUNT)
+    if array.ndim != 1:
+        raise InputError(f'{name} must have shape (2,), got shape {array.shape}')
+    return array
+
+
+def chain_motion(models, q_active, qd_active, qdd_active):
+    """Expand the active motion to both chains' joints (eqs. 20, 37, 38).
+
+    Parameters
+    ----------
+    models : ChainModels
+    q_active, qd_active, qdd_active : array-like, shape (2,)
+        Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2).
+
+    Returns
+    -------
+    q_chains, qd_chains, qdd_chains : ndarray, shape (7,)
+        [q1 q2 q3 | q1b q2b q3b q4b] and their rates and accelerations.
+    """
+    q_active = _one_configuration('q_active', q_active)
+    qd_active = _one_configuration('qd_active', qd_active)
+    qdd_active = _one_configuration('qdd_active', qdd_active)
+    q_chains = np.concatenate([q_active, passive_joints(q_active, models.design)])
+    return q_chains, CHAIN_JACOBIAN @ qd_active, CHAIN_JACOBIAN @ qdd_active
+
+
+def _split_rnea(models, data, q_chains, qd_chains, qdd_chains):
+    split = CHAIN1_JOINTS
+    return np.concatenate([
+        pin.rnea(models.chain1, data.chain1, q_chains[:split], qd_chains[:split],
+                 qdd_chains[:split]),
+        pin.rnea(models.chain2, data.chain2, q_chains[split:], qd_chains[split:],
+                 qdd_chains[split:]),
+    ])
+
+
+def _reduced_mass_matrix(models, data, q_chains):
+    split = CHAIN1_JOINTS
+    inertia_1 = pin.crba(models.chain1, data.chain1, q_chains[:split])
+    inertia_2 = pin.crba(models.chain2, data.chain2, q_chains[split:])
+    h_1, h_2 = CHAIN_JACOBIAN[:split], CHAIN_JACOBIAN[split:]
+    return h_1.T @ inertia_1 @ h_1 + h_2.T @ inertia_2 @ h_2
+
+
+def chain_torques(models, data, q_active, qd_active, qdd_active):
+    """Return the torques of every joint of the cut chains, tau_chains, shape (7,) (N m).
+
+    Recursive Newton-Euler on each chain, gravity included.
+    """
+    return _split_rnea(models, data, *chain_motion(models, q_active, qd_active, qdd_active))
+
+
+def inverse_dynamics(models, data, q_active, qd_active, qdd_active):
+    """Return the actuator torques tau = H^T tau_chains of eq. (47), shape (2,) (N m).
+
+    Parameters
+    ----------
+    models : ChainModels
+    data : ChainData
+    q_active, qd_active, qdd_active : array-like, shape (2,)
+        Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2).
+    """
+    return CHAIN_JACOBIAN.T @ chain_torques(models, data, q_active, qd_active, qdd_active)
+
+
+def gravity_torques(models, data, q_active):
+    """Return G(q_active) of eq. (44), the IDM at rest, shape (2,) (N m)."""
+    zero = np.zeros(ACTIVE_COUNT)
+    return inverse_dynamics(models, data, q_active, zero, zero)
+
+
+def velocity_torques(models, data, q_active, qd_active):
+    """Return C(q_active, qd_active) qd_active of eq. (44), shape (2,) (N m)."""
+    zero = np.zeros(ACTIVE_COUNT)
+    return (inverse_dynamics(models, data, q_active, qd_active, zero)
+            - gravity_torques(models, data, q_active))
+
+
+def mass_matrix(models, data, q_active):
+    """Return B(q_active) = H^T diag(M_chain1, M_chain2) H, shape (2, 2) (kg m^2).
+
+    M_chain are the chains' joint-space inertia matrices from the composite rigid body
+    algorithm; H maps active to chain accelerations.
+    """
+    zero = np.zeros(ACTIVE_COUNT)
+    q_chains, _, _ = chain_motion(models, q_active, zero, zero)
+    return _reduced_mass_matrix(models, data, q_chains)
+
+
+def forward_dynamics(models, data, q_active, qd_active, tau):
+    """Return the DDM of eq. (43): qdd_active = B^-1 (tau - C qd - G), shape (2,) (rad/s^2).
+
+    Parameters
+    ----------
+    models : ChainModels
+    data : ChainData
+    q_active, qd_active : array-like, shape (2,)
+        Active joint positions (rad) and rates (rad/s).
+    tau : array-like, shape (2,)
+        Actuator torques (N m).
+    """
+    tau = _one_configuration('tau', tau)
+    q_chains, qd_chains, rest = chain_motion(models, q_active, qd_active, np.zeros(ACTIVE_COUNT))
+    bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, qd_chains, rest)
+    return np.linalg.solve(_reduced_mass_matrix(models, data, q_chains), tau - bias)

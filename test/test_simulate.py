@@ -1,0 +1,210 @@
+"""Forward simulation: energy conservation; the DDM against Pinocchio's constrained dynamics."""
+
+from conftest import random_configurations, random_designs
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from manip_design import dynamics
+from manip_design.errors import ConvergenceError, InputError, ParameterError
+from manip_design.kinematics import CHAIN_JACOBIAN, passive_joints
+from manip_design.mass_properties import link_inertias
+from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.simulate import simulate, total_energy
+
+FALL_DURATION = 2.0  # s, about two swings of the unactuated arm
+# With rtol = 1e-11 per step over a few hundred steps the integrator's energy error is
+# ~1e-11 of the swing of potential energy; 1e-8 leaves margin yet catches any model error
+# (a wrong Coriolis sign or a mass missing from B breaks conservation at the 1e-3 level).
+ENERGY_TOLERANCE = 1e-8
+GAMMA_MIN = np.radians(15.0)
+# The constrained solver and the closed form differ by rounding only.
+ACCELERATION_TOLERANCE = 1e-9
+PROXIMAL_ACCURACY = 1e-13
+# Regularisation of the proximal solver; it makes the Delassus matrix invertible although
+# the z rows of the planar point constraints are redundant.
+PROXIMAL_MU = 1e-8
+PROXIMAL_ITERATIONS = 50
+
+
+def energy_swing(design, mass_model, trajectory):
+    potential = dynamics.potential_energy(trajectory.q_active, design, mass_model)
+    return potential.max() - potential.min()
+
+
+@pytest.mark.parametrize('q0', [[0.3, 1.5], [2.0, 0.8], [-0.4, 2.4]])
+@pytest.mark.parametrize('reading', list(InertiaReading))
+def test_unactuated_fall_keeps_its_energy(q0, reading):
+    design, mass_model = Design(), MassModel(inertia=reading)
+    trajectory = simulate(design, mass_model, q0, [0.0, 0.0], FALL_DURATION)
+    assert trajectory.t[0] == 0.0 and trajectory.t[-1] == FALL_DURATION
+    assert not trajectory.cancelled
+    energy = total_energy(design, mass_model, trajectory.q_active, trajectory.qd_active)
+    swing = energy_swing(design, mass_model, trajectory)
+    assert swing > 100.0  # J: the arm really falls and swings
+    assert np.max(np.abs(energy - energy[0])) < ENERGY_TOLERANCE * swing
+
+
+def test_constant_torque_does_work_tau_dot_dq(rng):
+    design, mass_model = Design.from_xi(random_designs(rng, 1)[0]), MassModel()
+    tau = np.array([150.0, -40.0])
+    trajectory = simulate(design, mass_model, [1.0, 1.0], [0.5, -0.5], FALL_DURATION, tau)
+    energy = total_energy(design, mass_model, trajectory.q_active, trajectory.qd_active)
+    work = (trajectory.q_active - trajectory.q_active[0]) @ tau
+    swing = energy_swing(design, mass_model, trajectory)
+    assert np.max(np.abs(energy - energy[0] - work)) < ENERGY_TOLERANCE * swing
+
+
+def test_gravity_compensation_holds_the_arm_still():
+    design, mass_model = Design(), MassModel()
+    q0 = np.array([1.2, 1.4])
+
+    def hold(t, q_active, qd_active):
+        return dynamics.gravity_torques(q_active, design, mass_model)
+
+    trajectory = simulate(design, mass_model, q0, [0.0, 0.0], 1.0, hold)
+    np.testing.assert_allclose(trajectory.q_active, np.broadcast_to(q0, trajectory.q_active.shape),
+                               atol=1e-9)
+
+
+def test_samples_follow_the_dense_output():
+    design, mass_model = Design(), MassModel()
+    steps = simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0)
+    samples = simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0,
+                       t_eval=np.linspace(0.0, 1.0, 11))
+    np.testing.assert_array_equal(samples.t, np.linspace(0.0, 1.0, 11))
+    np.testing.assert_array_equal(samples.q_active[0], [0.3, 1.5])
+    np.testing.assert_allclose(samples.q_active[-1], steps.q_active[-1], atol=1e-12)
+    np.testing.assert_allclose(samples.qd_active[-1], steps.qd_active[-1], atol=1e-12)
+
+
+def test_progress_is_reported_and_a_stop_honoured():
+    reports = []
+
+    def stop_after_five():
+        return len(reports) >= 5
+
+    trajectory = simulate(Design(), MassModel(), [0.3, 1.5], [0.0, 0.0], FALL_DURATION,
+                          on_progress=lambda t, total: reports.append((t, total)),
+                          should_stop=stop_after_five)
+    assert trajectory.cancelled
+    assert len(trajectory.t) == 6  # the start and five steps
+    times = [t for t, _ in reports]
+    assert times == sorted(times) and times[-1] < FALL_DURATION
+    assert all(total == FALL_DURATION for _, total in reports)
+    np.testing.assert_array_equal(trajectory.t[1:], times)
+
+
+@pytest.mark.parametrize('duration', [0.0, -1.0, np.nan, np.inf, 'long'])
+def test_simulate_refuses_a_bad_duration(duration):
+    with pytest.raises(ParameterError, match='duration'):
+        simulate(Design(), MassModel(), [0.3, 1.5], [0.0, 0.0], duration)
+
+
+def test_simulate_refuses_bad_states_torques_and_samples():
+    design, mass_model = Design(), MassModel()
+    with pytest.raises(InputError, match='q0'):
+        simulate(design, mass_model, [0.3, 1.5, 0.0], [0.0, 0.0], 1.0)
+    with pytest.raises(InputError, match='torque'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, torque=[1.0])
+    with pytest.raises(InputError, match='torque must be finite'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0,
+                 torque=lambda t, q, qd: np.array([np.nan, 0.0]))
+    with pytest.raises(InputError, match='t_eval'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, t_eval=[0.5, 0.2])
+    with pytest.raises(InputError, match='t_eval'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, t_eval=[0.5, 2.0])
+
+
+def test_a_motion_that_blows_up_raises():
+    # qdd ~ qd^2 escapes to infinity in finite time: the step size collapses.
+    def runaway(t, q_active, qd_active):
+        return 1e4 * qd_active * np.abs(qd_active)
+
+    with pytest.raises(ConvergenceError, match='integration failed'):
+        simulate(Design(), MassModel(), [0.3, 1.5], [1.0, 1.0], 2.0, runaway)
+
+
+def placement(x=0.0, y=0.0):
+    return pin.SE3(np.eye(3), np.array([x, y, 0.0]))
+
+
+def closed_loop_model(design, mass_model):
+    """One Pinocchio model of the whole mechanism, closed by two revolute point constraints.
+
+    Two branches from the ground: Chain 1 (q1, q2, q3: links 1, 4, 6) and Chain 2 without
+    its cut link (q1b, q2b, q3b: links 2, 3, 5). The geometry is written out from the
+    drawing, not taken from the D-H tables: the cut joint q4b puts the end of link 5 on
+    link 6 at [l sin(alpha), -l cos(alpha)] from the wrist O2 in link 6's joint frame,
+    and loop 2 puts the elbow O1 on the right-angle vertex of link 3, [l, l] / sqrt(2)
+    in link 3's joint frame.
+    """
+    L1, L2, L3, l, alpha = design.xi  # noqa: E741
+    links = link_inertias(design.xi, mass_model)
+    model = pin.Model()
+    model.gravity = pin.Motion(np.array([0.0, -mass_model.gravity, 0.0]), np.zeros(3))
+
+    def add(parent, joint_placement, name, length):
+        joint = model.addJoint(parent, pin.JointModelRZ(), joint_placement, name)
+        body = links[name]
+        # A link's CoM and inertia are given in its D-H frame, at the far end of the link.
+        model.appendBodyToJoint(
+            joint, pin.Inertia(float(body.mass), body.com, np.diag(body.inertia_diag)),
+            placement(length))
+        return joint
+
+    link1 = add(0, placement(), 'link1', L1)
+    link4 = add(link1, placement(L1), 'link4', L2)
+    link6 = add(link4, placement(L2), 'link6', L3)
+    link2 = add(0, placement(l * np.cos(alpha), l * np.sin(alpha)), 'link2', L1)
+    link3 = add(link2, placement(L1), 'link3', np.sqrt(2.0) * l)
+    link5 = add(link3, placement(np.sqrt(2.0) * l), 'link5', L2)
+    constraints = [
+        pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_3D, model, link5, placement(L2),
+            link6, placement(l * np.sin(alpha), -l * np.cos(alpha)), pin.ReferenceFrame.LOCAL),
+        pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_3D, model, link1, placement(L1),
+            link3, placement(l / np.sqrt(2.0), l / np.sqrt(2.0)), pin.ReferenceFrame.LOCAL),
+    ]
+    return model, constraints
+
+
+def constraint_gap(model, data, constraints, q):
+    pin.forwardKinematics(model, data, q)
+    return max(np.linalg.norm(
+        (data.oMi[c.joint1_id] * c.joint1_placement).translation
+        - (data.oMi[c.joint2_id] * c.joint2_placement).translation) for c in constraints)
+
+
+@pytest.mark.parametrize('reading', list(InertiaReading))
+def test_ddm_matches_pinocchio_constrained_dynamics(rng, reading):
+    mass_model = MassModel(inertia=reading)
+    settings = pin.ProximalSettings(PROXIMAL_ACCURACY, PROXIMAL_MU, PROXIMAL_ITERATIONS)
+    checked = 0
+    for xi, q_active in zip(random_designs(rng, 40), random_configurations(rng, 40)):
+        margin = min(abs(np.sin(q_active[0] - xi[4])), abs(np.cos(q_active.sum() - xi[4])))
+        if margin < np.sin(GAMMA_MIN):
+            continue  # a flat parallelogram makes the constraints singular
+        design = Design.from_xi(xi)
+        model, constraints = closed_loop_model(design, mass_model)
+        data = model.createData()
+        constraint_data = [c.createData() for c in constraints]
+        pin.initConstraintDynamics(model, data, constraints, constraint_data)
+        # Chain coordinates without q4b: the closed form's passive joints close both loops.
+        q = np.concatenate([q_active, passive_joints(q_active, design)[:4]])
+        assert constraint_gap(model, data, constraints, q) < 1e-14
+        qd_active = rng.normal(0.0, 2.0, 2)
+        tau_active = rng.normal(0.0, 300.0, 2)
+        qd = CHAIN_JACOBIAN[:6] @ qd_active
+        tau = np.concatenate([tau_active, np.zeros(4)])
+        accelerations = pin.constraintDynamics(
+            model, data, q, qd, tau, constraints, constraint_data, settings)
+        expected = dynamics.forward_dynamics(q_active, qd_active, tau_active, design, mass_model)
+        error = np.linalg.norm(accelerations[:2] - expected)
+        assert error < ACCELERATION_TOLERANCE * np.linalg.norm(expected)
+        # The passive joints follow with the constant J_PA of eq. (38).
+        np.testing.assert_allclose(accelerations[2:], CHAIN_JACOBIAN[2:6] @ expected,
+                                   atol=ACCELERATION_TOLERANCE * np.linalg.norm(expected))
+        checked += 1
+    assert checked >= 15
