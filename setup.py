@@ -23,7 +23,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
     ],
-    install_requires=['numpy', 'scipy', 'PyYAML'],
+    install_requires=['numpy', 'scipy', 'PyYAML', 'matplotlib'],
     zip_safe=True,
     maintainer='manip_design maintainers',
     maintainer_email='maintainers@manip-design.org',

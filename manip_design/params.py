@@ -7,12 +7,10 @@ exists is a mechanism that can be assembled. Lengths in m, angles in rad, masses
 from dataclasses import dataclass, field, fields, replace
 import enum
 import math
-from pathlib import Path
-import sys
 
 import numpy as np
-import yaml
 
+from .config_files import load_layered
 from .errors import AssemblyError, ParameterError
 
 DESIGN_NAMES = ('L1', 'L2', 'L3', 'l', 'alpha')
@@ -293,20 +291,6 @@ class ModelParams:
         return replace(self, design=design)
 
 
-def default_config_path():
-    """Return the path of the packaged defaults, config/model.yaml.
-
-    Looks in the source tree first (a development checkout), then in the installed share
-    directory of the package.
-    """
-    candidates = [Path(__file__).resolve().parents[1] / 'config' / CONFIG_FILE_NAME]
-    candidates.append(Path(sys.prefix) / 'share' / 'manip_design' / 'config' / CONFIG_FILE_NAME)
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f'{CONFIG_FILE_NAME} not found in ' + ', '.join(map(str, candidates)))
-
-
 def load_params(path=None):
     """Load and validate model parameters from a YAML file.
 
@@ -314,7 +298,7 @@ def load_params(path=None):
     ----------
     path : str or Path, optional
         YAML file with the sections `design`, `mass` and `criterion`, each optional;
-        anything it leaves out keeps the packaged default. Default: the packaged defaults.
+        anything it leaves out keeps the packaged default (config/model.yaml).
 
     Returns
     -------
@@ -325,34 +309,7 @@ def load_params(path=None):
     ParameterError
         If the file cannot be read or a value is invalid.
     """
-    defaults = _read_yaml(default_config_path())
-    overrides = _read_yaml(path) if path is not None else {}
-    return params_from_dict(_merge(defaults, overrides))
-
-
-def _read_yaml(path):
-    try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream)
-    except OSError as error:
-        raise ParameterError(f'cannot read {path}: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise ParameterError(f'{path} is not valid YAML: {error}') from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ParameterError(f'{path} must hold a mapping at the top level')
-    return data
-
-
-def _merge(base, override):
-    merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
+    return params_from_dict(load_layered(CONFIG_FILE_NAME, path))
 
 
 def params_from_dict(data):

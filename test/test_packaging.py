@@ -10,7 +10,7 @@ import sys
 import manip_design
 
 PACKAGE_DIR = Path(manip_design.__file__).parent
-ROOT = PACKAGE_DIR.parent
+ROOT = Path(__file__).resolve().parents[1]
 ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                'geometry_msgs', 'action_msgs', 'launch', 'ament_index_python')
 ROS_SUBPACKAGES = ('ros', 'msg', 'srv', 'action')
@@ -41,7 +41,7 @@ def test_core_sources_import_no_ros():
             top = name.split('.')[0]
             if top in ROS_MODULES or top in ROS_SUBPACKAGES or name.startswith(
                     tuple(f'manip_design.{sub}' for sub in ROS_SUBPACKAGES)):
-                offenders.append(f'{path.relative_to(ROOT)}: {name}')
+                offenders.append(f'{path.relative_to(PACKAGE_DIR)}: {name}')
     assert not offenders, offenders
 
 

@@ -14,8 +14,8 @@ PROG = 'manip-design'
 
 
 def _command_modules():
-    from . import model_commands, trajectory_commands
-    return (model_commands, trajectory_commands)
+    from . import model_commands, optimise_commands, trajectory_commands
+    return (model_commands, trajectory_commands, optimise_commands)
 
 
 def build_parser():

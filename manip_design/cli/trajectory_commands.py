@@ -1,4 +1,4 @@
-"""Commands over trajectories and the report: trajectory, report.
+"""Commands over the demo trajectory and the design report: trajectory, report.
 
 Positions in m in the base frame F0, times in s, joints in rad, torques in N m.
 """
@@ -10,6 +10,8 @@ import numpy as np
 
 from .common import add_design_options, emit, finite_float, format_table, params_from_args
 from ..errors import InputError
+from ..optimise.settings import load_optimise_config
+from ..report import write_report
 from ..trajectory import load_trajectory_config, sample_trajectory, TrajectoryConfig
 
 CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
@@ -38,6 +40,17 @@ def register(subparsers):
                         help='write every sample to a CSV file and print the summary')
     add_design_options(parser)
     parser.set_defaults(handler=_run_trajectory)
+
+    description = ('the design report: Table 3 recomputed (culling, Nelder-Mead, epigraph), '
+                   'the peak torques along the demo trajectory and the figures, as PNG files '
+                   'and report.md')
+    parser = subparsers.add_parser('report', help=description, description=description)
+    parser.add_argument('--out', required=True, metavar='DIR',
+                        help='directory for report.md and the figures (created if missing)')
+    parser.add_argument('--json', action='store_true',
+                        help='print one JSON object: the files written and the table')
+    add_design_options(parser)
+    parser.set_defaults(handler=_run_report)
 
 
 def trajectory_config_from_args(args):
@@ -126,6 +139,25 @@ def _pair(values):
     return '[' + ' '.join(f'{value:.3f}' for value in values) + ']'
 
 
-def print_progress(message):
-    """Print one progress line on stderr."""
-    print(message, file=sys.stderr, flush=True)
+def _run_report(args):
+    params = params_from_args(args)
+    result = write_report(args.out, params, load_optimise_config(), load_trajectory_config(),
+                          on_progress=_print_step)
+    rows = [{'design': row.label, 'method': row.method, 'xi_full': row.xi_full,
+             'min_J': row.min_J, 'tau_max': row.tau_max, 'feasible': row.feasible,
+             'evaluations': row.evaluations, 'seconds': row.seconds,
+             'peak_tau': row.peak_tau_nm, 'peak_tau_norm': row.peak_tau_norm_nm}
+            for row in result.rows]
+    payload = {'report': str(result.markdown),
+               'figures': {figure.value: str(path) for figure, path in result.figures.items()},
+               'rows': rows}
+    lines = [f'wrote {result.markdown}'] + [f'wrote {path}' for path in result.figures.values()]
+    lines += [f'  {row.label:<20} tau_max = {row.tau_max:7.2f} N m   peak |tau| on the path = '
+              f'{row.peak_tau_norm_nm:7.2f} N m' for row in result.rows]
+    emit(args, payload, '\n'.join(lines))
+
+
+def _print_step(progress):
+    """Print a line on stderr when a step of the report starts."""
+    if progress.optimiser is None:
+        print(f'[report] {progress.step.value}', file=sys.stderr, flush=True)

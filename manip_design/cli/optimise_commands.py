@@ -1,0 +1,207 @@
+"""Commands of the design optimisation: optimise, table.
+
+With --json each command prints one JSON object; without it, aligned tables with units.
+Lengths in m, angles in rad, torques in N m.
+"""
+
+from dataclasses import replace
+import sys
+import time
+
+from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
+from ..optimise.results import LOCAL_METHODS
+from ..params import DESIGN_NAMES
+
+# Seconds between two progress lines of --progress.
+PROGRESS_INTERVAL_S = 0.5
+NO_VALUE = '-'
+
+
+def register(subparsers):
+    """Add this module's commands to the manip-design parser."""
+    parser = subparsers.add_parser(
+        'optimise', help='optimise the design: grid search, local refinement or both',
+        description='Optimise the design xi for the worst-case torque bound over the '
+                    'workspace (max-min of J, section 5 of the report).',
+        epilog='--json keys: method; names; xi (the optimised parameters, in the order '
+               'L1 L2 L3 l alpha); xi_full; min_J (1/(N m)); tau_max (N m); feasible; '
+               'min_margin; evaluations; seconds; cancelled; message; stages; grid')
+    parser.add_argument('--method', choices=[method.value for method in Method],
+                        default=Method.PIPELINE.value,
+                        help='brute: Algorithm 1; culling: Algorithm 2; nelder-mead: '
+                             'Algorithm 3; epigraph: SLSQP on the epigraph form; the local '
+                             'methods start from the design (--xi); pipeline: culling, then '
+                             'the local method of --local from the grid optimum (default)')
+    parser.add_argument('--local', choices=[method.value for method in LOCAL_METHODS],
+                        help='local method of the pipeline (default: from the config)')
+    parser.add_argument('--bounds', choices=[bounds.value for bounds in Bounds],
+                        help='bounds of the local methods: grid (the grid box) or none '
+                             '(default: from the config)')
+    parser.add_argument('--progress', action='store_true',
+                        help='print progress lines on stderr')
+    _add_common_options(parser)
+    parser.set_defaults(handler=_run_optimise)
+
+    parser = subparsers.add_parser(
+        'table', help="the report's Table 3, recomputed",
+        description="Recompute the report's Table 3 (nominal design, grid optimum, local "
+                    "optima) and show the report's printed values beside it, for comparison.",
+        epilog='--json keys: rows = [{label, xi, xi_full, min_J, tau_max, feasible, '
+               'min_margin, evaluations, seconds, cancelled, report}], where report holds '
+               "the report's printed {xi, min_J, tau_max, evaluations, seconds, note} or "
+               'null; note')
+    _add_common_options(parser)
+    parser.set_defaults(handler=_run_table)
+
+
+def _add_common_options(parser):
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--config', metavar='FILE.yaml',
+                        help='YAML file overriding the packaged config/optimise.yaml')
+    add_design_options(parser)
+    grid = parser.add_argument_group(
+        'grid', 'the design grid of eq. (69); one value for every optimised parameter, or one '
+                'per optimised parameter in the order L1 L2 L3 l alpha; parameters not '
+                'optimised keep the design (--xi)')
+    grid.add_argument('--optimise', nargs='+', choices=DESIGN_NAMES, metavar='NAME',
+                      help='the optimised parameters, from L1 L2 L3 l alpha '
+                           '(default: L1 L2 L3 alpha)')
+    grid.add_argument('--center', nargs='+', type=finite_float, metavar='V',
+                      help='grid centre xi_C (m, rad; default: from the config)')
+    grid.add_argument('--step', nargs='+', type=finite_float, metavar='V',
+                      help='grid step (m, rad; default 0.02)')
+    grid.add_argument('--count', nargs='+', type=int, metavar='N',
+                      help='number of values, odd, centred on xi_C (default 11)')
+    grid.add_argument('--n-min', nargs='+', type=int, metavar='N',
+                      help='values below the centre (instead of --count)')
+    grid.add_argument('--n-max', nargs='+', type=int, metavar='N',
+                      help='values above the centre (instead of --count)')
+
+
+def _setup(args):
+    """Return (params, config, grid) that the options select."""
+    params = params_from_args(args)
+    config = load_optimise_config(args.config)
+    grid = config.grid.grid(params.design.xi, optimise=args.optimise, center=args.center,
+                            step=args.step, n_min=args.n_min, n_max=args.n_max,
+                            count=args.count)
+    return params, config, grid
+
+
+def _run_optimise(args):
+    params, config, grid = _setup(args)
+    config = _with_local_options(config, args)
+    on_progress = _progress_printer() if args.progress else None
+    result = optimise(args.method, grid, params, config, on_progress=on_progress)
+    payload = result.as_dict()
+    payload['grid'] = _grid_payload(grid)
+    emit(args, payload, _result_text(result, grid))
+
+
+def _with_local_options(config, args):
+    if args.local is not None:
+        config = replace(config, pipeline_local=Method(args.local))
+    if args.bounds is not None:
+        bounds = Bounds(args.bounds)
+        config = replace(config, nelder_mead=replace(config.nelder_mead, bounds=bounds),
+                         epigraph=replace(config.epigraph, bounds=bounds))
+    return config
+
+
+def _progress_printer():
+    last = [-PROGRESS_INTERVAL_S]
+
+    def on_progress(progress):
+        now = time.monotonic()
+        if now - last[0] < PROGRESS_INTERVAL_S:
+            return
+        last[0] = now
+        print(f'[{progress.phase.value}] evaluations {progress.evaluations}, best tau_max '
+              f'{progress.tau_max:.2f} N m at {_vector(progress.best_xi)}', file=sys.stderr)
+
+    return on_progress
+
+
+def _grid_payload(grid):
+    return {'names': grid.names, 'center': grid.center, 'step': grid.step,
+            'n_min': grid.n_min, 'n_max': grid.n_max, 'shape': grid.shape, 'size': grid.size}
+
+
+def _vector(values, decimals=4):
+    return '[' + ' '.join(f'{value:.{decimals}f}' for value in values) + ']'
+
+
+def _yes_no(flag):
+    return 'yes' if flag else 'no'
+
+
+def _result_text(result, grid):
+    names = ' '.join(grid.names)
+    stages = result.stages or (result,)
+    header = ('method', f'xi [{names}]', 'tau_max (N m)', 'min_J (1/(N m))', 'feasible',
+              'min margin', 'evaluations', 'time (s)')
+    rows = [(stage.method.value, _vector(stage.xi), f'{stage.tau_max:.2f}',
+             f'{stage.min_J:.4e}', _yes_no(stage.feasible), f'{stage.min_margin:.2e}',
+             str(stage.evaluations), f'{stage.seconds:.3f}') for stage in stages]
+    lines = [
+        f'optimise ({result.method.value}) over {names}: grid of {grid.size} designs '
+        f'({" x ".join(map(str, grid.shape))}), box {_vector(grid.lower)} .. '
+        f'{_vector(grid.upper)}',
+        format_table(header, rows),
+        f'result: xi = {_vector(result.xi_full)} [L1 L2 L3 l alpha], '
+        f'tau_max = 1/min_J = {result.tau_max:.2f} N m, feasible: {_yes_no(result.feasible)}, '
+        f'{result.evaluations} evaluations in {result.seconds:.3f} s'
+        + (' (cancelled)' if result.cancelled else ''),
+        f'  {result.message}',
+    ]
+    return '\n'.join(lines)
+
+
+def _run_table(args):
+    params, config, grid = _setup(args)
+    rows = table3(grid, params, config)
+    payload = {
+        'rows': [_row_payload(row) for row in rows],
+        'note': "report = the report's printed values (section 6), for comparison only",
+    }
+    emit(args, payload, _table_text(rows, grid))
+
+
+def _row_payload(row):
+    reported = row.reported
+    return {
+        'label': row.label, 'xi': row.xi, 'xi_full': row.xi_full, 'min_J': row.min_J,
+        'tau_max': row.tau_max, 'feasible': row.feasible, 'min_margin': row.min_margin,
+        'evaluations': row.evaluations, 'seconds': row.seconds, 'cancelled': row.cancelled,
+        'report': None if reported is None else {
+            'xi': reported.xi, 'min_J': reported.min_J, 'tau_max': reported.tau_max,
+            'evaluations': reported.evaluations, 'seconds': reported.seconds,
+            'note': reported.note},
+    }
+
+
+def _table_text(rows, grid):
+    names = ' '.join(grid.names)
+    header = ('', f'xi [{names}]', 'min_J (1/(N m))', 'tau_max (N m)', 'feasible',
+              'evaluations', 'time (s)')
+    computed = [(row.label, _vector(row.xi), f'{row.min_J:.4e}', f'{row.tau_max:.2f}',
+                 _yes_no(row.feasible), str(row.evaluations), f'{row.seconds:.3f}')
+                for row in rows]
+    printed = [(row.label, _vector(row.reported.xi), f'{row.reported.min_J:.3e}',
+                f'{row.reported.tau_max:.1f}', _optional(row.reported.evaluations),
+                _optional(row.reported.seconds), row.reported.note)
+               for row in rows if row.reported is not None]
+    report_header = ('', 'xi [L1 L2 L3 alpha]', 'min_J (1/(N m))', 'tau_max (N m)',
+                     'evaluations', 'time (s)', '')
+    return '\n'.join([
+        f'Table 3 recomputed (grid of {grid.size} designs over {names})',
+        format_table(header, computed),
+        '',
+        "The report's printed values, for comparison only (Matlab, 5 ms per evaluation)",
+        format_table(report_header, printed, align='lrrrrrl'),
+    ])
+
+
+def _optional(value):
+    return NO_VALUE if value is None else f'{value:g}'

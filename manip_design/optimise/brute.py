@@ -1,0 +1,88 @@
+"""Algorithm 1: the brute-force search of the design grid, vectorised and chunked."""
+
+import math
+import time
+
+import numpy as np
+
+from .matrix import CriterionMatrix
+from .results import (GridSearch, ignore_progress, make_result, Method, never_stop, Phase,
+                      Progress)
+
+# Criterion evaluations computed in one vectorised call: large enough to amortise numpy's
+# per-call overhead, small enough to stay in cache (about 20 float arrays of this length).
+DEFAULT_CHUNK_EVALUATIONS = 32768
+
+
+def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress=None,
+                should_stop=None):
+    """Find the design with the largest min over the points by evaluating every pair.
+
+    Parameters
+    ----------
+    matrix : CriterionMatrix or ArrayMatrix
+        The J matrix, shape (N, M).
+    chunk_evaluations : int
+        At most this many pairs (and at least one design) per vectorised call; memory
+        stays bounded whatever N.
+    on_progress : callable(Progress), optional
+        Called after every chunk.
+    should_stop : callable() -> bool, optional
+        Asked before every chunk; once it returns True no further pair is evaluated.
+
+    Returns
+    -------
+    GridSearch
+        Ties go to the lowest design index.
+    """
+    on_progress = on_progress or ignore_progress
+    should_stop = should_stop or never_stop
+    n_designs, n_points = matrix.shape
+    designs_per_chunk = max(1, int(chunk_evaluations) // n_points)
+    all_points = np.arange(n_points)
+    best_index, best_value, evaluations = 0, -math.inf, 0
+    for start in range(0, n_designs, designs_per_chunk):
+        if should_stop():
+            return GridSearch(best_index, best_value, evaluations, cancelled=True)
+        designs = np.arange(start, min(start + designs_per_chunk, n_designs))
+        minima = matrix.values(designs, all_points).min(axis=1)
+        evaluations += designs.size * n_points
+        local = int(np.argmax(minima))
+        # Strictly greater: an equal value found later has a higher index and loses the tie.
+        if minima[local] > best_value:
+            best_index, best_value = int(designs[local]), float(minima[local])
+        on_progress(Progress(Phase.BRUTE_FORCE, evaluations, matrix.design(best_index),
+                             best_value))
+    return GridSearch(best_index, best_value, evaluations, cancelled=False)
+
+
+def optimise_brute_force(grid, params, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS,
+                         on_progress=None, should_stop=None):
+    """Run Algorithm 1 on a design grid.
+
+    Parameters
+    ----------
+    grid : DesignGrid
+    params : ModelParams
+        Mass model and criterion settings.
+    chunk_evaluations, on_progress, should_stop
+        As for `brute_force`.
+
+    Returns
+    -------
+    OptimisationResult
+    """
+    started = time.perf_counter()
+    search = brute_force(CriterionMatrix(grid, params), chunk_evaluations, on_progress,
+                         should_stop)
+    return grid_search_result(Method.BRUTE, grid, params, search, time.perf_counter() - started)
+
+
+def grid_search_result(method, grid, params, search, seconds):
+    """Turn a GridSearch over `grid` into an OptimisationResult."""
+    if search.cancelled:
+        message = 'stopped: best design so far'
+    else:
+        message = f'grid optimum over {grid.size} designs'
+    return make_result(method, grid, grid.designs(search.index), params, search.evaluations,
+                       seconds, search.cancelled, message)

@@ -1,0 +1,232 @@
+"""The discrete set of admissible designs Xi of eq. (69).
+
+Each optimised parameter i takes the values xi_C[i] + step[i] * k, k = -n_min[i] .. n_max[i]
+(asymmetric intervals allowed); the grid is their Cartesian product. The parameters not
+optimised keep the values of a base design. Designs are numbered by a flat index in C order
+over the optimised parameters taken in the order [L1 L2 L3 l alpha]: the last parameter
+varies fastest. Lengths in m, angles in rad.
+"""
+
+from dataclasses import dataclass
+import math
+import numbers
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..params import DESIGN_NAMES
+
+
+@dataclass(frozen=True)
+class DesignGrid:
+    """A grid of designs over a subset of xi = [L1 L2 L3 l alpha].
+
+    Attributes
+    ----------
+    names : tuple of str
+        The optimised parameters, in the order of DESIGN_NAMES.
+    center, step : tuple of float
+        Centre xi_C and step of each optimised parameter (m or rad).
+    n_min, n_max : tuple of int
+        Number of values below and above the centre, per optimised parameter.
+    base_xi : tuple of float
+        The full design [L1 L2 L3 l alpha] that supplies the parameters not optimised.
+    """
+
+    names: tuple
+    center: tuple
+    step: tuple
+    n_min: tuple
+    n_max: tuple
+    base_xi: tuple
+
+    def __post_init__(self):
+        names = tuple(self.names)
+        if not names:
+            raise ParameterError('empty grid: no parameter to optimise')
+        unknown = [name for name in names if name not in DESIGN_NAMES]
+        if unknown:
+            raise ParameterError(
+                f'unknown design parameter(s) {", ".join(map(repr, unknown))}; '
+                f'choose from {" ".join(DESIGN_NAMES)}')
+        if len(set(names)) != len(names):
+            raise ParameterError(f'design parameters repeated in {" ".join(names)}')
+        names = tuple(sorted(names, key=DESIGN_NAMES.index))
+        object.__setattr__(self, 'names', names)
+        object.__setattr__(self, 'center', _per_name('center', self.center, names, _finite))
+        object.__setattr__(self, 'step', _per_name('step', self.step, names, _positive))
+        for side in ('n_min', 'n_max'):
+            object.__setattr__(self, side, _per_name(side, getattr(self, side), names, _count))
+        base = tuple(_finite(f'base_xi[{i}]', value) for i, value in enumerate(self.base_xi))
+        if len(base) != len(DESIGN_NAMES):
+            raise ParameterError(f'base_xi must hold {len(DESIGN_NAMES)} numbers, got {len(base)}')
+        object.__setattr__(self, 'base_xi', base)
+
+    @property
+    def indices(self):
+        """Positions of the optimised parameters in xi, a tuple of int."""
+        return tuple(DESIGN_NAMES.index(name) for name in self.names)
+
+    @property
+    def shape(self):
+        """Number of values N_i = n_min + n_max + 1 per optimised parameter."""
+        return tuple(low + high + 1 for low, high in zip(self.n_min, self.n_max))
+
+    @property
+    def size(self):
+        """Number of designs N = N_1 N_2 ... N_m."""
+        return math.prod(self.shape)
+
+    @property
+    def center_index(self):
+        """Flat index of the design at the centre xi_C."""
+        return int(np.ravel_multi_index(self.n_min, self.shape))
+
+    @property
+    def lower(self):
+        """Smallest value of each optimised parameter, shape (m,)."""
+        return np.array(self.center) - np.array(self.step) * np.array(self.n_min)
+
+    @property
+    def upper(self):
+        """Largest value of each optimised parameter, shape (m,)."""
+        return np.array(self.center) + np.array(self.step) * np.array(self.n_max)
+
+    def axis_values(self, axis):
+        """Return the values of the optimised parameter number `axis`, shape (N_axis,)."""
+        offsets = np.arange(-self.n_min[axis], self.n_max[axis] + 1)
+        return self.center[axis] + self.step[axis] * offsets
+
+    def optimised_values(self, flat_index):
+        """Return the optimised parameters of designs, shape (..., m).
+
+        Parameters
+        ----------
+        flat_index : int or array-like of int, shape (...)
+            Flat indices into the grid, each in [0, size).
+        """
+        flat_index = np.asarray(flat_index)
+        if np.any((flat_index < 0) | (flat_index >= self.size)):
+            raise ParameterError(f'grid index out of range [0, {self.size})')
+        offsets = np.stack(np.unravel_index(flat_index, self.shape), axis=-1)
+        steps, lows = np.array(self.step), np.array(self.n_min)
+        return np.array(self.center) + steps * (offsets - lows)
+
+    def full_xi(self, optimised):
+        """Return the full designs [L1 L2 L3 l alpha], shape (..., 5), from shape (..., m)."""
+        optimised = np.asarray(optimised, dtype=float)
+        xi = np.broadcast_to(np.array(self.base_xi), optimised.shape[:-1] + (5,)).copy()
+        xi[..., list(self.indices)] = optimised
+        return xi
+
+    def designs(self, flat_index):
+        """Return the full designs of grid indices, shape (..., 5)."""
+        return self.full_xi(self.optimised_values(flat_index))
+
+    def optimised_part(self, xi_full):
+        """Return the optimised parameters of full designs, shape (..., m)."""
+        return np.asarray(xi_full, dtype=float)[..., list(self.indices)]
+
+
+def make_grid(names, base_xi, center=None, step=None, n_min=None, n_max=None, count=None):
+    """Build a DesignGrid from values given per optimised parameter or for all at once.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Optimised parameters, a subset of DESIGN_NAMES (any order).
+    base_xi : array-like, shape (5,)
+        Design supplying the parameters not optimised, and the centre where `center` is None.
+    center : sequence of float, optional
+        One value per optimised parameter, in the order of DESIGN_NAMES.
+    step : float or sequence of float
+        Steps (m or rad).
+    n_min, n_max : int or sequence of int, optional
+        Values below and above the centre (eq. 69).
+    count : int or sequence of int, optional
+        Instead of n_min and n_max: an odd number of values centred on xi_C.
+
+    Raises
+    ------
+    ParameterError
+        If a value is not finite, a step is not positive, a count is not a positive odd
+        integer, or the grid is empty.
+    """
+    ordered = tuple(sorted(names, key=lambda name: DESIGN_NAMES.index(name)
+                           if name in DESIGN_NAMES else -1))
+    base_xi = tuple(np.asarray(base_xi, dtype=float).tolist())
+    if center is None and all(name in DESIGN_NAMES for name in ordered):
+        center = tuple(base_xi[DESIGN_NAMES.index(name)] for name in ordered)
+    if count is not None:
+        if n_min is not None or n_max is not None:
+            raise ParameterError('give either count or n_min and n_max, not both')
+        sides = tuple(_half_count(name, value) for name, value in zip(
+            ordered, _broadcast('count', count, len(ordered))))
+        n_min = n_max = sides
+    if step is None or n_min is None or n_max is None:
+        raise ParameterError('a grid needs a step and either count or n_min and n_max')
+    return DesignGrid(
+        names=ordered, center=center, step=_broadcast('step', step, len(ordered)),
+        n_min=_broadcast('n_min', n_min, len(ordered)),
+        n_max=_broadcast('n_max', n_max, len(ordered)), base_xi=base_xi)
+
+
+def _half_count(name, value):
+    number = _count(f'count of {name}', value)
+    if number < 1:
+        raise ParameterError(f'empty grid: count of {name} is {number}, it must be at least 1')
+    if number % 2 == 0:
+        raise ParameterError(
+            f'count of {name} is {number}: a grid centred on xi_C has an odd count; '
+            f'give n_min and n_max for an asymmetric grid')
+    return (number - 1) // 2
+
+
+def _broadcast(label, value, size):
+    if isinstance(value, (str, bytes)):
+        raise ParameterError(f'{label} must be a number or a list of numbers, got {value!r}')
+    if isinstance(value, (list, tuple, np.ndarray)):
+        values = tuple(value)
+        if len(values) == 1:
+            return values * size
+        return values
+    return (value,) * size
+
+
+def _per_name(label, values, names, check):
+    values = _broadcast(label, values, len(names))
+    if len(values) != len(names):
+        raise ParameterError(
+            f'{label} needs one value per optimised parameter ({" ".join(names)}), '
+            f'got {len(values)}')
+    return tuple(check(f'{label} of {name}', value) for name, value in zip(names, values))
+
+
+def _finite(label, value):
+    if isinstance(value, bool):
+        raise ParameterError(f'{label} must be a number, got {value!r}')
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f'{label} must be a number, got {value!r}') from None
+    if not math.isfinite(number):
+        raise ParameterError(f'{label} must be finite, got {number}')
+    return number
+
+
+def _positive(label, value):
+    number = _finite(label, value)
+    if number <= 0.0:
+        raise ParameterError(f'{label} must be positive, got {number}')
+    return number
+
+
+def _count(label, value):
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, float)):
+        raise ParameterError(f'{label} must be an integer, got {value!r}')
+    if isinstance(value, float) and not value.is_integer():
+        raise ParameterError(f'{label} must be an integer, got {value!r}')
+    number = int(value)
+    if number < 0:
+        raise ParameterError(f'{label} must not be negative, got {number}')
+    return number

@@ -1,0 +1,311 @@
+"""Local refinement of a design on the continuous max-min problem (section 5.2.2).
+
+Two methods start from a design (usually the grid optimum) and vary the parameters the grid
+optimises:
+
+- Nelder-Mead (Algorithm 3, the report's choice): maximises J(xi) = min_j J(X_j, xi) of
+  eq. (77) directly. The surface is a non-smooth ridge where angle limits are active, and
+  the penalty (K = 1e8) makes violations of 1e-8 nearly free, so the simplex can end on a
+  slightly infeasible design.
+- The epigraph form, solved with SLSQP: minimise t subject to J_obj(X_j, xi) <= t at every
+  workspace point, both angle margins >= 0 at every point, every point within reach and the
+  mechanism assemblable. Smooth constraints replace the non-smooth minimum and the penalty.
+
+Both keep the best of the designs they step to (the start included; not the perturbed
+designs of a finite difference), feasible designs first (J_pen = 0 at every point), and
+return it: a run never ends worse than its start, and ends feasible whenever the start is.
+"""
+
+import math
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .results import (ignore_progress, make_result, Method, never_stop, Phase, Progress,
+                      summary_of)
+from .settings import Bounds
+from ..criterion import point_values
+from ..errors import InputError
+from ..params import DESIGN_NAMES
+from ..validation import as_vectors
+
+# Physical limits when the box of the grid does not bound the search: links of at least a
+# millimetre, and alpha kept this far from +-pi/2 where the parallelogram degenerates.
+MIN_LENGTH_M = 1e-3
+ALPHA_CLEARANCE_RAD = 1e-3
+# Link 6 closes the loop only while L3 - l sin(alpha) > 0 (m).
+ASSEMBLY_CLEARANCE_M = 1e-4
+# Stand-ins where a trial design misses a point, so that SLSQP sees finite, clearly
+# violated constraints: a torque this many times the start's, a margin below any real one.
+UNREACHABLE_TORQUE_SCALE = 10.0
+UNREACHABLE_MARGIN = -1.0
+LENGTH_NAMES = ('L1', 'L2', 'L3', 'l')
+
+
+class _Stopped(Exception):
+    """Raised inside an objective when should_stop() asks the run to end."""
+
+
+class _Tracker:
+    """Evaluates designs for a local method: counts, keeps the best, reports, stops."""
+
+    def __init__(self, grid, params, start_xi, phase, on_progress, should_stop):
+        self.grid = grid
+        self.params = params
+        self.points = params.criterion.workspace.points()
+        self.base_xi = as_vectors('start_xi', start_xi, len(DESIGN_NAMES))
+        if self.base_xi.ndim != 1:
+            raise InputError(f'start_xi must have shape (5,), got shape {self.base_xi.shape}')
+        self.phase = phase
+        self.on_progress = on_progress or ignore_progress
+        self.should_stop = should_stop or never_stop
+        self.evaluations = 0
+        self.best_xi, self.best_key = None, None
+        self._memo = {}
+
+    def full_xi(self, x_batch):
+        """Return full designs, shape (K, 5), for optimised parameters of shape (K, m)."""
+        xi = np.repeat(self.base_xi[None, :], len(x_batch), axis=0)
+        xi[:, list(self.grid.indices)] = x_batch
+        return xi
+
+    def evaluate(self, x_batch, candidates=True):
+        """Evaluate designs x_batch, shape (K, m); return (PointValues (K, M), xi (K, 5)).
+
+        With `candidates` False (the perturbed designs of a finite difference) they are
+        counted but not considered for the best design.
+        """
+        x_batch = np.atleast_2d(np.asarray(x_batch, dtype=float))
+        key = x_batch.tobytes() if len(x_batch) == 1 else None
+        if key in self._memo:
+            return self._memo[key]
+        if self.should_stop():
+            raise _Stopped
+        xi = self.full_xi(x_batch)
+        with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+            values = point_values(self.points, xi[:, None, :], self.params.mass,
+                                  self.params.criterion)
+        self.evaluations += values.J.size
+        if candidates:
+            self._update_best(values, xi)
+        best_value = -math.inf if self.best_key is None else self.best_key[1]
+        self.on_progress(Progress(self.phase, self.evaluations, self.best_optimised(),
+                                  best_value))
+        if key is not None:
+            self._memo[key] = (values, xi)
+        return values, xi
+
+    def _update_best(self, values, xi):
+        all_reachable = np.all(values.reachable, axis=1)
+        feasible = all_reachable & np.all(values.J_pen == 0.0, axis=1)
+        min_j = values.J.min(axis=1)
+        for k in range(len(xi)):
+            # Feasible designs first, then the larger min_J; the earlier wins a tie.
+            key = (bool(feasible[k]), float(min_j[k]))
+            if self.best_key is None or key > self.best_key:
+                self.best_key, self.best_xi = key, xi[k].copy()
+
+    def best_optimised(self):
+        """Return the optimised parameters of the best design so far, a tuple."""
+        xi = self.base_xi if self.best_xi is None else self.best_xi
+        return tuple(self.grid.optimised_part(xi).tolist())
+
+    def result(self, method, started, cancelled, message):
+        """Return the OptimisationResult for the best design evaluated (or the start)."""
+        xi = self.base_xi if self.best_xi is None else self.best_xi
+        return make_result(method, self.grid, xi, self.params, self.evaluations,
+                           time.perf_counter() - started, cancelled, message)
+
+
+def refine_nelder_mead(grid, params, start_xi, settings, on_progress=None, should_stop=None):
+    """Refine a design by Nelder-Mead on J(xi) = min over the workspace of J (eq. 77).
+
+    Parameters
+    ----------
+    grid : DesignGrid
+        Which parameters vary, and the box used when `settings.bounds` is GRID.
+    params : ModelParams
+    start_xi : array-like, shape (5,)
+        The start design [L1 L2 L3 l alpha]; it also supplies the fixed parameters.
+    settings : NelderMeadSettings
+    on_progress : callable(Progress), optional
+        Called after every design evaluated.
+    should_stop : callable() -> bool, optional
+        Asked before every design evaluation.
+
+    Returns
+    -------
+    OptimisationResult
+        The best design evaluated, feasible designs first.
+    """
+    started = time.perf_counter()
+    tracker = _Tracker(grid, params, start_xi, Phase.NELDER_MEAD, on_progress, should_stop)
+    x0 = grid.optimised_part(tracker.base_xi)
+
+    def negative_min_j(x):
+        values, _ = tracker.evaluate(x[None, :])
+        return -float(values.J.min())
+
+    bounds = list(zip(grid.lower, grid.upper)) if settings.bounds is Bounds.GRID else None
+    options = {'xatol': settings.xatol, 'fatol': settings.fatol,
+               'maxfev': settings.max_evaluations_per_parameter * len(x0)}
+    try:
+        tracker.evaluate(x0[None, :])
+        solution = minimize(negative_min_j, x0, method='Nelder-Mead', bounds=bounds,
+                            options=options)
+    except _Stopped:
+        return tracker.result(Method.NELDER_MEAD, started, True, 'stopped: best design so far')
+    return tracker.result(Method.NELDER_MEAD, started, False,
+                          _ending(solution, tracker, solution.x))
+
+
+def refine_epigraph(grid, params, start_xi, settings, on_progress=None, should_stop=None):
+    """Refine a design by SLSQP on the epigraph form of the max-min problem.
+
+    Minimise t over (x, t) subject to J_obj(X_j, x) <= t, both angle margins
+    >= `settings.margin_buffer`, the wrist of every X_j within reach of links 1 and 4, and
+    L3 - l sin(alpha) > 0. The constraint Jacobian is a central difference whose 2 m
+    perturbed designs are evaluated in one vectorised call.
+
+    Parameters
+    ----------
+    grid : DesignGrid
+        Which parameters vary, and the box used when `settings.bounds` is GRID.
+    params : ModelParams
+    start_xi : array-like, shape (5,)
+        The start design [L1 L2 L3 l alpha]; it also supplies the fixed parameters.
+    settings : EpigraphSettings
+    on_progress, should_stop
+        As for `refine_nelder_mead`.
+
+    Returns
+    -------
+    OptimisationResult
+        The best design evaluated, feasible designs first.
+    """
+    started = time.perf_counter()
+    tracker = _Tracker(grid, params, start_xi, Phase.EPIGRAPH, on_progress, should_stop)
+    x0 = grid.optimised_part(tracker.base_xi)
+    try:
+        values, _ = tracker.evaluate(x0[None, :])
+        finite = values.J_obj[np.isfinite(values.J_obj)]
+        tau_scale = float(finite.max()) if finite.size else 1.0
+        problem = _Epigraph(tracker, params, tau_scale, settings)
+        solution = minimize(
+            _last, np.append(x0, 1.0), jac=_last_gradient, method='SLSQP',
+            bounds=_epigraph_bounds(grid, settings.bounds),
+            constraints=[{'type': 'ineq', 'fun': problem.constraints,
+                          'jac': problem.jacobian}],
+            options={'ftol': settings.ftol, 'maxiter': settings.max_iterations})
+        tracker.evaluate(solution.x[None, :-1])
+    except _Stopped:
+        return tracker.result(Method.EPIGRAPH, started, True, 'stopped: best design so far')
+    return tracker.result(Method.EPIGRAPH, started, False,
+                          _ending(solution, tracker, solution.x[:-1]))
+
+
+def _ending(solution, tracker, x_final):
+    """Say how the solver ended and which design is returned."""
+    x_best = tracker.grid.optimised_part(tracker.best_xi)
+    if np.array_equal(x_best, x_final):
+        return f'{solution.message}; result: its final design'
+    if not tracker.best_key[0]:
+        return f'{solution.message}; result: its best iterate (none is feasible)'
+    # The final design was evaluated already: this reads the memo, it does not count.
+    values, _ = tracker.evaluate(x_final[None, :])
+    final = summary_of(values)  # one design: arrays of shape (1, M)
+    if not final.feasible:
+        return f'{solution.message}; result: its best feasible iterate (the final one is not)'
+    worse = final.tau_max - 1.0 / tracker.best_key[1]
+    return (f'{solution.message}; result: its best iterate (the final one has a torque '
+            f'bound {worse:.1e} N m higher)')
+
+
+def _last(z):
+    return z[-1]
+
+
+def _last_gradient(z):
+    gradient = np.zeros_like(z)
+    gradient[-1] = 1.0
+    return gradient
+
+
+def _epigraph_bounds(grid, bounds):
+    if bounds is Bounds.GRID:
+        box = list(zip(grid.lower.tolist(), grid.upper.tolist()))
+    else:
+        alpha_limit = math.pi / 2 - ALPHA_CLEARANCE_RAD
+        box = [(MIN_LENGTH_M, None) if name in LENGTH_NAMES else (-alpha_limit, alpha_limit)
+               for name in grid.names]
+    return box + [(None, None)]
+
+
+class _Epigraph:
+    """Constraints g(x, t) >= 0 of the epigraph problem, with t scaled by tau_scale."""
+
+    def __init__(self, tracker, params, tau_scale, settings):
+        self.tracker = tracker
+        self.points = tracker.points
+        self.limit = math.sin(params.criterion.gamma_min)
+        self.tau_scale = tau_scale
+        self.settings = settings
+
+    def parts(self, x_batch, candidates=True):
+        """Return (scaled torques, shape (K, M); other constraints, shape (K, 4 M + 1))."""
+        values, xi = self.tracker.evaluate(x_batch, candidates)
+        torque = np.where(np.isfinite(values.J_obj), values.J_obj / self.tau_scale,
+                          UNREACHABLE_TORQUE_SCALE)
+        margins = np.concatenate(angle_margins(values.q_active, xi[:, None, 4], self.limit),
+                                 axis=1)
+        margins = np.where(np.isnan(margins), UNREACHABLE_MARGIN, margins)
+        L1, L2, L3, l, alpha = (xi[:, k, None] for k in range(5))  # noqa: E741
+        reach_sq = (self.points[:, 0] + L3) ** 2 + self.points[:, 1] ** 2
+        others = np.concatenate([
+            margins - self.settings.margin_buffer,
+            (L1 + L2) ** 2 - reach_sq,
+            reach_sq - (L1 - L2) ** 2,
+            L3 - l * np.sin(alpha) - ASSEMBLY_CLEARANCE_M,
+        ], axis=1)
+        return torque, others
+
+    def constraints(self, z):
+        """Return g(z), shape (5 M + 1,), for z = [x, t / tau_scale]."""
+        torque, others = self.parts(z[None, :-1])
+        return np.concatenate([z[-1] - torque[0], others[0]])
+
+    def jacobian(self, z):
+        """Return dg/dz, shape (5 M + 1, m + 1), by central differences in x."""
+        x, step = z[:-1], self.settings.fd_step
+        shifts = step * np.eye(len(x))
+        torque, others = self.parts(np.vstack([x + shifts, x - shifts]), candidates=False)
+        half = len(x)
+        d_torque = (torque[:half] - torque[half:]).T / (2.0 * step)
+        d_others = (others[:half] - others[half:]).T / (2.0 * step)
+        return np.block([
+            [-d_torque, np.ones((d_torque.shape[0], 1))],
+            [d_others, np.zeros((d_others.shape[0], 1))],
+        ])
+
+
+def angle_margins(q_active, alpha, limit):
+    """Return the parallelogram angle margins of P2 and P3 of the criterion.
+
+    Parameters
+    ----------
+    q_active : ndarray, shape (..., 2)
+        [q1 q2] (rad).
+    alpha : ndarray, shape (...)
+        The design's alpha (rad).
+    limit : float
+        sin(gamma_min).
+
+    Returns
+    -------
+    margin2, margin3 : ndarray, shape (...)
+        |sin(q1 - alpha)| - limit and |cos(q1 + q2 - alpha)| - limit; a limit is violated
+        where its margin is negative.
+    """
+    q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
+    return (np.abs(np.sin(q1 - alpha)) - limit, np.abs(np.cos(q12 - alpha)) - limit)

@@ -1,0 +1,98 @@
+"""The matrix J_val of eq. (70): the criterion at every (design, workspace point) pair.
+
+The grid searches read it through one method, `values(design_index, point_index)`, that
+computes only the block asked for; they never hold the whole matrix. Here it is stored
+designs x points (the transpose of the report's J_val, whose columns are designs).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..criterion import point_values
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class CriterionMatrix:
+    """J(X_j, xi_i) for the designs of a grid and the workspace points of the model.
+
+    Attributes
+    ----------
+    grid : DesignGrid
+    params : ModelParams
+        Mass model and criterion settings; its design is not used (the grid supplies it).
+    points : ndarray, shape (M, 2)
+        The workspace points (m, F0).
+    """
+
+    grid: object
+    params: object
+    points: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'points', self.params.criterion.workspace.points())
+
+    @property
+    def shape(self):
+        """(number of designs N, number of points M)."""
+        return (self.grid.size, len(self.points))
+
+    def values(self, design_index, point_index):
+        """Return J at every pair of the given designs and points.
+
+        Parameters
+        ----------
+        design_index : ndarray of int, shape (K,)
+        point_index : ndarray of int, shape (P,)
+
+        Returns
+        -------
+        ndarray, shape (K, P)
+            J (1/(N m)).
+        """
+        xi = self.grid.designs(design_index)
+        return point_values(self.points[point_index], xi[:, None, :], self.params.mass,
+                            self.params.criterion).J
+
+    def design(self, design_index):
+        """Return the optimised parameters of design `design_index` as a tuple."""
+        return tuple(self.grid.optimised_values(design_index).tolist())
+
+
+@dataclass(frozen=True)
+class ArrayMatrix:
+    """A J matrix given in full, shape (N designs, M points): for studying the searches.
+
+    Attributes
+    ----------
+    table : ndarray, shape (N, M)
+        Finite criterion values.
+    """
+
+    table: np.ndarray
+
+    def __post_init__(self):
+        try:
+            table = np.array(self.table, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError('table must be a numeric array of shape (N, M)') from None
+        if table.ndim != 2 or 0 in table.shape:
+            raise InputError(f'table must have shape (N, M) with N, M >= 1, got {table.shape}')
+        if not np.all(np.isfinite(table)):
+            raise InputError('table must be finite')
+        table.setflags(write=False)
+        object.__setattr__(self, 'table', table)
+
+    @property
+    def shape(self):
+        """(number of designs N, number of points M)."""
+        return self.table.shape
+
+    def values(self, design_index, point_index):
+        """Return the block table[design_index][:, point_index], shape (K, P)."""
+        return self.table[np.ix_(design_index, point_index)]
+
+    def design(self, design_index):
+        """Return the column index itself as a one-element tuple."""
+        return (int(design_index),)

@@ -1,0 +1,88 @@
+"""The report's procedure, a global grid search then local refinement, and one entry point."""
+
+from dataclasses import replace
+import time
+
+from .brute import optimise_brute_force
+from .culling import optimise_culling
+from .local import refine_epigraph, refine_nelder_mead
+from .results import Method
+
+
+def run_pipeline(grid, params, config, on_progress=None, should_stop=None):
+    """Run culling on the grid, then the configured local method from the grid optimum.
+
+    Parameters
+    ----------
+    grid : DesignGrid
+    params : ModelParams
+    config : OptimiseConfig
+        Its `pipeline_local` names the local method.
+    on_progress, should_stop
+        Passed to every stage; a stop during culling skips the local stage.
+
+    Returns
+    -------
+    OptimisationResult
+        The local stage's design, with the evaluations and time of both stages and the
+        stages themselves in `stages`.
+    """
+    started = time.perf_counter()
+    stages = [optimise_culling(grid, params, config.search.chunk_evaluations, on_progress,
+                               should_stop)]
+    if not stages[0].cancelled:
+        stages.append(refine(config.pipeline_local, grid, params, stages[0].xi_full, config,
+                             _offset(on_progress, stages[0].evaluations), should_stop))
+    final = stages[-1]
+    return replace(
+        final, method=Method.PIPELINE, stages=tuple(stages),
+        evaluations=sum(stage.evaluations for stage in stages),
+        seconds=time.perf_counter() - started,
+        message=' -> '.join(f'{stage.method.value}: {stage.message}' for stage in stages))
+
+
+def _offset(on_progress, evaluations):
+    """Return on_progress for a later stage: evaluations counted from the pipeline's start."""
+    if on_progress is None:
+        return None
+    return lambda progress: on_progress(
+        replace(progress, evaluations=progress.evaluations + evaluations))
+
+
+def refine(method, grid, params, start_xi, config, on_progress=None, should_stop=None):
+    """Run the local method `method` (NELDER_MEAD or EPIGRAPH) from design `start_xi`."""
+    if Method(method) is Method.NELDER_MEAD:
+        return refine_nelder_mead(grid, params, start_xi, config.nelder_mead, on_progress,
+                                  should_stop)
+    return refine_epigraph(grid, params, start_xi, config.epigraph, on_progress, should_stop)
+
+
+def optimise(method, grid, params, config, on_progress=None, should_stop=None):
+    """Run one optimisation method.
+
+    Parameters
+    ----------
+    method : Method or str
+        'brute', 'culling', 'nelder-mead', 'epigraph' or 'pipeline'.
+    grid : DesignGrid
+        The grid of the searches; for the local methods, which parameters vary (and the box
+        when their bounds are GRID).
+    params : ModelParams
+        Mass model and criterion settings; its design is where the local methods start.
+    config : OptimiseConfig
+    on_progress : callable(Progress), optional
+    should_stop : callable() -> bool, optional
+
+    Returns
+    -------
+    OptimisationResult
+    """
+    method = Method(method)
+    chunk = config.search.chunk_evaluations
+    if method is Method.BRUTE:
+        return optimise_brute_force(grid, params, chunk, on_progress, should_stop)
+    if method is Method.CULLING:
+        return optimise_culling(grid, params, chunk, on_progress, should_stop)
+    if method is Method.PIPELINE:
+        return run_pipeline(grid, params, config, on_progress, should_stop)
+    return refine(method, grid, params, params.design.xi, config, on_progress, should_stop)

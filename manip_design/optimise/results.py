@@ -1,0 +1,242 @@
+"""What the optimisers report: methods, progress, and results as frozen dataclasses."""
+
+from dataclasses import dataclass
+import enum
+import math
+
+import numpy as np
+
+from ..criterion import point_values
+
+
+class Method(str, enum.Enum):
+    """The optimisation methods.
+
+    BRUTE and CULLING search the design grid (Algorithms 1 and 2); NELDER_MEAD (Algorithm 3)
+    and EPIGRAPH refine a design continuously; PIPELINE is culling, then a local method.
+    """
+
+    BRUTE = 'brute'
+    CULLING = 'culling'
+    NELDER_MEAD = 'nelder-mead'
+    EPIGRAPH = 'epigraph'
+    PIPELINE = 'pipeline'
+
+
+LOCAL_METHODS = (Method.NELDER_MEAD, Method.EPIGRAPH)
+
+
+class Phase(str, enum.Enum):
+    """What an optimiser is doing when it reports progress."""
+
+    BRUTE_FORCE = 'brute force'
+    CULLING_SWEEP = 'culling: row sweep'
+    CULLING_COLUMN = 'culling: column'
+    NELDER_MEAD = 'nelder-mead'
+    EPIGRAPH = 'epigraph'
+
+
+@dataclass(frozen=True)
+class Progress:
+    """One progress report, passed to `on_progress`.
+
+    Attributes
+    ----------
+    phase : Phase
+    evaluations : int
+        Criterion evaluations J(X, xi), one per (design, workspace point) pair, so far.
+    best_xi : tuple of float
+        The optimised parameters of the best design so far (for a bare J matrix, its
+        column index).
+    best_value : float
+        Its min_J over the workspace (1/(N m)); -inf before any design is fully known.
+    """
+
+    phase: Phase
+    evaluations: int
+    best_xi: tuple
+    best_value: float
+
+    @property
+    def tau_max(self):
+        """Return 1 / best_value, the best worst-case torque bound so far (N m)."""
+        return 1.0 / self.best_value if self.best_value > 0.0 else math.inf
+
+
+@dataclass(frozen=True)
+class DesignSummary:
+    """The criterion of one design over the workspace, in a few numbers.
+
+    Attributes
+    ----------
+    min_J : float
+        Smallest J over the workspace (1/(N m)).
+    tau_max : float
+        1 / min_J, the worst-case torque bound (N m); inf if some point fails.
+    feasible : bool
+        Every point reachable and J_pen = 0 at every point.
+    min_margin : float
+        Smallest angle margin over the workspace (negative if a limit is violated, NaN if a
+        point is unreachable).
+    """
+
+    min_J: float
+    tau_max: float
+    feasible: bool
+    min_margin: float
+
+
+def summarise_design(xi_full, params):
+    """Evaluate one design over the workspace of `params`.
+
+    Parameters
+    ----------
+    xi_full : array-like, shape (5,)
+        The design [L1 L2 L3 l alpha] (m, rad); it need not be assemblable.
+    params : ModelParams
+
+    Returns
+    -------
+    DesignSummary
+    """
+    points = params.criterion.workspace.points()
+    values = point_values(points, np.asarray(xi_full, dtype=float), params.mass,
+                          params.criterion)
+    return summary_of(values)
+
+
+def summary_of(values):
+    """Return the DesignSummary of one design's PointValues (arrays of shape (M,) or (1, M))."""
+    min_j = float(np.min(values.J))
+    all_reachable = bool(np.all(values.reachable))
+    return DesignSummary(
+        min_J=min_j,
+        tau_max=1.0 / min_j if min_j > 0.0 else math.inf,
+        feasible=all_reachable and bool(np.all(values.J_pen == 0.0)),
+        min_margin=float(np.min(values.margin)) if all_reachable else math.nan,
+    )
+
+
+@dataclass(frozen=True)
+class OptimisationResult:
+    """The outcome of an optimiser.
+
+    Attributes
+    ----------
+    method : Method
+    names : tuple of str
+        The optimised parameters, in the order of [L1 L2 L3 l alpha].
+    xi : tuple of float
+        Their values in the design found (m, rad).
+    xi_full : tuple of float
+        The full design [L1 L2 L3 l alpha].
+    min_J : float
+        Smallest J over the workspace (1/(N m)).
+    tau_max : float
+        1 / min_J, the worst-case torque bound (N m).
+    feasible : bool
+        Every point reachable and J_pen = 0 at every point.
+    min_margin : float
+        Smallest angle margin over the workspace.
+    evaluations : int
+        Criterion evaluations J(X, xi) made, one per (design, point) pair.
+    seconds : float
+        Wall-clock time of the run (s).
+    cancelled : bool
+        The run was stopped by `should_stop`; the design is the best found so far.
+    message : str
+        How the run ended.
+    stages : tuple of OptimisationResult
+        The stages of a pipeline, in order; empty for a single method.
+    """
+
+    method: Method
+    names: tuple
+    xi: tuple
+    xi_full: tuple
+    min_J: float
+    tau_max: float
+    feasible: bool
+    min_margin: float
+    evaluations: int
+    seconds: float
+    cancelled: bool
+    message: str = ''
+    stages: tuple = ()
+
+    def as_dict(self):
+        """Return the result as a mapping of plain values (the JSON fields)."""
+        return {
+            'method': self.method.value,
+            'names': list(self.names),
+            'xi': list(self.xi),
+            'xi_full': list(self.xi_full),
+            'min_J': self.min_J,
+            'tau_max': self.tau_max,
+            'feasible': self.feasible,
+            'min_margin': self.min_margin,
+            'evaluations': self.evaluations,
+            'seconds': self.seconds,
+            'cancelled': self.cancelled,
+            'message': self.message,
+            'stages': [stage.as_dict() for stage in self.stages],
+        }
+
+
+def make_result(method, grid, xi_full, params, evaluations, seconds, cancelled, message='',
+                stages=()):
+    """Build an OptimisationResult for the design `xi_full`, shape (5,).
+
+    The design's figures come from one more evaluation over the workspace, not counted in
+    `evaluations`: it repeats values the optimiser has already computed.
+    """
+    xi_full = np.asarray(xi_full, dtype=float)
+    summary = summarise_design(xi_full, params)
+    return OptimisationResult(
+        method=Method(method),
+        names=grid.names,
+        xi=tuple(grid.optimised_part(xi_full).tolist()),
+        xi_full=tuple(xi_full.tolist()),
+        min_J=summary.min_J,
+        tau_max=summary.tau_max,
+        feasible=summary.feasible,
+        min_margin=summary.min_margin,
+        evaluations=int(evaluations),
+        seconds=float(seconds),
+        cancelled=bool(cancelled),
+        message=message,
+        stages=tuple(stages),
+    )
+
+
+def ignore_progress(progress):
+    """Do nothing with a progress report (the default `on_progress`)."""
+
+
+def never_stop():
+    """Return False: the default `should_stop`."""
+    return False
+
+
+@dataclass(frozen=True)
+class GridSearch:
+    """The outcome of a search over a J matrix.
+
+    Attributes
+    ----------
+    index : int
+        Flat index of the best design found: the one with the largest min_J, the lowest
+        index among equal maxima.
+    min_J : float
+        Its min_J over the points; -inf if the search stopped before any design was fully
+        evaluated (then `index` is where it would have started).
+    evaluations : int
+        Matrix entries computed, each (design, point) pair once.
+    cancelled : bool
+        The search was stopped by `should_stop`.
+    """
+
+    index: int
+    min_J: float
+    evaluations: int
+    cancelled: bool

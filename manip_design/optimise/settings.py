@@ -1,0 +1,290 @@
+"""Settings of the optimisers, loaded and validated from config/optimise.yaml."""
+
+from dataclasses import dataclass, field, fields
+import enum
+import math
+from types import MappingProxyType
+
+from .grid import make_grid
+from .results import LOCAL_METHODS, Method
+from ..config_files import load_layered
+from ..errors import ParameterError
+from ..params import DESIGN_NAMES
+
+CONFIG_FILE_NAME = 'optimise.yaml'
+SECTIONS = ('grid', 'search', 'nelder_mead', 'epigraph', 'pipeline')
+
+
+class Bounds(str, enum.Enum):
+    """What bounds a local method: the box of the design grid, or only physical limits."""
+
+    GRID = 'grid'
+    NONE = 'none'
+
+
+def parse_bounds(value):
+    """Return the Bounds named by `value` ('grid' or 'none')."""
+    try:
+        return Bounds(value)
+    except ValueError:
+        names = ', '.join(bounds.value for bounds in Bounds)
+        raise ParameterError(f'bounds must be one of {names}, got {value!r}') from None
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """The design grid as configured, before a base design fills the fixed parameters.
+
+    Attributes
+    ----------
+    optimise : tuple of str
+        The optimised parameters.
+    center : dict of str to float
+        Grid centre xi_C by parameter name; a parameter without an entry is centred on the
+        base design.
+    step : dict of str to float
+        Step by parameter name.
+    n_min, n_max : dict of str to int
+        Values below and above the centre, by parameter name.
+    """
+
+    optimise: tuple = ('L1', 'L2', 'L3', 'alpha')
+    center: dict = field(default_factory=dict)
+    step: dict = field(default_factory=lambda: dict.fromkeys(DESIGN_NAMES, 0.02))
+    n_min: dict = field(default_factory=lambda: dict.fromkeys(DESIGN_NAMES, 5))
+    n_max: dict = field(default_factory=lambda: dict.fromkeys(DESIGN_NAMES, 5))
+
+    def __post_init__(self):
+        if isinstance(self.optimise, str) or not hasattr(self.optimise, '__iter__'):
+            raise ParameterError(f'grid.optimise must be a list of names, got {self.optimise!r}')
+        object.__setattr__(self, 'optimise', tuple(self.optimise))
+        for name in ('center', 'step', 'n_min', 'n_max'):
+            object.__setattr__(self, name, _by_name(f'grid.{name}', getattr(self, name)))
+
+    def grid(self, base_xi, optimise=None, center=None, step=None, n_min=None, n_max=None,
+             count=None):
+        """Return the DesignGrid, with optional overrides.
+
+        Parameters
+        ----------
+        base_xi : array-like, shape (5,)
+            The design that supplies the fixed parameters.
+        optimise : sequence of str, optional
+            Replaces the optimised parameters.
+        center, step, n_min, n_max, count : optional
+            Override the configured values: one value for every optimised parameter, or one
+            per optimised parameter in the order [L1 L2 L3 l alpha] (see `make_grid`).
+        """
+        names = tuple(self.optimise if optimise is None else optimise)
+        known = [name for name in DESIGN_NAMES if name in names]
+        base = list(map(float, base_xi))
+
+        def configured(mapping):
+            return [mapping.get(name) for name in known]
+
+        if center is None:
+            center = [self.center.get(name, base[DESIGN_NAMES.index(name)]) for name in known]
+        if step is None:
+            step = configured(self.step)
+            _require_configured(known, step, 'step')
+        if count is None:
+            n_min = configured(self.n_min) if n_min is None else n_min
+            n_max = configured(self.n_max) if n_max is None else n_max
+        return make_grid(names, base, center=center, step=step, n_min=n_min, n_max=n_max,
+                         count=count)
+
+
+def _require_configured(names, values, label):
+    missing = [name for name, value in zip(names, values) if value is None]
+    if missing:
+        raise ParameterError(f'no {label} configured for {", ".join(missing)}')
+
+
+def _by_name(label, value):
+    if isinstance(value, (dict, MappingProxyType)):
+        unknown = sorted(set(value) - set(DESIGN_NAMES))
+        if unknown:
+            raise ParameterError(
+                f'{label} has unknown parameter(s) {", ".join(map(str, unknown))}; '
+                f'choose from {" ".join(DESIGN_NAMES)}')
+        return MappingProxyType(dict(value))
+    # One value for every parameter.
+    return MappingProxyType(dict.fromkeys(DESIGN_NAMES, value))
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """Settings of the grid searches.
+
+    Attributes
+    ----------
+    chunk_evaluations : int
+        Criterion evaluations per vectorised call; bounds the memory of a search.
+    """
+
+    chunk_evaluations: int = 32768
+
+    def __post_init__(self):
+        object.__setattr__(self, 'chunk_evaluations',
+                           _positive_int('search.chunk_evaluations', self.chunk_evaluations))
+
+
+@dataclass(frozen=True)
+class NelderMeadSettings:
+    """Settings of Nelder-Mead (scipy), by default those of Matlab's fminsearch.
+
+    Attributes
+    ----------
+    xatol : float
+        Simplex size at which to stop (m, rad).
+    fatol : float
+        Spread of J(xi) over the simplex at which to stop (1/(N m)).
+    max_evaluations_per_parameter : int
+        The run stops after this many designs per optimised parameter.
+    bounds : Bounds
+        NONE lets the simplex leave the grid box, as the report's did.
+    """
+
+    xatol: float = 1e-4
+    fatol: float = 1e-4
+    max_evaluations_per_parameter: int = 200
+    bounds: Bounds = Bounds.NONE
+
+    def __post_init__(self):
+        for name in ('xatol', 'fatol'):
+            object.__setattr__(self, name, _positive(f'nelder_mead.{name}', getattr(self, name)))
+        object.__setattr__(self, 'max_evaluations_per_parameter', _positive_int(
+            'nelder_mead.max_evaluations_per_parameter', self.max_evaluations_per_parameter))
+        object.__setattr__(self, 'bounds', parse_bounds(self.bounds))
+
+
+@dataclass(frozen=True)
+class EpigraphSettings:
+    """Settings of the epigraph method (SLSQP).
+
+    Attributes
+    ----------
+    bounds : Bounds
+        GRID keeps the design inside the grid box; NONE only within physical limits.
+    ftol : float
+        SLSQP's tolerance on the objective t / tau_start.
+    max_iterations : int
+        SLSQP iterations at most.
+    fd_step : float
+        Step of the central differences of the constraints (m, rad).
+    margin_buffer : float
+        The angle margins (differences of sines) are held above this, so that a solution
+        within SLSQP's constraint tolerance still has J_pen = 0.
+    """
+
+    bounds: Bounds = Bounds.NONE
+    ftol: float = 1e-12
+    max_iterations: int = 300
+    fd_step: float = 1e-6
+    margin_buffer: float = 1e-8
+
+    def __post_init__(self):
+        object.__setattr__(self, 'bounds', parse_bounds(self.bounds))
+        for name in ('ftol', 'fd_step', 'margin_buffer'):
+            object.__setattr__(self, name, _positive(f'epigraph.{name}', getattr(self, name)))
+        object.__setattr__(self, 'max_iterations',
+                           _positive_int('epigraph.max_iterations', self.max_iterations))
+
+
+@dataclass(frozen=True)
+class OptimiseConfig:
+    """Everything the optimisers are configured with.
+
+    Attributes
+    ----------
+    grid : GridSpec
+    search : SearchSettings
+    nelder_mead : NelderMeadSettings
+    epigraph : EpigraphSettings
+    pipeline_local : Method
+        The local method the pipeline runs after culling (NELDER_MEAD or EPIGRAPH).
+    """
+
+    grid: GridSpec = field(default_factory=GridSpec)
+    search: SearchSettings = field(default_factory=SearchSettings)
+    nelder_mead: NelderMeadSettings = field(default_factory=NelderMeadSettings)
+    epigraph: EpigraphSettings = field(default_factory=EpigraphSettings)
+    pipeline_local: Method = Method.EPIGRAPH
+
+    def __post_init__(self):
+        try:
+            method = Method(self.pipeline_local)
+        except ValueError:
+            method = None
+        if method not in LOCAL_METHODS:
+            names = ', '.join(m.value for m in LOCAL_METHODS)
+            raise ParameterError(
+                f'pipeline.local must be one of {names}, got {self.pipeline_local!r}')
+        object.__setattr__(self, 'pipeline_local', method)
+
+
+def load_optimise_config(path=None):
+    """Load and validate the optimisers' settings.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        YAML file with any of the sections grid, search, nelder_mead, epigraph, pipeline;
+        its mappings override the packaged config/optimise.yaml key by key.
+
+    Returns
+    -------
+    OptimiseConfig
+
+    Raises
+    ------
+    ParameterError
+        If a file cannot be read or a value is invalid.
+    """
+    return optimise_config_from_dict(load_layered(CONFIG_FILE_NAME, path))
+
+
+def optimise_config_from_dict(data):
+    """Build an OptimiseConfig from a mapping like config/optimise.yaml."""
+    unknown = sorted(set(data) - set(SECTIONS))
+    if unknown:
+        raise ParameterError(f'unknown section(s): {", ".join(unknown)}')
+    pipeline = _section(data, 'pipeline', ('local',))
+    return OptimiseConfig(
+        grid=GridSpec(**_section(data, 'grid', _names(GridSpec))),
+        search=SearchSettings(**_section(data, 'search', _names(SearchSettings))),
+        nelder_mead=NelderMeadSettings(**_section(data, 'nelder_mead',
+                                                  _names(NelderMeadSettings))),
+        epigraph=EpigraphSettings(**_section(data, 'epigraph', _names(EpigraphSettings))),
+        **({'pipeline_local': pipeline['local']} if 'local' in pipeline else {}),
+    )
+
+
+def _names(cls):
+    return tuple(f.name for f in fields(cls))
+
+
+def _section(data, name, allowed):
+    section = data.get(name) or {}
+    if not isinstance(section, dict):
+        raise ParameterError(f'section {name} must be a mapping')
+    unknown = sorted(set(section) - set(allowed))
+    if unknown:
+        raise ParameterError(f'unknown key(s) in {name}: {", ".join(unknown)}')
+    return section
+
+
+def _positive(label, value):
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f'{label} must be a number, got {value!r}') from None
+    if not math.isfinite(number) or number <= 0.0:
+        raise ParameterError(f'{label} must be a positive finite number, got {value!r}')
+    return number
+
+
+def _positive_int(label, value):
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ParameterError(f'{label} must be a positive integer, got {value!r}')
+    return value

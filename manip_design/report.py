@@ -1,0 +1,390 @@
+"""The design report: Table 3 recomputed, the demo trajectory's torques, and the figures.
+
+`write_report` runs the report's procedure from the nominal design: the culling search of
+the design grid, then the local refinements from the grid optimum (Nelder-Mead, the
+report's Algorithm 3, and the epigraph method), samples the demo trajectory for every
+design, draws the figures as PNG and writes report.md that shows them. Every number in it
+is computed by this run. Lengths in m, angles in rad, torques in N m, times in s.
+"""
+
+from dataclasses import dataclass
+import enum
+from pathlib import Path
+import time
+
+import numpy as np
+
+from . import figures
+from .criterion import evaluate_design
+from .errors import ParameterError
+from .optimise.pipeline import optimise
+from .optimise.results import ignore_progress, Method, never_stop
+from .params import Design, DESIGN_NAMES, MASS_NAMES
+from .trajectory import sample_trajectory
+
+REPORT_FILE_NAME = 'report.md'
+ANGLE_NAMES = ('alpha',)
+# Poses of the arm figure: the path's points, skipping any closer than this to one already
+# drawn, so that no two drawings of the arm lie on top of each other.
+MIN_POSE_SEPARATION_M = 0.15
+
+
+class ReportFigure(str, enum.Enum):
+    """The figures of the report; each value is the stem of its PNG file."""
+
+    ARM = 'arm_in_workspace'
+    CRITERION_GLOBAL = 'criterion_nominal_vs_grid_optimum'
+    TORQUES_GLOBAL = 'torques_nominal_vs_grid_optimum'
+    PARAMETERS_GLOBAL = 'parameters_nominal_to_grid_optimum'
+    CRITERION_LOCAL = 'criterion_grid_optimum_vs_local_optimum'
+    TORQUES_LOCAL = 'torques_grid_optimum_vs_local_optimum'
+    PARAMETERS_LOCAL = 'parameters_grid_optimum_to_local_optimum'
+
+    @property
+    def file_name(self):
+        """Return the PNG's file name."""
+        return self.value + '.png'
+
+
+class ReportStep(str, enum.Enum):
+    """What `write_report` is doing when it reports progress."""
+
+    GRID_SEARCH = 'grid search (culling)'
+    NELDER_MEAD = 'local refinement (nelder-mead)'
+    EPIGRAPH = 'local refinement (epigraph)'
+    FIGURES = 'figures'
+    MARKDOWN = 'report.md'
+
+
+# The optimisation steps, in order, and the method each runs.
+STEP_METHODS = {
+    ReportStep.GRID_SEARCH: Method.CULLING,
+    ReportStep.NELDER_MEAD: Method.NELDER_MEAD,
+    ReportStep.EPIGRAPH: Method.EPIGRAPH,
+}
+STEP_LABELS = {
+    ReportStep.GRID_SEARCH: 'grid optimum',
+    ReportStep.NELDER_MEAD: 'Nelder-Mead optimum',
+    ReportStep.EPIGRAPH: 'epigraph optimum',
+}
+LOCAL_STEPS = {Method.NELDER_MEAD: ReportStep.NELDER_MEAD, Method.EPIGRAPH: ReportStep.EPIGRAPH}
+
+
+@dataclass(frozen=True)
+class ReportProgress:
+    """One progress report of `write_report`.
+
+    Attributes
+    ----------
+    step : ReportStep
+    optimiser : optimise.results.Progress or None
+        The optimiser's own report, during the optimisation steps; None when a step starts.
+    """
+
+    step: ReportStep
+    optimiser: object = None
+
+
+@dataclass(frozen=True)
+class DesignRow:
+    """One design of the report: a row of Table 3 and its run of the demo trajectory.
+
+    Attributes
+    ----------
+    label : str
+        Its name in the report.
+    method : str
+        How it was found ('nominal' for the starting design).
+    xi_full : ndarray, shape (5,)
+        [L1 L2 L3 l alpha] (m, rad).
+    min_J : float
+        Smallest J over the workspace (1/(N m)).
+    tau_max : float
+        1 / min_J, the worst-case torque bound (N m).
+    feasible : bool
+        J_pen = 0 and every point reachable.
+    min_margin : float
+        Smallest angle margin over the workspace.
+    evaluations : int
+        Criterion evaluations the method made (the workspace grid, for the nominal design).
+    seconds : float
+        Wall-clock time of the method (s).
+    peak_tau_nm : ndarray, shape (2,)
+        [max |tau1|, max |tau2|] along the demo trajectory (N m).
+    peak_tau_norm_nm : float
+        Largest |tau| along the demo trajectory (N m).
+    """
+
+    label: str
+    method: str
+    xi_full: np.ndarray
+    min_J: float
+    tau_max: float
+    feasible: bool
+    min_margin: float
+    evaluations: int
+    seconds: float
+    peak_tau_nm: np.ndarray
+    peak_tau_norm_nm: float
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What `write_report` wrote.
+
+    Attributes
+    ----------
+    markdown : Path or None
+        report.md; None if the run was cancelled.
+    figures : dict of ReportFigure to Path
+        The PNG files written.
+    figure_data : dict of ReportFigure to object
+        What each figure plotted (the dataclasses of manip_design.figures).
+    rows : tuple of DesignRow
+        Nominal, grid optimum, Nelder-Mead, epigraph (as far as the run got).
+    cancelled : bool
+        `should_stop` ended the run before the report was complete.
+    """
+
+    markdown: object
+    figures: dict
+    figure_data: dict
+    rows: tuple
+    cancelled: bool
+
+
+def write_report(out_dir, params, optimise_config, trajectory_config, on_progress=None,
+                 should_stop=None):
+    """Run the optimisation and the demo trajectory; write the figures and report.md.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Directory to write into; created if missing.
+    params : ModelParams
+        The model; its design is the nominal one, where the procedure starts.
+    optimise_config : optimise.settings.OptimiseConfig
+        The design grid and the optimisers' settings.
+    trajectory_config : trajectory.TrajectoryConfig
+        The demo trajectory.
+    on_progress : callable(ReportProgress), optional
+    should_stop : callable() -> bool, optional
+        Asked by the optimisers and between steps; a stop ends the run early, with
+        `cancelled` set and no report.md.
+
+    Returns
+    -------
+    ReportResult
+    """
+    on_progress = on_progress or ignore_progress
+    should_stop = should_stop or never_stop
+    out_dir = _output_directory(out_dir)
+    grid = optimise_config.grid.grid(params.design.xi)
+    plan = trajectory_config.plan()
+    rows = {None: _nominal_row(params, plan, trajectory_config.rate_hz)}
+    # Culling searches the grid built around the nominal design; the local methods start
+    # from the design in their params, the grid optimum.
+    start = params
+    for step, method in STEP_METHODS.items():
+        on_progress(ReportProgress(step))
+        result = optimise(method, grid, start, optimise_config,
+                          lambda progress, step=step: on_progress(ReportProgress(step, progress)),
+                          should_stop)
+        if result.cancelled or should_stop():
+            return ReportResult(None, {}, {}, tuple(rows.values()), cancelled=True)
+        rows[step] = _optimised_row(step, result, params, plan, trajectory_config.rate_hz)
+        if step is ReportStep.GRID_SEARCH:
+            start = params.with_design(Design.from_xi(result.xi_full))
+    on_progress(ReportProgress(ReportStep.FIGURES))
+    compared = (rows[None], rows[ReportStep.GRID_SEARCH],
+                rows[LOCAL_STEPS[optimise_config.pipeline_local]])
+    figure_data = _draw_figures(out_dir, params, grid, plan, trajectory_config.rate_hz,
+                                *compared)
+    on_progress(ReportProgress(ReportStep.MARKDOWN))
+    markdown = out_dir / REPORT_FILE_NAME
+    markdown.write_text(
+        report_markdown(params, grid, trajectory_config, tuple(rows.values()), compared[-1]),
+        encoding='utf-8')
+    return ReportResult(markdown=markdown,
+                        figures={key: Path(data.path) for key, data in figure_data.items()},
+                        figure_data=figure_data, rows=tuple(rows.values()), cancelled=False)
+
+
+def _output_directory(out_dir):
+    path = Path(out_dir)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ParameterError(f'cannot create the output directory {path}: '
+                             f'{error.strerror}') from None
+    return path
+
+
+def _nominal_row(params, plan, rate_hz):
+    started = time.perf_counter()
+    evaluation = evaluate_design(params.design, params.mass, params.criterion)
+    seconds = time.perf_counter() - started
+    samples = sample_trajectory(plan, params, rate_hz)
+    return DesignRow(
+        label='nominal', method='nominal', xi_full=params.design.xi, min_J=evaluation.min_J,
+        tau_max=evaluation.tau_max, feasible=evaluation.feasible,
+        min_margin=evaluation.min_margin, evaluations=len(evaluation.points), seconds=seconds,
+        peak_tau_nm=samples.peak_tau_nm, peak_tau_norm_nm=samples.peak_tau_norm_nm)
+
+
+def _optimised_row(step, result, params, plan, rate_hz):
+    design = Design.from_xi(result.xi_full)
+    samples = sample_trajectory(plan, params.with_design(design), rate_hz)
+    return DesignRow(
+        label=STEP_LABELS[step], method=result.method.value, xi_full=design.xi,
+        min_J=result.min_J, tau_max=result.tau_max, feasible=result.feasible,
+        min_margin=result.min_margin, evaluations=result.evaluations, seconds=result.seconds,
+        peak_tau_nm=samples.peak_tau_nm, peak_tau_norm_nm=samples.peak_tau_norm_nm)
+
+
+def distinct_poses(points, min_separation_m=MIN_POSE_SEPARATION_M):
+    """Return the indices of `points` (shape (N, 2)) far enough from every earlier one kept."""
+    kept = []
+    for index, point in enumerate(np.asarray(points, dtype=float)):
+        if all(np.linalg.norm(point - points[other]) >= min_separation_m for other in kept):
+            kept.append(index)
+    return kept
+
+
+def _draw_figures(out_dir, params, grid, plan, rate_hz, nominal, grid_row, local):
+    """Draw every ReportFigure; return what each plotted."""
+    runs, evaluations = {}, {}
+    for row in (nominal, grid_row, local):
+        design_params = params.with_design(Design.from_xi(row.xi_full))
+        runs[row.label] = sample_trajectory(plan, design_params, rate_hz)
+        evaluations[row.label] = evaluate_design(design_params.design, params.mass,
+                                                 params.criterion)
+    shape = params.criterion.workspace.shape
+    units = tuple('rad' if name in ANGLE_NAMES else 'm' for name in grid.names)
+    data = {}
+    for before, after, kind in ((nominal, grid_row, 'GLOBAL'), (grid_row, local, 'LOCAL')):
+        labels = (before.label, after.label)
+        data[ReportFigure[f'CRITERION_{kind}']] = figures.criterion_map_figure(
+            [evaluations[label] for label in labels], labels, shape,
+            out_dir / ReportFigure[f'CRITERION_{kind}'].file_name,
+            f'Torque bound J_obj over the workspace grid: {labels[0]} and {labels[1]}')
+        data[ReportFigure[f'TORQUES_{kind}']] = figures.torque_figure(
+            runs[labels[0]], runs[labels[1]], labels, plan.stop_times_s,
+            out_dir / ReportFigure[f'TORQUES_{kind}'].file_name,
+            f'Actuator torques along the demo trajectory: {labels[0]} (dashed) and '
+            f'{labels[1]} (solid)')
+        data[ReportFigure[f'PARAMETERS_{kind}']] = figures.parameter_change_figure(
+            grid.names, units, grid.optimised_part(before.xi_full),
+            grid.optimised_part(after.xi_full), grid.lower, grid.upper, labels,
+            out_dir / ReportFigure[f'PARAMETERS_{kind}'].file_name,
+            f'Design change from {labels[0]} to {labels[1]}, and the box of the design grid')
+    poses = distinct_poses(plan.points)
+    data[ReportFigure.ARM] = figures.arm_figure(
+        [(row.label, Design.from_xi(row.xi_full)) for row in (nominal, grid_row, local)],
+        plan.points[poses], [f'pose at point {index + 1}' for index in poses],
+        params.criterion.workspace, runs[nominal.label].x_ee, plan.points,
+        out_dir / ReportFigure.ARM.file_name,
+        'The arm in the workspace rectangle, with the demo path and the criterion grid')
+    return data
+
+
+def report_markdown(params, grid, trajectory_config, rows, local):
+    """Return the text of report.md for the computed rows."""
+    plan = trajectory_config.plan()
+    sections = [
+        '# Design report: the planar parallelogram arm (pallet loader)',
+        'Every number and figure here was computed by `manip-design report` from the '
+        'model, the design grid and the demo trajectory listed under Parameters.',
+        '## Table 3, recomputed',
+        _table3(grid, rows),
+        'min_J is the smallest criterion value J = 1 / (J_pen + J_obj) over the '
+        f'{len(params.criterion.workspace.points())} workspace points; tau_max = 1 / min_J '
+        'is the worst-case torque bound (N m). Evaluations count criterion values J(X, xi), '
+        'one per (design, point) pair.',
+        '## Peak torques along the demo trajectory',
+        _peak_table(rows, plan),
+        '## Figures',
+        _figure_block(ReportFigure.ARM, 'The arm at a few poses in the workspace rectangle '
+                      '(links 1, 4, 6 thick; the parallelogram links 2, 3, 5 thin; the '
+                      'triangular links 3 and 6 shaded), the demo path and its points.'),
+        _figure_block(ReportFigure.CRITERION_GLOBAL, 'The torque bound J_obj at each '
+                      'workspace point: nominal design and grid optimum, and the change '
+                      "(like the report's Figures 13 and 15)."),
+        _figure_block(ReportFigure.TORQUES_GLOBAL, 'Actuator torques along the demo '
+                      'trajectory, nominal dashed, grid optimum solid (Figures 14, 16).'),
+        _figure_block(ReportFigure.PARAMETERS_GLOBAL, 'The parameters of the nominal '
+                      'design and of the grid optimum inside the grid box (Figure 17).'),
+        _figure_block(ReportFigure.CRITERION_LOCAL, f'The torque bound: grid optimum and '
+                      f'{local.label} (Figure 18).'),
+        _figure_block(ReportFigure.TORQUES_LOCAL, f'Actuator torques: grid optimum dashed, '
+                      f'{local.label} solid (Figure 19).'),
+        _figure_block(ReportFigure.PARAMETERS_LOCAL, f'The parameters of the grid optimum '
+                      f'and of the {local.label}; a local method may leave the grid box '
+                      f'(Figure 20).'),
+        '## Parameters',
+        _parameter_text(params, grid, trajectory_config),
+    ]
+    return '\n\n'.join(sections) + '\n'
+
+
+def _markdown_table(header, rows):
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    lines += ['| ' + ' | '.join(row) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+def _table3(grid, rows):
+    header = ('design', 'method', f'[{" ".join(grid.names)}]', 'min_J (1/(N m))',
+              'tau_max (N m)', 'feasible (min margin)', 'evaluations', 'time (s)')
+    return _markdown_table(header, [
+        (row.label, row.method, _vector(grid.optimised_part(row.xi_full)),
+         f'{row.min_J:.4e}', f'{row.tau_max:.1f}',
+         f'{"yes" if row.feasible else "no"} ({row.min_margin:.4f})', str(row.evaluations),
+         f'{row.seconds:.3f}') for row in rows])
+
+
+def _peak_table(rows, plan):
+    header = ('design', 'max abs tau1 (N m)', 'max abs tau2 (N m)', 'max norm tau (N m)',
+              'tau_max bound (N m)')
+    table = _markdown_table(header, [
+        (row.label, f'{row.peak_tau_nm[0]:.1f}', f'{row.peak_tau_nm[1]:.1f}',
+         f'{row.peak_tau_norm_nm:.1f}', f'{row.tau_max:.1f}') for row in rows])
+    times = ', '.join(f'{duration:.3f}' for duration in plan.segment_durations_s)
+    return (table + '\n\n' + f'The path takes {plan.duration_s:.3f} s (segments: {times} s). '
+            'The bound tau_max holds for an end effector at rest accelerating at a_nom; '
+            'along the path the end effector also moves, and the velocity terms add to the '
+            'torques.')
+
+
+def _figure_block(figure, caption):
+    return f'![{caption}]({figure.file_name})\n\n*{caption}*'
+
+
+def _parameter_text(params, grid, trajectory_config):
+    workspace = params.criterion.workspace
+    mass = params.mass
+    return '\n'.join([
+        f'- Nominal design [{" ".join(DESIGN_NAMES)}] = {_vector(params.design.xi)} (m, rad).',
+        f'- Mass model [{" ".join(MASS_NAMES)}] = {_vector(mass.mu, 6)} (m, m, kg/m^3, kg, kg);'
+        f' gravity {mass.gravity:g} m/s^2; inertia reading: {mass.inertia.value}.',
+        f'- Workspace: the rectangle {_vector(workspace.lower_left)} to '
+        f'{_vector(workspace.upper_right)} m, steps {_vector(workspace.step)} m, '
+        f'{workspace.shape[0]} x {workspace.shape[1]} points.',
+        f'- Criterion: gamma_min = {np.degrees(params.criterion.gamma_min):g} deg, '
+        f'K2 = {params.criterion.K2:g}, K3 = {params.criterion.K3:g}, '
+        f'a_nom = {params.criterion.a_nom:g} m/s^2.',
+        f'- Design grid over [{" ".join(grid.names)}]: centre {_vector(grid.center)}, '
+        f'steps {_vector(grid.step)}, {" x ".join(map(str, grid.shape))} = {grid.size} '
+        f'designs; the other parameters as in the nominal design.',
+        f'- Demo trajectory: points {_points(trajectory_config.points)} m, v_max = '
+        f'{trajectory_config.v_max_mps:g} m/s, a_max = {trajectory_config.a_max_mps2:g} '
+        f'm/s^2, sampled at {trajectory_config.rate_hz:g} Hz.',
+    ])
+
+
+def _vector(values, digits=4):
+    return '[' + ' '.join(f'{value:.{digits}g}' for value in np.ravel(values)) + ']'
+
+
+def _points(points):
+    return ', '.join(_vector(point) for point in points)

@@ -1,0 +1,153 @@
+"""The generated ROS 2 interfaces: types, result codes, defaults and one service round trip."""
+
+import math
+import os
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='ROS 2 is not installed: run scripts/setup_ros.sh')
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402, I202
+
+from manip_design.action import OptimiseDesign  # noqa: E402
+from manip_design.msg import CriterionPoint, Design  # noqa: E402
+from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM  # noqa: E402
+
+# One value, one meaning, in every interface of the package.
+CODES = {
+    'SUCCESS': 0,
+    'INVALID_INPUT': 1,
+    'UNREACHABLE': 2,
+    'INVALID_DESIGN': 3,
+    'INVALID_GRID': 4,
+    'CANCELED': 5,
+}
+RESPONSES = {
+    SolveIGM.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN'},
+    SolveDGM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
+    SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
+    EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
+    OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INVALID_GRID',
+                            'CANCELED'},
+}
+NOMINAL = {'l1': 0.6, 'l2': 0.5, 'l3': 0.2, 'l': 0.15, 'alpha': 0.0}
+DEADLINE_S = 10.0
+
+
+def constants(message_type):
+    """Map the constants of a generated message type to their values."""
+    names = type(message_type).__prepare__(message_type.__name__, ())
+    return {name: value for name, value in names.items() if not name.endswith('__DEFAULT')}
+
+
+@pytest.mark.parametrize('response_type', list(RESPONSES), ids=lambda t: t.__name__)
+def test_result_codes(response_type):
+    codes = {name: value for name, value in constants(response_type).items()
+             if isinstance(value, int)}
+    assert set(codes) == RESPONSES[response_type]
+    assert codes == {name: CODES[name] for name in codes}
+    assert len(set(codes.values())) == len(codes)
+    fields = response_type.get_fields_and_field_types()
+    assert fields['code'] == 'uint8'
+    assert fields['message'] == 'string'
+    assert response_type().code == CODES['SUCCESS']
+
+
+def test_design_defaults_are_the_nominal_design():
+    design = Design()
+    assert {name: getattr(design, name) for name in NOMINAL} == NOMINAL
+    assert list(Design.get_fields_and_field_types()) == list(NOMINAL)
+
+
+def test_request_defaults():
+    igm = SolveIGM.Request(x=-0.5, y=0.4)
+    assert igm.use_design is False
+    assert igm.branch == ''
+    assert igm.design == Design()
+    assert {SolveIGM.Request.BRANCH_REPORT, SolveIGM.Request.BRANCH_OTHER} == {'report', 'other'}
+    for request_type in (SolveDGM.Request, SolveIDM.Request, EvaluateDesign.Request):
+        assert request_type().use_design is False
+    idm = SolveIDM.Request()
+    assert (list(idm.q), list(idm.qd), list(idm.qdd), idm.inertia) == ([], [], [], '')
+    for request_type in (SolveIDM.Request, EvaluateDesign.Request, OptimiseDesign.Goal):
+        assert request_type.INERTIA_REPORT == 'report'
+        assert request_type.INERTIA_PHYSICAL == 'physical'
+
+
+def test_goal_defaults_are_the_report_grid():
+    goal = OptimiseDesign.Goal()
+    assert goal.method == OptimiseDesign.Goal.METHOD_CULLING == 'culling'
+    assert {OptimiseDesign.Goal.METHOD_BRUTE_FORCE, OptimiseDesign.Goal.METHOD_NELDER_MEAD} == {
+        'brute_force', 'nelder_mead'}
+    assert goal.centre == Design()
+    assert list(goal.step) == [0.02] * 4
+    assert goal.count == 11
+    assert (list(goal.lower), list(goal.upper), goal.inertia) == ([], [], '')
+    feedback = OptimiseDesign.Feedback()
+    assert {feedback.PHASE_GRID, feedback.PHASE_REFINE} == {'grid', 'refine'}
+
+
+def test_response_arrays():
+    assert len(SolveIGM.Response().q) == 2
+    assert len(SolveIGM.Response().q_passive) == 5
+    assert len(SolveDGM.Response().jacobian) == 4
+    idm = SolveIDM.Response()
+    assert (len(idm.tau), len(idm.mass_matrix), len(idm.gravity)) == (2, 4, 2)
+    evaluation = EvaluateDesign.Response(points=[CriterionPoint(x=-0.97, y=0.2)] * 45)
+    assert len(evaluation.points) == 45
+
+
+@pytest.fixture
+def ros_context(monkeypatch):
+    """Yield an rclpy context of its own that sends nothing beyond this process."""
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'OFF'
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+def spin_until(executor, done):
+    """Spin the executor until done() holds, for at most DEADLINE_S."""
+    deadline = time.monotonic() + DEADLINE_S
+    while not done():
+        assert time.monotonic() < deadline, 'timed out'
+        executor.spin_once(timeout_sec=0.05)
+
+
+def test_solve_igm_round_trip(ros_context):
+    node = rclpy.create_node('test_interfaces', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    requests = []
+
+    def solve(request, response):
+        requests.append(request)
+        response.code = response.SUCCESS
+        response.message = 'dummy IGM'
+        response.reachable = True
+        response.within_limits = True
+        response.q = [math.atan2(request.y, request.x), request.design.l1]
+        response.q_passive = [0.1, 0.2, 0.3, 0.4, 0.5]
+        return response
+
+    try:
+        node.create_service(SolveIGM, 'manip_design/solve_igm', solve)
+        client = node.create_client(SolveIGM, 'manip_design/solve_igm')
+        spin_until(executor, client.service_is_ready)
+        future = client.call_async(SolveIGM.Request(x=-0.5, y=0.4))
+        spin_until(executor, future.done)
+        response = future.result()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+    assert len(requests) == 1
+    assert (requests[0].x, requests[0].y, requests[0].branch) == (-0.5, 0.4, '')
+    assert requests[0].use_design is False
+    assert response.code == SolveIGM.Response.SUCCESS
+    assert response.message == 'dummy IGM'
+    assert response.reachable and response.within_limits
+    assert list(response.q) == pytest.approx([math.atan2(0.4, -0.5), 0.6])
+    assert list(response.q_passive) == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5])
