@@ -5,13 +5,12 @@ import os
 import time
 
 import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
 
-rclpy = pytest.importorskip('rclpy', reason='ROS 2 is not installed: run scripts/setup_ros.sh')
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402, I202
-
-from manip_design.action import OptimiseDesign  # noqa: E402
-from manip_design.msg import CriterionPoint, Design  # noqa: E402
-from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM  # noqa: E402
+from manip_design.action import OptimiseDesign
+from manip_design.msg import CriterionPoint, Design
+from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 
 # One value, one meaning, in every interface of the package.
 CODES = {
@@ -21,6 +20,7 @@ CODES = {
     'INVALID_DESIGN': 3,
     'INVALID_GRID': 4,
     'CANCELED': 5,
+    'BUSY': 6,
 }
 RESPONSES = {
     SolveIGM.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN'},
@@ -28,7 +28,7 @@ RESPONSES = {
     SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
     EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
     OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INVALID_GRID',
-                            'CANCELED'},
+                            'CANCELED', 'BUSY'},
 }
 NOMINAL = {'l1': 0.6, 'l2': 0.5, 'l3': 0.2, 'l': 0.15, 'alpha': 0.0}
 DEADLINE_S = 10.0
@@ -74,17 +74,18 @@ def test_request_defaults():
         assert request_type.INERTIA_PHYSICAL == 'physical'
 
 
-def test_goal_defaults_are_the_report_grid():
+def test_goal_defaults_ask_for_the_reports_problem():
     goal = OptimiseDesign.Goal()
-    assert goal.method == OptimiseDesign.Goal.METHOD_CULLING == 'culling'
-    assert {OptimiseDesign.Goal.METHOD_BRUTE_FORCE, OptimiseDesign.Goal.METHOD_NELDER_MEAD} == {
-        'brute_force', 'nelder_mead'}
+    assert goal.method == ''
+    assert {goal.METHOD_BRUTE, goal.METHOD_CULLING, goal.METHOD_NELDER_MEAD,
+            goal.METHOD_EPIGRAPH, goal.METHOD_PIPELINE} == {
+        'brute', 'culling', 'nelder-mead', 'epigraph', 'pipeline'}
+    assert {goal.BOUNDS_GRID, goal.BOUNDS_NONE} == {'grid', 'none'}
+    assert goal.use_centre is False
     assert goal.centre == Design()
-    assert list(goal.step) == [0.02] * 4
-    assert goal.count == 11
-    assert (list(goal.lower), list(goal.upper), goal.inertia) == ([], [], '')
-    feedback = OptimiseDesign.Feedback()
-    assert {feedback.PHASE_GRID, feedback.PHASE_REFINE} == {'grid', 'refine'}
+    assert (list(goal.optimise), list(goal.step), list(goal.n_min), list(goal.n_max)) == (
+        [], [], [], [])
+    assert (goal.bounds, goal.inertia) == ('', '')
 
 
 def test_response_arrays():
@@ -92,7 +93,9 @@ def test_response_arrays():
     assert len(SolveIGM.Response().q_passive) == 5
     assert len(SolveDGM.Response().jacobian) == 4
     idm = SolveIDM.Response()
-    assert (len(idm.tau), len(idm.mass_matrix), len(idm.gravity)) == (2, 4, 2)
+    assert (len(idm.tau), len(idm.mass_matrix), len(idm.gravity),
+            len(idm.velocity_torques)) == (2, 4, 2, 2)
+    assert len(SolveDGM.Response().q_passive) == 5
     evaluation = EvaluateDesign.Response(points=[CriterionPoint(x=-0.97, y=0.2)] * 45)
     assert len(evaluation.points) == 45
 
