@@ -91,6 +91,19 @@ def torque_bound(q_active, xi, mass_model, a_nom):
     return sigma_max * a_nom + gravity_norm
 
 
+def angle_margins(q_active, xi, gamma_min):
+    """Return the margins of the two parallelogram angle limits (eq. 55), each shape (...).
+
+    |sin(q1 - alpha)| - sin(gamma_min) for the base parallelogram and
+    |cos(q1 + q2 - alpha)| - sin(gamma_min) for the elbow one: negative where the
+    parallelogram is flatter than gamma_min allows.
+    """
+    alpha = xi[..., 4]
+    limit = np.sin(gamma_min)
+    return (np.abs(np.sin(q_active[..., 0] - alpha)) - limit,
+            np.abs(np.cos(q_active[..., 0] + q_active[..., 1] - alpha)) - limit)
+
+
 def point_values(points, xi, mass_model, settings):
     """Evaluate the criterion at every (design, point) pair.
 
@@ -113,11 +126,8 @@ def point_values(points, xi, mass_model, settings):
     solution = igm(points, xi, Branch.REPORT)
     q_active = solution.q_active
     reachable = solution.reachable & assemblable(xi)
-    alpha = xi[..., 4]
-    limit = np.sin(settings.gamma_min)
     with np.errstate(invalid='ignore'):
-        margin2 = np.abs(np.sin(q_active[..., 0] - alpha)) - limit
-        margin3 = np.abs(np.cos(q_active[..., 0] + q_active[..., 1] - alpha)) - limit
+        margin2, margin3 = angle_margins(q_active, xi, settings.gamma_min)
         penalty = (settings.K2 * np.maximum(0.0, -margin2)
                    + settings.K3 * np.maximum(0.0, -margin3))
         j_obj = torque_bound(q_active, xi, mass_model, settings.a_nom)

@@ -21,14 +21,17 @@ CODES = {
     'INVALID_GRID': 4,
     'CANCELED': 5,
     'BUSY': 6,
+    'INTERNAL_ERROR': 255,
 }
 RESPONSES = {
-    SolveIGM.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN'},
-    SolveDGM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
-    SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
-    EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN'},
+    SolveIGM.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
+                        'INTERNAL_ERROR'},
+    SolveDGM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INTERNAL_ERROR'},
+    SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INTERNAL_ERROR'},
+    EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN',
+                              'INTERNAL_ERROR'},
     OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INVALID_GRID',
-                            'CANCELED', 'BUSY'},
+                            'CANCELED', 'BUSY', 'INTERNAL_ERROR'},
 }
 NOMINAL = {'l1': 0.6, 'l2': 0.5, 'l3': 0.2, 'l': 0.15, 'alpha': 0.0}
 DEADLINE_S = 10.0

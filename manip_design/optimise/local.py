@@ -25,7 +25,7 @@ from scipy.optimize import minimize
 from .results import (ignore_progress, make_result, Method, never_stop, Phase, Progress,
                       summary_of)
 from .settings import Bounds
-from ..criterion import point_values
+from ..criterion import angle_margins, point_values
 from ..errors import InputError
 from ..params import DESIGN_NAMES
 from ..validation import as_vectors
@@ -248,7 +248,7 @@ class _Epigraph:
     def __init__(self, tracker, params, tau_scale, settings):
         self.tracker = tracker
         self.points = tracker.points
-        self.limit = math.sin(params.criterion.gamma_min)
+        self.gamma_min = params.criterion.gamma_min
         self.tau_scale = tau_scale
         self.settings = settings
 
@@ -257,8 +257,8 @@ class _Epigraph:
         values, xi = self.tracker.evaluate(x_batch, candidates)
         torque = np.where(np.isfinite(values.J_obj), values.J_obj / self.tau_scale,
                           UNREACHABLE_TORQUE_SCALE)
-        margins = np.concatenate(angle_margins(values.q_active, xi[:, None, 4], self.limit),
-                                 axis=1)
+        margins = np.concatenate(
+            angle_margins(values.q_active, xi[:, None, :], self.gamma_min), axis=1)
         margins = np.where(np.isnan(margins), UNREACHABLE_MARGIN, margins)
         L1, L2, L3, l, alpha = (xi[:, k, None] for k in range(5))  # noqa: E741
         reach_sq = (self.points[:, 0] + L3) ** 2 + self.points[:, 1] ** 2
@@ -287,25 +287,3 @@ class _Epigraph:
             [-d_torque, np.ones((d_torque.shape[0], 1))],
             [d_others, np.zeros((d_others.shape[0], 1))],
         ])
-
-
-def angle_margins(q_active, alpha, limit):
-    """Return the parallelogram angle margins of P2 and P3 of the criterion.
-
-    Parameters
-    ----------
-    q_active : ndarray, shape (..., 2)
-        [q1 q2] (rad).
-    alpha : ndarray, shape (...)
-        The design's alpha (rad).
-    limit : float
-        sin(gamma_min).
-
-    Returns
-    -------
-    margin2, margin3 : ndarray, shape (...)
-        |sin(q1 - alpha)| - limit and |cos(q1 + q2 - alpha)| - limit; a limit is violated
-        where its margin is negative.
-    """
-    q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
-    return (np.abs(np.sin(q1 - alpha)) - limit, np.abs(np.cos(q12 - alpha)) - limit)

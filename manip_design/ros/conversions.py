@@ -1,0 +1,375 @@
+"""Every conversion between ROS messages and the core's types, and the result codes.
+
+Requests become core inputs (raising RequestError with the code to answer), core results
+fill responses. Nothing here needs rclpy.init(): the functions only build and read
+messages, so they are tested without a ROS context.
+"""
+
+from dataclasses import dataclass, replace
+import enum
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from manip_design.action import OptimiseDesign
+from manip_design.msg import CriterionPoint, Design as DesignMsg
+from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
+from ..errors import ManipDesignError
+from ..kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
+from ..optimise import Bounds, make_grid, Method
+from ..params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
+
+ACTIVE_JOINT_NAMES = ('q1', 'q2')
+JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
+BASE_FRAME_ID = 'base'
+
+
+class ResultCode(enum.IntEnum):
+    """Result codes: the same values as the constants of every interface file."""
+
+    SUCCESS = 0
+    INVALID_INPUT = 1
+    UNREACHABLE = 2
+    INVALID_DESIGN = 3
+    INVALID_GRID = 4
+    CANCELED = 5
+    BUSY = 6
+    INTERNAL_ERROR = 255
+
+
+class RequestError(Exception):
+    """A request the core cannot serve, with the code and message to answer it with."""
+
+    def __init__(self, code, message):
+        super().__init__(message)
+        self.code = ResultCode(code)
+
+
+def _guard(code, convert, *args):
+    """Return convert(*args); a core error becomes RequestError(code, its message)."""
+    try:
+        return convert(*args)
+    except ManipDesignError as error:
+        raise RequestError(code, str(error)) from None
+
+
+def fail(response, error):
+    """Fill `response` (any response or result) with the code and message of `error`."""
+    response.code = int(error.code)
+    response.message = str(error)
+    return response
+
+
+# --- designs, mass models, joint vectors -------------------------------------------------
+
+
+def design_from_msg(msg):
+    """Return the Design of a manip_design/Design message (raises ParameterError)."""
+    return Design(L1=msg.l1, L2=msg.l2, L3=msg.l3, l=msg.l, alpha=msg.alpha)
+
+
+def design_to_msg(design):
+    """Return the manip_design/Design message of a Design or of xi, shape (5,)."""
+    xi = design.xi if isinstance(design, Design) else np.asarray(design, dtype=float)
+    return DesignMsg(**dict(zip(('l1', 'l2', 'l3', 'l', 'alpha'), map(float, xi))))
+
+
+def requested_design(request, default):
+    """Return the request's design override if it asks for one, else `default`."""
+    if not request.use_design:
+        return default
+    return _guard(ResultCode.INVALID_DESIGN, design_from_msg, request.design)
+
+
+def requested_mass(inertia, default):
+    """Return `default` with the inertia reading `inertia` ('' keeps the default's)."""
+    if not inertia:
+        return default
+    reading = _guard(ResultCode.INVALID_INPUT, parse_inertia_reading, inertia)
+    return replace(default, inertia=reading)
+
+
+def joint_vector(name, values, empty_means_zero=False):
+    """Return a float64[] field as an array of shape (2,), finite (raises RequestError)."""
+    array = np.asarray(values, dtype=float)
+    if empty_means_zero and array.size == 0:
+        return np.zeros(2)
+    if array.shape != (2,):
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'{name} must hold 2 values, got {array.size}')
+    if not np.all(np.isfinite(array)):
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'{name} must be finite, got {array.tolist()}')
+    return array
+
+
+def _finite_point(x, y):
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise RequestError(ResultCode.INVALID_INPUT, f'x and y must be finite, got {x}, {y}')
+    return np.array([x, y])
+
+
+# --- services ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class IgmRequest:
+    """A SolveIGM request in core terms."""
+
+    x_ee: np.ndarray
+    design: Design
+    branch: Branch
+
+
+def igm_request(request, default_design):
+    """Convert a SolveIGM request (raises RequestError)."""
+    x_ee = _finite_point(request.x, request.y)
+    branch = request.branch or Branch.REPORT.value
+    if branch not in {b.value for b in Branch}:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f"branch must be 'report' or 'other', got {request.branch!r}")
+    return IgmRequest(x_ee, requested_design(request, default_design), Branch(branch))
+
+
+def fill_igm_response(response, q_active, q_passive, margin):
+    """Fill a SolveIGM response with a solution and its angle margin."""
+    response.code = int(ResultCode.SUCCESS)
+    response.reachable = True
+    response.within_limits = bool(margin >= 0.0)
+    response.q = [float(v) for v in q_active]
+    response.q_passive = [float(v) for v in q_passive]
+    response.message = ('within the angle limits' if response.within_limits
+                        else f'outside the angle limits by {-margin:.3g}')
+    return response
+
+
+def unreachable(x_ee):
+    """Return the RequestError answering a point out of reach."""
+    return RequestError(ResultCode.UNREACHABLE,
+                        f'X = [{x_ee[0]:g}, {x_ee[1]:g}] m is out of reach: no IGM solution')
+
+
+def dgm_request(request, default_design):
+    """Convert a SolveDGM request to (q_active (2,), design)."""
+    return joint_vector('q', request.q), requested_design(request, default_design)
+
+
+def fill_dgm_response(response, x_ee, jacobian, q_passive):
+    """Fill a SolveDGM response."""
+    response.code = int(ResultCode.SUCCESS)
+    response.message = 'ok'
+    response.x, response.y = float(x_ee[0]), float(x_ee[1])
+    response.jacobian = [float(v) for v in np.ravel(jacobian)]
+    response.q_passive = [float(v) for v in q_passive]
+    return response
+
+
+@dataclass(frozen=True)
+class IdmRequest:
+    """A SolveIDM request in core terms."""
+
+    q_active: np.ndarray
+    qd_active: np.ndarray
+    qdd_active: np.ndarray
+    design: Design
+    mass: MassModel
+
+
+def idm_request(request, default_design, default_mass):
+    """Convert a SolveIDM request (raises RequestError)."""
+    return IdmRequest(
+        q_active=joint_vector('q', request.q),
+        qd_active=joint_vector('qd', request.qd, empty_means_zero=True),
+        qdd_active=joint_vector('qdd', request.qdd, empty_means_zero=True),
+        design=requested_design(request, default_design),
+        mass=requested_mass(request.inertia, default_mass),
+    )
+
+
+def fill_idm_response(response, tau_nm, mass_matrix, gravity_nm, velocity_nm):
+    """Fill a SolveIDM response."""
+    response.code = int(ResultCode.SUCCESS)
+    response.message = 'ok'
+    response.tau = [float(v) for v in tau_nm]
+    response.mass_matrix = [float(v) for v in np.ravel(mass_matrix)]
+    response.gravity = [float(v) for v in gravity_nm]
+    response.velocity_torques = [float(v) for v in velocity_nm]
+    return response
+
+
+def evaluate_request(request, default_design, default_mass):
+    """Convert an EvaluateDesign request to (design, mass model)."""
+    return (requested_design(request, default_design),
+            requested_mass(request.inertia, default_mass))
+
+
+def criterion_point(evaluation, index):
+    """Return the CriterionPoint message of point `index` of a DesignEvaluation."""
+    values = evaluation.values
+    reachable = bool(values.reachable[index])
+    q_active = values.q_active[index] if reachable else (0.0, 0.0)
+    return CriterionPoint(
+        x=float(evaluation.points[index, 0]), y=float(evaluation.points[index, 1]),
+        reachable=reachable, q1=float(q_active[0]), q2=float(q_active[1]),
+        penalty=float(values.J_pen[index]), torque=float(values.J_obj[index]),
+        criterion=float(values.J[index]))
+
+
+def fill_evaluate_response(response, evaluation):
+    """Fill an EvaluateDesign response with a DesignEvaluation."""
+    response.code = int(ResultCode.SUCCESS)
+    response.message = ('feasible' if evaluation.feasible
+                        else 'infeasible: a point is out of reach or outside the angle limits')
+    response.min_j = evaluation.min_J
+    response.tau_max = evaluation.tau_max
+    response.feasible = evaluation.feasible
+    response.min_margin = evaluation.min_margin
+    response.worst = criterion_point(evaluation, evaluation.worst_index)
+    response.points = [criterion_point(evaluation, k) for k in range(len(evaluation.points))]
+    return response
+
+
+# --- the optimisation action ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OptimiseRequest:
+    """An OptimiseDesign goal in core terms."""
+
+    method: Method
+    grid: object
+    base_design: Design
+    mass: MassModel
+    bounds: Bounds
+
+
+_NAME_OF = {name.lower(): name for name in DESIGN_NAMES}
+
+
+def optimise_request(goal, defaults):
+    """Convert an OptimiseDesign goal (raises RequestError).
+
+    Parameters
+    ----------
+    goal : OptimiseDesign.Goal
+    defaults : OptimiserDefaults
+        The node's design, mass model and grid settings that empty fields fall back to.
+    """
+    method = _choice('method', goal.method or Method.PIPELINE.value, Method)
+    bounds = _choice('bounds', goal.bounds or defaults.bounds.value, Bounds)
+    names = tuple(_parameter_name(name) for name in goal.optimise) or defaults.grid.optimise
+    base = (_guard(ResultCode.INVALID_DESIGN, design_from_msg, goal.centre)
+            if goal.use_centre else defaults.design)
+    spec = defaults.grid
+    center = None if goal.use_centre else [spec.center.get(name, base.xi[
+        DESIGN_NAMES.index(name)]) for name in _in_design_order(names)]
+    grid = _guard(
+        ResultCode.INVALID_GRID, make_grid, names, base.xi, center,
+        _per_parameter(goal.step, names, spec.step),
+        _per_parameter(goal.n_min, names, spec.n_min),
+        _per_parameter(goal.n_max, names, spec.n_max))
+    return OptimiseRequest(method=method, grid=grid, base_design=base,
+                           mass=requested_mass(goal.inertia, defaults.mass), bounds=bounds)
+
+
+def _choice(name, value, enum_type):
+    try:
+        return enum_type(value)
+    except ValueError:
+        names = ', '.join(member.value for member in enum_type)
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'{name} must be one of {names}, got {value!r}') from None
+
+
+def _parameter_name(name):
+    try:
+        return _NAME_OF[name.lower()]
+    except KeyError:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'unknown design parameter {name!r}: use L1 L2 L3 l alpha') from None
+
+
+def _in_design_order(names):
+    return sorted(names, key=DESIGN_NAMES.index)
+
+
+def _per_parameter(values, names, defaults_by_name):
+    values = list(values)
+    if not values:
+        return [defaults_by_name[name] for name in _in_design_order(names)]
+    if len(values) in (1, len(names)):
+        return values[0] if len(values) == 1 else values
+    raise RequestError(ResultCode.INVALID_GRID,
+                       f'give one value or {len(names)} (one per parameter), got {len(values)}')
+
+
+def fill_optimise_result(result_msg, result, cancelled):
+    """Fill an OptimiseDesign result with an OptimisationResult."""
+    result_msg.code = int(ResultCode.CANCELED if cancelled else ResultCode.SUCCESS)
+    result_msg.message = result.message or ('cancelled' if cancelled else 'done')
+    result_msg.method = result.method.value
+    result_msg.optimised = list(result.names)
+    result_msg.design = design_to_msg(result.xi_full)
+    result_msg.min_j = float(result.min_J)
+    result_msg.tau_max = float(result.tau_max)
+    result_msg.feasible = bool(result.feasible)
+    result_msg.min_margin = float(result.min_margin)
+    result_msg.evaluations = int(result.evaluations)
+    result_msg.seconds = float(result.seconds)
+    return result_msg
+
+
+def optimise_feedback(progress, grid, seconds):
+    """Return the OptimiseDesign feedback of a Progress report."""
+    feedback = OptimiseDesign.Feedback()
+    feedback.phase = progress.phase.value
+    feedback.evaluations = int(progress.evaluations)
+    if len(progress.best_xi) == len(grid.names):
+        feedback.best_design = design_to_msg(grid.full_xi(progress.best_xi))
+    feedback.best_min_j = max(float(progress.best_value), 0.0)
+    feedback.best_tau_max = float(progress.tau_max)
+    feedback.seconds = float(seconds)
+    return feedback
+
+
+# --- the trajectory stream ------------------------------------------------------------------
+
+
+def joint_state(samples, index, stamp):
+    """Return the JointState of sample `index` of TrajectorySamples.
+
+    Positions and velocities of all seven joints; effort holds the actuator torques of q1
+    and q2 (N m) and 0 for the passive joints, which no actuator drives.
+    """
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = BASE_FRAME_ID
+    msg.name = list(JOINT_NAMES)
+    # The passive joints' rates follow from eq. (37), a constant map.
+    q_passive_rate = PASSIVE_JACOBIAN @ samples.qd_active[index]
+    msg.position = [float(v) for v in (*samples.q_active[index], *samples.q_passive[index])]
+    msg.velocity = [float(v) for v in (*samples.qd_active[index], *q_passive_rate)]
+    msg.effort = [float(v) for v in samples.tau_nm[index]] + [0.0] * len(PASSIVE_JOINT_NAMES)
+    return msg
+
+
+def end_effector_point(samples, index, stamp):
+    """Return the end-effector point X of sample `index` as a PointStamped (m, F0)."""
+    msg = PointStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = BASE_FRAME_ID
+    msg.point.x, msg.point.y = (float(v) for v in samples.x_ee[index])
+    return msg
+
+
+def time_msg(seconds_since_epoch):
+    """Return a builtin_interfaces/Time of a time in seconds."""
+    seconds = math.floor(seconds_since_epoch)
+    return Time(sec=int(seconds), nanosec=int((seconds_since_epoch - seconds) * 1e9))
+
+
+RESPONSE_TYPES = (SolveIGM.Response, SolveDGM.Response, SolveIDM.Response,
+                  EvaluateDesign.Response, OptimiseDesign.Result)

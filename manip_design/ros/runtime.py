@@ -1,0 +1,53 @@
+"""Running nodes: one executor, a clean shutdown on Ctrl-C or SIGTERM, an exit code."""
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+from ..errors import ManipDesignError
+
+
+def run_nodes(node_factories, args=None):
+    """Create the nodes, spin them in one MultiThreadedExecutor, shut down cleanly.
+
+    Parameters
+    ----------
+    node_factories : sequence of callable() -> rclpy.node.Node
+        Called after rclpy.init(), in order.
+    args : list of str, optional
+        Command-line arguments for rclpy (--ros-args ...).
+
+    Returns
+    -------
+    int
+        0 after a requested shutdown, 2 if a node refused its parameters.
+    """
+    # rclpy's default signal handlers turn SIGINT and SIGTERM into a shutdown of the
+    # context, which ends the spin below.
+    rclpy.init(args=args)
+    nodes = []
+    try:
+        for factory in node_factories:
+            nodes.append(factory())
+    except ManipDesignError as error:
+        print(f'manip_design: error: {error}', file=sys.stderr)
+        _destroy(nodes)
+        return 2
+    executor = MultiThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        _destroy(nodes)
+    return 0
+
+
+def _destroy(nodes):
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
