@@ -1,0 +1,50 @@
+"""Helpers of the in-process ROS tests: a private context, bounded spinning, service calls."""
+
+import os
+import time
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
+
+DEADLINE_S = 10.0
+
+
+class RosHarness:
+    """Nodes under test and a client node in one private context, spun in bounded loops."""
+
+    def __init__(self, node_factories):
+        # In-process tests: nothing leaves the process.
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.nodes = [factory(context=self.context) for factory in node_factories]
+        self.client_node = rclpy.create_node('test_client', context=self.context)
+        self.executor = MultiThreadedExecutor(context=self.context)
+        for node in self.nodes + [self.client_node]:
+            self.executor.add_node(node)
+        self._clients = {}
+
+    def spin_until(self, done, deadline_s=DEADLINE_S):
+        """Spin until done() holds; fail after deadline_s."""
+        deadline = time.monotonic() + deadline_s
+        while not done():
+            assert time.monotonic() < deadline, 'timed out'
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def call(self, service_type, name, request):
+        """Call a service and return its response."""
+        key = (service_type, name)
+        if key not in self._clients:
+            self._clients[key] = self.client_node.create_client(service_type, name)
+        client = self._clients[key]
+        self.spin_until(client.service_is_ready)
+        future = client.call_async(request)
+        self.spin_until(future.done)
+        return future.result()
+
+    def close(self):
+        """Destroy everything and shut the context down."""
+        self.executor.shutdown()
+        for node in self.nodes + [self.client_node]:
+            node.destroy_node()
+        self.context.try_shutdown()

@@ -1,0 +1,146 @@
+"""Message <-> core conversions, without rclpy.init(): codes, designs, requests, responses."""
+
+import math
+
+import numpy as np
+import pytest
+
+from manip_design.action import OptimiseDesign
+from manip_design.criterion import evaluate_design
+from manip_design.kinematics import Branch
+from manip_design.msg import Design as DesignMsg
+from manip_design.optimise import Bounds, load_optimise_config, Method
+from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.ros import conversions
+from manip_design.ros.conversions import RequestError, ResultCode
+from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
+
+
+def code_constants(message_type):
+    names = type(message_type).__prepare__(message_type.__name__, ())
+    return {name: value for name, value in names.items()
+            if isinstance(value, int) and not name.endswith('__DEFAULT') and name.isupper()}
+
+
+@pytest.mark.parametrize('message_type', conversions.RESPONSE_TYPES, ids=lambda t: t.__name__)
+def test_result_codes_mirror_the_interface_constants(message_type):
+    for name, value in code_constants(message_type).items():
+        assert ResultCode[name] == value
+
+
+def test_design_round_trip():
+    design = Design(0.62, 0.46, 0.28, 0.15, -0.1)
+    assert conversions.design_from_msg(conversions.design_to_msg(design)) == design
+    np.testing.assert_array_equal(
+        conversions.design_from_msg(conversions.design_to_msg(design.xi)).xi, design.xi)
+
+
+def test_design_override_only_when_asked():
+    default = Design()
+    request = SolveIGM.Request(x=-0.5, y=0.4)
+    request.design.l1 = 0.7
+    assert conversions.requested_design(request, default) is default
+    request.use_design = True
+    assert conversions.requested_design(request, default).L1 == 0.7
+
+
+@pytest.mark.parametrize('field, value', [('l3', -0.2), ('l1', math.nan), ('alpha', 2.0)])
+def test_invalid_design_override_is_invalid_design(field, value):
+    request = SolveIGM.Request(x=-0.5, y=0.4, use_design=True)
+    setattr(request.design, field, value)
+    with pytest.raises(RequestError) as caught:
+        conversions.requested_design(request, Design())
+    assert caught.value.code is ResultCode.INVALID_DESIGN
+
+
+def test_inertia_reading_selection():
+    default = MassModel()
+    assert conversions.requested_mass('', default) is default
+    assert conversions.requested_mass('physical', default).inertia is InertiaReading.PHYSICAL
+    with pytest.raises(RequestError) as caught:
+        conversions.requested_mass('exact', default)
+    assert caught.value.code is ResultCode.INVALID_INPUT
+
+
+@pytest.mark.parametrize('values, match', [
+    ([1.0], '2 values'), ([1.0, 2.0, 3.0], '2 values'), ([1.0, math.inf], 'finite')])
+def test_joint_vectors_are_checked(values, match):
+    with pytest.raises(RequestError, match=match) as caught:
+        conversions.joint_vector('q', values)
+    assert caught.value.code is ResultCode.INVALID_INPUT
+
+
+def test_empty_rates_mean_rest():
+    request = SolveIDM.Request(q=[1.0, 1.2])
+    query = conversions.idm_request(request, Design(), MassModel())
+    np.testing.assert_array_equal(query.qd_active, [0.0, 0.0])
+    np.testing.assert_array_equal(query.qdd_active, [0.0, 0.0])
+
+
+def test_igm_request_defaults_to_the_report_branch():
+    query = conversions.igm_request(SolveIGM.Request(x=-0.5, y=0.4), Design())
+    assert query.branch is Branch.REPORT
+    np.testing.assert_array_equal(query.x_ee, [-0.5, 0.4])
+    with pytest.raises(RequestError) as caught:
+        conversions.igm_request(SolveIGM.Request(x=-0.5, y=0.4, branch='left'), Design())
+    assert caught.value.code is ResultCode.INVALID_INPUT
+
+
+def test_failure_fills_code_and_message():
+    response = conversions.fail(SolveDGM.Response(), conversions.unreachable([5.0, 0.0]))
+    assert response.code == SolveIGM.Response.UNREACHABLE
+    assert 'out of reach' in response.message
+
+
+def test_evaluate_response_carries_every_point(report_params):
+    evaluation = evaluate_design(report_params.design, report_params.mass,
+                                 report_params.criterion)
+    response = conversions.fill_evaluate_response(EvaluateDesign.Response(), evaluation)
+    assert response.code == ResultCode.SUCCESS
+    assert response.tau_max == evaluation.tau_max
+    assert len(response.points) == len(evaluation.points)
+    worst = response.points[evaluation.worst_index]
+    assert (worst.x, worst.y, worst.torque) == (response.worst.x, response.worst.y,
+                                                response.worst.torque)
+    assert [p.criterion for p in response.points] == evaluation.values.J.tolist()
+
+
+class Defaults:
+    """The optimiser node's defaults, as conversions.optimise_request reads them."""
+
+    def __init__(self, params):
+        config = load_optimise_config()
+        self.design, self.mass, self.grid = params.design, params.mass, config.grid
+        self.bounds = Bounds.NONE
+
+
+def test_empty_goal_is_the_reports_problem(report_params):
+    query = conversions.optimise_request(OptimiseDesign.Goal(), Defaults(report_params))
+    assert query.method is Method.PIPELINE
+    assert query.grid.names == ('L1', 'L2', 'L3', 'alpha')
+    assert query.grid.shape == (11, 11, 11, 11)
+    np.testing.assert_allclose(query.grid.center, [0.6, 0.5, 0.2, 0.0])
+
+
+def test_goal_grid_options(report_params):
+    goal = OptimiseDesign.Goal(method='brute', optimise=['l1', 'alpha'], step=[0.01, 0.05],
+                               n_min=[2], n_max=[3], bounds='grid')
+    query = conversions.optimise_request(goal, Defaults(report_params))
+    assert query.method is Method.BRUTE and query.bounds is Bounds.GRID
+    assert query.grid.names == ('L1', 'alpha')
+    assert query.grid.shape == (6, 6)
+    np.testing.assert_allclose(query.grid.step, [0.01, 0.05])
+
+
+@pytest.mark.parametrize('fields, code', [
+    ({'method': 'bogus'}, ResultCode.INVALID_INPUT),
+    ({'optimise': ['L9']}, ResultCode.INVALID_INPUT),
+    ({'bounds': 'box'}, ResultCode.INVALID_INPUT),
+    ({'step': [-0.02]}, ResultCode.INVALID_GRID),
+    ({'step': [0.02, 0.02]}, ResultCode.INVALID_GRID),
+    ({'use_centre': True, 'centre': DesignMsg(l3=-1.0)}, ResultCode.INVALID_DESIGN),
+])
+def test_bad_goals_get_their_codes(report_params, fields, code):
+    with pytest.raises(RequestError) as caught:
+        conversions.optimise_request(OptimiseDesign.Goal(**fields), Defaults(report_params))
+    assert caught.value.code is code
