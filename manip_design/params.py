@@ -12,6 +12,7 @@ import numpy as np
 
 from .config_files import load_layered
 from .errors import AssemblyError, ParameterError
+from .validation import finite_number, non_negative_number, parse_choice, positive_number
 
 DESIGN_NAMES = ('L1', 'L2', 'L3', 'l', 'alpha')
 MASS_NAMES = ('r1', 'r2', 'rho', 'M', 'Mmot')
@@ -27,30 +28,6 @@ class InertiaReading(str, enum.Enum):
 
     REPORT = 'report'
     PHYSICAL = 'physical'
-
-
-def _finite(name, value):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f'{name} must be a number, got {value!r}') from None
-    if not math.isfinite(number):
-        raise ParameterError(f'{name} must be finite, got {number}')
-    return number
-
-
-def _positive(name, value):
-    number = _finite(name, value)
-    if number <= 0.0:
-        raise ParameterError(f'{name} must be positive, got {number}')
-    return number
-
-
-def _non_negative(name, value):
-    number = _finite(name, value)
-    if number < 0.0:
-        raise ParameterError(f'{name} must not be negative, got {number}')
-    return number
 
 
 @dataclass(frozen=True)
@@ -75,8 +52,8 @@ class Design:
 
     def __post_init__(self):
         for name in ('L1', 'L2', 'L3', 'l'):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        alpha = _finite('alpha', self.alpha)
+            object.__setattr__(self, name, positive_number(name, getattr(self, name)))
+        alpha = finite_number('alpha', self.alpha)
         if abs(alpha) >= math.pi / 2:
             raise AssemblyError(f'alpha must lie in (-pi/2, pi/2), got {alpha}')
         object.__setattr__(self, 'alpha', alpha)
@@ -166,9 +143,9 @@ class MassModel:
 
     def __post_init__(self):
         for name in ('r1', 'r2', 'rho'):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+            object.__setattr__(self, name, positive_number(name, getattr(self, name)))
         for name in ('M', 'Mmot', 'gravity'):
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+            object.__setattr__(self, name, non_negative_number(name, getattr(self, name)))
         object.__setattr__(self, 'inertia', parse_inertia_reading(self.inertia))
 
     @property
@@ -188,11 +165,7 @@ class MassModel:
 
 def parse_inertia_reading(value):
     """Return the InertiaReading named by `value` ('report' or 'physical')."""
-    try:
-        return InertiaReading(value)
-    except ValueError:
-        names = ', '.join(reading.value for reading in InertiaReading)
-        raise ParameterError(f'inertia must be one of {names}, got {value!r}') from None
+    return parse_choice('inertia', value, InertiaReading)
 
 
 @dataclass(frozen=True)
@@ -214,7 +187,7 @@ class Workspace:
     def __post_init__(self):
         lower = _pair('lower_left', self.lower_left)
         upper = _pair('upper_right', self.upper_right)
-        step = tuple(_positive(f'step[{i}]', value) for i, value in enumerate(
+        step = tuple(positive_number(f'step[{i}]', value) for i, value in enumerate(
             _pair('step', self.step)))
         for axis in range(2):
             if upper[axis] < lower[axis]:
@@ -244,7 +217,7 @@ def _pair(name, value):
     values = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else (value,)
     if len(values) != 2:
         raise ParameterError(f'{name} must hold 2 numbers, got {len(values)}')
-    return tuple(_finite(f'{name}[{i}]', v) for i, v in enumerate(values))
+    return tuple(finite_number(f'{name}[{i}]', v) for i, v in enumerate(values))
 
 
 @dataclass(frozen=True)
@@ -270,12 +243,12 @@ class CriterionSettings:
     a_nom: float = 1.0
 
     def __post_init__(self):
-        gamma_min = _non_negative('gamma_min', self.gamma_min)
+        gamma_min = non_negative_number('gamma_min', self.gamma_min)
         if gamma_min >= math.pi / 2:
             raise ParameterError(f'gamma_min must lie in [0, pi/2), got {gamma_min}')
         object.__setattr__(self, 'gamma_min', gamma_min)
         for name in ('K2', 'K3', 'a_nom'):
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+            object.__setattr__(self, name, non_negative_number(name, getattr(self, name)))
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,6 @@ and a stop request honoured between steps. Time in s, joints in rad, torques in 
 """
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -16,8 +15,8 @@ from scipy.integrate import DOP853
 from . import chain_dynamics
 from .chains import ACTIVE_COUNT
 from .dynamics import kinetic_energy, potential_energy
-from .errors import ConvergenceError, InputError, ParameterError
-from .validation import as_vectors
+from .errors import ConvergenceError, InputError
+from .validation import as_vectors, positive_number
 
 # Tight enough that the integration error stays far below any physical effect of
 # interest (energy drift ~1e-11 of the energy swing over seconds), yet a 2 s fall takes
@@ -68,16 +67,6 @@ def torque_function(torque):
     return lambda t, q_active, qd_active: constant
 
 
-def _check_duration(duration):
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise ParameterError(f'duration must be a number of seconds, got {duration!r}') from None
-    if not math.isfinite(duration) or duration <= 0.0:
-        raise ParameterError(f'duration must be finite and positive, got {duration}')
-    return duration
-
-
 def _check_samples(t_eval, duration):
     samples = np.asarray(t_eval, dtype=float)
     if samples.ndim != 1 or samples.size == 0:
@@ -126,7 +115,7 @@ def simulate(design, mass_model, q0, qd0, duration, torque=None, t_eval=None,
     ConvergenceError
         If the integrator fails.
     """
-    duration = _check_duration(duration)
+    duration = positive_number('duration', duration)
     start = np.concatenate([_vector('q0', q0), _vector('qd0', qd0)])
     samples = None if t_eval is None else _check_samples(t_eval, duration)
     tau = torque_function(torque)

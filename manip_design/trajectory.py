@@ -21,7 +21,7 @@ from .criterion import point_values
 from .dynamics import inverse_dynamics
 from .errors import InputError, ParameterError, UnreachableError
 from .kinematics import Branch, igm, iik, passive_joints
-from .validation import as_vectors
+from .validation import as_vectors, positive_number
 
 CONFIG_FILE_NAME = 'trajectory.yaml'
 CONFIG_KEYS = ('points', 'v_max', 'a_max', 'rate')
@@ -198,17 +198,6 @@ class TrajectoryConfig:
     def plan(self):
         """Return the TrajectoryPlan of these settings."""
         return plan_trajectory(self.points, self.v_max_mps, self.a_max_mps2)
-
-
-def positive_number(name, value):
-    """Return `value` as a float; raise ParameterError naming it unless finite and positive."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f'{name} must be a number, got {value!r}') from None
-    if not (math.isfinite(number) and number > 0.0):
-        raise ParameterError(f'{name} must be a positive finite number, got {number}')
-    return number
 
 
 def segment_profile(start, end, v_max_mps, a_max_mps2, t_start_s=0.0):

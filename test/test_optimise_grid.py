@@ -69,8 +69,8 @@ def test_overrides_on_the_spec():
     ({'center': [0.6, float('nan')]}, 'center of L2 must be finite'),
     ({'count': 0}, 'empty grid'),
     ({'count': 4}, 'odd count'),
-    ({'n_min': -1}, 'n_min of L1 must not be negative'),
-    ({'n_max': 1.5}, 'n_max of L1 must be an integer'),
+    ({'n_min': -1}, 'n_min of L1 must be at least 0'),
+    ({'n_max': 1.5}, 'n_max of L1 must be a whole number'),
     ({'step': [0.1, 0.1, 0.1]}, 'step needs one value per optimised parameter'),
     ({'count': 3, 'n_min': 1}, 'either count or n_min'),
 ])
@@ -119,9 +119,9 @@ def test_yaml_override_file(tmp_path):
     ({'grid': {'center': {'L9': 1.0}}}, 'unknown parameter'),
     ({'grid': {'optimise': 'L1'}}, 'list of names'),
     ({'epigraph': {'bounds': 'box'}}, 'bounds must be one of'),
-    ({'epigraph': {'fd_step': 0.0}}, 'fd_step must be a positive'),
-    ({'nelder_mead': {'max_evaluations_per_parameter': 0}}, 'positive integer'),
-    ({'search': {'chunk_evaluations': 'many'}}, 'positive integer'),
+    ({'epigraph': {'fd_step': 0.0}}, 'fd_step must be positive'),
+    ({'nelder_mead': {'max_evaluations_per_parameter': 0}}, 'must be at least 1'),
+    ({'search': {'chunk_evaluations': 'many'}}, 'must be a whole number'),
     ({'pipeline': {'local': 'brute'}}, 'pipeline.local must be one of'),
 ])
 def test_bad_settings_raise(data, message):

@@ -9,12 +9,12 @@ varies fastest. Lengths in m, angles in rad.
 
 from dataclasses import dataclass
 import math
-import numbers
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..params import DESIGN_NAMES
+from ..validation import finite_number, positive_number, whole_number
 
 
 @dataclass(frozen=True)
@@ -53,11 +53,12 @@ class DesignGrid:
             raise ParameterError(f'design parameters repeated in {" ".join(names)}')
         names = tuple(sorted(names, key=DESIGN_NAMES.index))
         object.__setattr__(self, 'names', names)
-        object.__setattr__(self, 'center', _per_name('center', self.center, names, _finite))
-        object.__setattr__(self, 'step', _per_name('step', self.step, names, _positive))
+        object.__setattr__(self, 'center', _per_name('center', self.center, names, finite_number))
+        object.__setattr__(self, 'step', _per_name('step', self.step, names, positive_number))
         for side in ('n_min', 'n_max'):
-            object.__setattr__(self, side, _per_name(side, getattr(self, side), names, _count))
-        base = tuple(_finite(f'base_xi[{i}]', value) for i, value in enumerate(self.base_xi))
+            object.__setattr__(self, side,
+                               _per_name(side, getattr(self, side), names, whole_number))
+        base = tuple(finite_number(f'base_xi[{i}]', value) for i, value in enumerate(self.base_xi))
         if len(base) != len(DESIGN_NAMES):
             raise ParameterError(f'base_xi must hold {len(DESIGN_NAMES)} numbers, got {len(base)}')
         object.__setattr__(self, 'base_xi', base)
@@ -172,7 +173,7 @@ def make_grid(names, base_xi, center=None, step=None, n_min=None, n_max=None, co
 
 
 def _half_count(name, value):
-    number = _count(f'count of {name}', value)
+    number = whole_number(f'count of {name}', value)
     if number < 1:
         raise ParameterError(f'empty grid: count of {name} is {number}, it must be at least 1')
     if number % 2 == 0:
@@ -200,33 +201,3 @@ def _per_name(label, values, names, check):
             f'{label} needs one value per optimised parameter ({" ".join(names)}), '
             f'got {len(values)}')
     return tuple(check(f'{label} of {name}', value) for name, value in zip(names, values))
-
-
-def _finite(label, value):
-    if isinstance(value, bool):
-        raise ParameterError(f'{label} must be a number, got {value!r}')
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f'{label} must be a number, got {value!r}') from None
-    if not math.isfinite(number):
-        raise ParameterError(f'{label} must be finite, got {number}')
-    return number
-
-
-def _positive(label, value):
-    number = _finite(label, value)
-    if number <= 0.0:
-        raise ParameterError(f'{label} must be positive, got {number}')
-    return number
-
-
-def _count(label, value):
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, float)):
-        raise ParameterError(f'{label} must be an integer, got {value!r}')
-    if isinstance(value, float) and not value.is_integer():
-        raise ParameterError(f'{label} must be an integer, got {value!r}')
-    number = int(value)
-    if number < 0:
-        raise ParameterError(f'{label} must not be negative, got {number}')
-    return number

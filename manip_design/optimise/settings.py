@@ -2,7 +2,6 @@
 
 from dataclasses import dataclass, field, fields
 import enum
-import math
 from types import MappingProxyType
 
 from .grid import make_grid
@@ -10,6 +9,7 @@ from .results import LOCAL_METHODS, Method
 from ..config_files import load_layered
 from ..errors import ParameterError
 from ..params import DESIGN_NAMES
+from ..validation import parse_choice, positive_number, whole_number
 
 CONFIG_FILE_NAME = 'optimise.yaml'
 SECTIONS = ('grid', 'search', 'nelder_mead', 'epigraph', 'pipeline')
@@ -24,11 +24,7 @@ class Bounds(str, enum.Enum):
 
 def parse_bounds(value):
     """Return the Bounds named by `value` ('grid' or 'none')."""
-    try:
-        return Bounds(value)
-    except ValueError:
-        names = ', '.join(bounds.value for bounds in Bounds)
-        raise ParameterError(f'bounds must be one of {names}, got {value!r}') from None
+    return parse_choice('bounds', value, Bounds)
 
 
 @dataclass(frozen=True)
@@ -126,7 +122,7 @@ class SearchSettings:
 
     def __post_init__(self):
         object.__setattr__(self, 'chunk_evaluations',
-                           _positive_int('search.chunk_evaluations', self.chunk_evaluations))
+                           positive_integer('search.chunk_evaluations', self.chunk_evaluations))
 
 
 @dataclass(frozen=True)
@@ -152,8 +148,9 @@ class NelderMeadSettings:
 
     def __post_init__(self):
         for name in ('xatol', 'fatol'):
-            object.__setattr__(self, name, _positive(f'nelder_mead.{name}', getattr(self, name)))
-        object.__setattr__(self, 'max_evaluations_per_parameter', _positive_int(
+            value = positive_number(f'nelder_mead.{name}', getattr(self, name))
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, 'max_evaluations_per_parameter', positive_integer(
             'nelder_mead.max_evaluations_per_parameter', self.max_evaluations_per_parameter))
         object.__setattr__(self, 'bounds', parse_bounds(self.bounds))
 
@@ -186,9 +183,10 @@ class EpigraphSettings:
     def __post_init__(self):
         object.__setattr__(self, 'bounds', parse_bounds(self.bounds))
         for name in ('ftol', 'fd_step', 'margin_buffer'):
-            object.__setattr__(self, name, _positive(f'epigraph.{name}', getattr(self, name)))
+            value = positive_number(f'epigraph.{name}', getattr(self, name))
+            object.__setattr__(self, name, value)
         object.__setattr__(self, 'max_iterations',
-                           _positive_int('epigraph.max_iterations', self.max_iterations))
+                           positive_integer('epigraph.max_iterations', self.max_iterations))
 
 
 @dataclass(frozen=True)
@@ -274,17 +272,6 @@ def _section(data, name, allowed):
     return section
 
 
-def _positive(label, value):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f'{label} must be a number, got {value!r}') from None
-    if not math.isfinite(number) or number <= 0.0:
-        raise ParameterError(f'{label} must be a positive finite number, got {value!r}')
-    return number
-
-
-def _positive_int(label, value):
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ParameterError(f'{label} must be a positive integer, got {value!r}')
-    return value
+def positive_integer(label, value):
+    """Return `value` as an int; raise ParameterError unless a whole number >= 1."""
+    return whole_number(label, value, minimum=1)
