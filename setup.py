@@ -33,6 +33,8 @@ setup(
     entry_points={
         'console_scripts': [
             'manip-design = manip_design.cli:main',
+            'manip-design-model-node = manip_design.ros.model_node:main',
+            'manip-design-optimiser-node = manip_design.ros.optimiser_node:main',
         ],
     },
 )

@@ -105,17 +105,14 @@ def test_evaluate_response_carries_every_point(report_params):
     assert [p.criterion for p in response.points] == evaluation.values.J.tolist()
 
 
-class Defaults:
-    """The optimiser node's defaults, as conversions.optimise_request reads them."""
-
-    def __init__(self, params):
-        config = load_optimise_config()
-        self.design, self.mass, self.grid = params.design, params.mass, config.grid
-        self.bounds = Bounds.NONE
+def defaults_of(params):
+    """The optimiser node's defaults for the packaged configuration."""
+    return conversions.OptimiserDefaults(design=params.design, mass=params.mass,
+                                         grid=load_optimise_config().grid, bounds=Bounds.NONE)
 
 
 def test_empty_goal_is_the_reports_problem(report_params):
-    query = conversions.optimise_request(OptimiseDesign.Goal(), Defaults(report_params))
+    query = conversions.optimise_request(OptimiseDesign.Goal(), defaults_of(report_params))
     assert query.method is Method.PIPELINE
     assert query.grid.names == ('L1', 'L2', 'L3', 'alpha')
     assert query.grid.shape == (11, 11, 11, 11)
@@ -125,7 +122,7 @@ def test_empty_goal_is_the_reports_problem(report_params):
 def test_goal_grid_options(report_params):
     goal = OptimiseDesign.Goal(method='brute', optimise=['l1', 'alpha'], step=[0.01, 0.05],
                                n_min=[2], n_max=[3], bounds='grid')
-    query = conversions.optimise_request(goal, Defaults(report_params))
+    query = conversions.optimise_request(goal, defaults_of(report_params))
     assert query.method is Method.BRUTE and query.bounds is Bounds.GRID
     assert query.grid.names == ('L1', 'alpha')
     assert query.grid.shape == (6, 6)
@@ -139,8 +136,9 @@ def test_goal_grid_options(report_params):
     ({'step': [-0.02]}, ResultCode.INVALID_GRID),
     ({'step': [0.02, 0.02]}, ResultCode.INVALID_GRID),
     ({'use_centre': True, 'centre': DesignMsg(l3=-1.0)}, ResultCode.INVALID_DESIGN),
+    ({'n_min': [30], 'n_max': [30]}, ResultCode.INVALID_GRID),
 ])
 def test_bad_goals_get_their_codes(report_params, fields, code):
     with pytest.raises(RequestError) as caught:
-        conversions.optimise_request(OptimiseDesign.Goal(**fields), Defaults(report_params))
+        conversions.optimise_request(OptimiseDesign.Goal(**fields), defaults_of(report_params))
     assert caught.value.code is code

@@ -8,6 +8,7 @@ messages, so they are tested without a ROS context.
 from dataclasses import dataclass, replace
 import enum
 import math
+import uuid
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
@@ -19,12 +20,15 @@ from manip_design.msg import CriterionPoint, Design as DesignMsg
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 from ..errors import ManipDesignError
 from ..kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
-from ..optimise import Bounds, make_grid, Method
+from ..optimise import Bounds, GridSpec, make_grid, Method
 from ..params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
+from ..validation import parse_choice
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')
 JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
 BASE_FRAME_ID = 'base'
+# 41^4 designs: a culling run over it needs well under 1 GiB.
+MAX_GRID_DESIGNS = 3_000_000
 
 
 class ResultCode(enum.IntEnum):
@@ -236,8 +240,33 @@ def fill_evaluate_response(response, evaluation):
 
 
 @dataclass(frozen=True)
+class OptimiserDefaults:
+    """What the empty fields of an OptimiseDesign goal fall back to: the node's settings.
+
+    Attributes
+    ----------
+    design : Design
+        The base design: it supplies the parameters not optimised, and the local methods
+        start from it.
+    mass : MassModel
+    grid : GridSpec
+        The configured grid (config/optimise.yaml).
+    bounds : Bounds or None
+        Bounds of the local method; None keeps those of its configured settings.
+    max_designs : int
+        The largest grid a goal may ask for: a node must not run out of memory.
+    """
+
+    design: Design
+    mass: MassModel
+    grid: GridSpec
+    bounds: Bounds = None
+    max_designs: int = MAX_GRID_DESIGNS
+
+
+@dataclass(frozen=True)
 class OptimiseRequest:
-    """An OptimiseDesign goal in core terms."""
+    """An OptimiseDesign goal in core terms (`bounds` None: the configured ones)."""
 
     method: Method
     grid: object
@@ -259,7 +288,7 @@ def optimise_request(goal, defaults):
         The node's design, mass model and grid settings that empty fields fall back to.
     """
     method = _choice('method', goal.method or Method.PIPELINE.value, Method)
-    bounds = _choice('bounds', goal.bounds or defaults.bounds.value, Bounds)
+    bounds = _choice('bounds', goal.bounds, Bounds) if goal.bounds else defaults.bounds
     names = tuple(_parameter_name(name) for name in goal.optimise) or defaults.grid.optimise
     base = (_guard(ResultCode.INVALID_DESIGN, design_from_msg, goal.centre)
             if goal.use_centre else defaults.design)
@@ -268,20 +297,19 @@ def optimise_request(goal, defaults):
         DESIGN_NAMES.index(name)]) for name in _in_design_order(names)]
     grid = _guard(
         ResultCode.INVALID_GRID, make_grid, names, base.xi, center,
-        _per_parameter(goal.step, names, spec.step),
-        _per_parameter(goal.n_min, names, spec.n_min),
-        _per_parameter(goal.n_max, names, spec.n_max))
+        _per_parameter('step', goal.step, names, spec.step),
+        _per_parameter('n_min', goal.n_min, names, spec.n_min),
+        _per_parameter('n_max', goal.n_max, names, spec.n_max))
+    if grid.size > defaults.max_designs:
+        raise RequestError(ResultCode.INVALID_GRID,
+                           f'the grid holds {grid.size} designs, more than the '
+                           f'{defaults.max_designs} this node accepts')
     return OptimiseRequest(method=method, grid=grid, base_design=base,
                            mass=requested_mass(goal.inertia, defaults.mass), bounds=bounds)
 
 
 def _choice(name, value, enum_type):
-    try:
-        return enum_type(value)
-    except ValueError:
-        names = ', '.join(member.value for member in enum_type)
-        raise RequestError(ResultCode.INVALID_INPUT,
-                           f'{name} must be one of {names}, got {value!r}') from None
+    return _guard(ResultCode.INVALID_INPUT, parse_choice, name, value, enum_type)
 
 
 def _parameter_name(name):
@@ -296,10 +324,15 @@ def _in_design_order(names):
     return sorted(names, key=DESIGN_NAMES.index)
 
 
-def _per_parameter(values, names, defaults_by_name):
+def _per_parameter(label, values, names, defaults_by_name):
     values = list(values)
     if not values:
-        return [defaults_by_name[name] for name in _in_design_order(names)]
+        ordered = _in_design_order(names)
+        missing = [name for name in ordered if name not in defaults_by_name]
+        if missing:
+            raise RequestError(ResultCode.INVALID_GRID,
+                               f'no {label} configured for {" ".join(missing)}: give it')
+        return [defaults_by_name[name] for name in ordered]
     if len(values) in (1, len(names)):
         return values[0] if len(values) == 1 else values
     raise RequestError(ResultCode.INVALID_GRID,
@@ -333,6 +366,18 @@ def optimise_feedback(progress, grid, seconds):
     feedback.best_tau_max = float(progress.tau_max)
     feedback.seconds = float(seconds)
     return feedback
+
+
+def goal_name(goal_id):
+    """Return the text form of a goal's unique_identifier_msgs/UUID ('1b4e28ba-2fa1-...')."""
+    return str(uuid.UUID(bytes=bytes(goal_id.uuid)))
+
+
+def busy(running_goal, seconds):
+    """Return the RequestError refusing a goal while goal `running_goal` runs."""
+    return RequestError(ResultCode.BUSY,
+                        f'busy: goal {running_goal} has been running for {seconds:.1f} s; '
+                        f'one goal at a time, send this one again when it ends')
 
 
 # --- the trajectory stream ------------------------------------------------------------------

@@ -110,6 +110,8 @@ def declare(node, specs, check_values=None, on_change=None):
         check_values(values)
 
     def accept(parameters):
+        if not any(parameter.name in by_name for parameter in parameters):
+            return SetParametersResult(successful=True)
         changed = dict(values)
         try:
             for parameter in parameters:

@@ -1,11 +1,14 @@
 """Running nodes: one executor, a clean shutdown on Ctrl-C or SIGTERM, an exit code."""
 
+import os
 import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 from ..errors import ManipDesignError
+
+MIN_THREADS = 4
 
 
 def run_nodes(node_factories, args=None):
@@ -34,7 +37,8 @@ def run_nodes(node_factories, args=None):
         print(f'manip_design: error: {error}', file=sys.stderr)
         _destroy(nodes)
         return 2
-    executor = MultiThreadedExecutor()
+    # A long optimisation holds one thread: keep others free for services and timers.
+    executor = MultiThreadedExecutor(num_threads=max(MIN_THREADS, os.cpu_count() or 1))
     for node in nodes:
         executor.add_node(node)
     try:
