@@ -83,6 +83,13 @@ else()
     DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}"
     PATTERN "__pycache__" EXCLUDE
     PATTERN "*.pyc" EXCLUDE)
+  # `ros2 run` and `ros2 launch` look for executables in lib/<package>: one small entry script
+  # per node (pip makes the same ones as console scripts).
+  foreach(_node model optimiser trajectory)
+    set(_script "${CMAKE_CURRENT_BINARY_DIR}/manip-design-${_node}-node")
+    file(WRITE "${_script}" "#!/usr/bin/env python3\n\"\"\"The ${_node} node of ${PROJECT_NAME}.\"\"\"\nimport sys\n\nfrom ${PROJECT_NAME}.ros.${_node}_node import main\n\nsys.exit(main())\n")
+    install(PROGRAMS "${_script}" DESTINATION lib/${PROJECT_NAME})
+  endforeach()
   foreach(_share_dir config launch)
     if(IS_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/${_share_dir}")
       install(DIRECTORY ${_share_dir} DESTINATION share/${PROJECT_NAME})

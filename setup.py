@@ -35,6 +35,7 @@ setup(
             'manip-design = manip_design.cli:main',
             'manip-design-model-node = manip_design.ros.model_node:main',
             'manip-design-optimiser-node = manip_design.ros.optimiser_node:main',
+            'manip-design-trajectory-node = manip_design.ros.trajectory_node:main',
         ],
     },
 )

@@ -14,6 +14,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                'geometry_msgs', 'action_msgs', 'launch', 'ament_index_python')
 ROS_SUBPACKAGES = ('ros', 'msg', 'srv', 'action')
+# The one module of the ROS layer that the core's command line imports: it imports rclpy
+# inside its command handlers only, which the import test below checks.
+ROS_FREE_MODULE = 'manip_design.ros.cli_commands'
 
 
 def core_modules():
@@ -32,12 +35,20 @@ def imported_names(path):
             yield module
             if node.level and not module:
                 yield from (alias.name for alias in node.names)
+            if module.split('.')[-1] == 'ros':
+                # from ..ros import cli_commands: the module imported is ros.cli_commands.
+                yield from (f'{module}.{alias.name}' for alias in node.names)
 
 
 def test_core_sources_import_no_ros():
     offenders = []
+    allowed = {ROS_FREE_MODULE, ROS_FREE_MODULE.split('.', 1)[1]}
     for path in core_modules():
-        for name in imported_names(path):
+        names = set(imported_names(path))
+        if path.parent.name == 'cli' and names & allowed:
+            # The package of the allowed module comes with it.
+            names -= allowed | {'ros', 'manip_design.ros'}
+        for name in names:
             top = name.split('.')[0]
             if top in ROS_MODULES or top in ROS_SUBPACKAGES or name.startswith(
                     tuple(f'manip_design.{sub}' for sub in ROS_SUBPACKAGES)):
@@ -48,7 +59,10 @@ def test_core_sources_import_no_ros():
 def test_importing_the_core_loads_no_ros_module():
     modules = sorted('manip_design.' + '.'.join(path.relative_to(PACKAGE_DIR).with_suffix(
         '').parts) for path in core_modules() if path.name != '__init__.py')
+    # Building the command line imports every command module, the ROS commands included.
+    modules += [ROS_FREE_MODULE, 'manip_design.cli']
     script = ('import sys\n' + ''.join(f'import {name}\n' for name in modules)
+              + 'manip_design.cli.build_parser()\n'
               + f'print(sorted(m for m in sys.modules if m.split(".")[0] in {ROS_MODULES!r}))')
     output = subprocess.run([sys.executable, '-c', script], check=True, capture_output=True,
                             text=True).stdout

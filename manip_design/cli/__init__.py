@@ -15,7 +15,9 @@ PROG = 'manip-design'
 
 def _command_modules():
     from . import model_commands, optimise_commands, trajectory_commands
-    return (model_commands, trajectory_commands, optimise_commands)
+    # The ROS commands import rclpy inside their handlers only.
+    from ..ros import cli_commands as ros_commands
+    return (model_commands, trajectory_commands, optimise_commands, ros_commands)
 
 
 def build_parser():

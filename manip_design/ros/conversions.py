@@ -10,7 +10,6 @@ import enum
 import math
 import uuid
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -408,12 +407,6 @@ def end_effector_point(samples, index, stamp):
     msg.header.frame_id = BASE_FRAME_ID
     msg.point.x, msg.point.y = (float(v) for v in samples.x_ee[index])
     return msg
-
-
-def time_msg(seconds_since_epoch):
-    """Return a builtin_interfaces/Time of a time in seconds."""
-    seconds = math.floor(seconds_since_epoch)
-    return Time(sec=int(seconds), nanosec=int((seconds_since_epoch - seconds) * 1e9))
 
 
 RESPONSE_TYPES = (SolveIGM.Response, SolveDGM.Response, SolveIDM.Response,

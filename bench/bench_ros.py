@@ -1,0 +1,250 @@
+"""Benchmark of the ROS layer across processes: service round trips and the joint-state stream.
+
+Prints a table and writes bench/results/ros.json:
+
+1. Round trip (call to response, in this process) of SolveIGM and SolveIDM served by the
+   model node in a process of its own, beside std_srvs/Trigger served by a tiny node in
+   another process (started by this script, with the nodes' executor: the baseline), measured
+   in the same run with the calls interleaved: median, p99 and their ratio to Trigger
+   (target: within 1.5x). A second Trigger server on rclpy's SingleThreadedExecutor shows
+   what the executor itself costs.
+2. The joint-state stream of the trajectory node (a process, rate_hz set) at 100 Hz and
+   1 kHz: achieved rate, jitter of the arrival intervals here and of the header stamps,
+   and the samples lost (each message is matched to the core's sample it carries).
+
+Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; counts and durations are
+fixed, so the benchmark ends by itself. Run: python bench/bench_ros.py [--calls N]
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from manip_design.params import load_params
+from manip_design.ros.bringup import (
+    LOCALHOST, node_environment, private_domain_id, start_node, stop_processes)
+from manip_design.ros.client import Kind, RosClient
+from manip_design.ros.runtime import run_nodes
+from manip_design.srv import SolveIDM, SolveIGM
+from manip_design.trajectory import load_trajectory_config, sample_trajectory
+
+RESULTS = Path(__file__).resolve().parent / 'results' / 'ros.json'
+DEFAULT_CALLS = 2000
+WARMUP_CALLS = 100
+START_DEADLINE_S = 20.0
+CALL_DEADLINE_S = 5.0
+STOP_DEADLINE_S = 10.0
+TARGET_RATIO = 1.5
+STREAM_RATES_HZ = (100.0, 1000.0)
+STREAM_SECONDS = 4.0
+# The first messages are left out: the stream settles after the subscription matched.
+STREAM_SETTLE_S = 0.5
+TRIGGER_NAMESPACE = 'manip_design_bench'
+# The baseline server runs the nodes' executor (runtime.run_nodes, a MultiThreadedExecutor);
+# a second one rclpy's SingleThreadedExecutor, to show what the executor costs.
+TRIGGER_EXECUTORS = ('multi', 'single')
+# A workspace point and a moving configuration: the requests of the benchmark.
+IGM_REQUEST = SolveIGM.Request(x=-0.5, y=0.4)
+IDM_REQUEST = SolveIDM.Request(q=[1.0, 1.3], qd=[0.4, -0.2], qdd=[1.5, 0.5])
+
+
+def trigger_service(executor):
+    """Return the name of the baseline Trigger service run with `executor`."""
+    return f'/{TRIGGER_NAMESPACE}/trigger_{executor}'
+
+
+class TriggerServer(Node):
+    """The baseline: a std_srvs/Trigger service that does nothing."""
+
+    def __init__(self, executor, **kwargs):
+        super().__init__(f'trigger_{executor}', namespace=TRIGGER_NAMESPACE, **kwargs)
+        self.create_service(Trigger, trigger_service(executor), self._trigger)
+
+    def _trigger(self, request, response):
+        response.success = True
+        return response
+
+
+def serve_single_threaded():
+    """Serve the single-threaded baseline until SIGTERM; return 0."""
+    rclpy.init()
+    node = TriggerServer('single')
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def round_trips(client, calls):
+    """Return the round-trip times (s) of each service, the calls interleaved."""
+    services = {
+        'std_srvs/Trigger (baseline)': (Trigger, trigger_service('multi'), Trigger.Request()),
+        'SolveIGM': (SolveIGM, 'solve_igm', IGM_REQUEST),
+        'SolveIDM': (SolveIDM, 'solve_idm', IDM_REQUEST),
+        'Trigger, single-threaded': (Trigger, trigger_service('single'), Trigger.Request()),
+    }
+    times = {label: [] for label in services}
+    for index in range(WARMUP_CALLS + calls):
+        for label, (service_type, name, request) in services.items():
+            started = time.perf_counter()
+            response = client.call(service_type, name, request, CALL_DEADLINE_S)
+            elapsed = time.perf_counter() - started
+            if getattr(response, 'code', 0) != 0:
+                raise RuntimeError(f'{label}: {response.message}')
+            if index >= WARMUP_CALLS:
+                times[label].append(elapsed)
+    return times
+
+
+def service_rows(times):
+    """Return the table rows of the round trips, with their ratios to the baseline."""
+    stats = {label: (float(np.median(values)), float(np.percentile(values, 99)))
+             for label, values in times.items()}
+    base_median, base_p99 = next(iter(stats.values()))
+    return [{'service': label, 'calls': len(times[label]), 'median_ms': median * 1e3,
+             'p99_ms': p99 * 1e3, 'ratio_median': median / base_median,
+             'ratio_p99': p99 / base_p99}
+            for label, (median, p99) in stats.items()]
+
+
+def stream(client, rate_hz, samples):
+    """Measure the joint-state stream of a trajectory node at `rate_hz`; return its row."""
+    arrivals, stamps, positions = [], [], []
+
+    def on_message(state):
+        arrivals.append(time.perf_counter())
+        stamps.append(state.header.stamp.sec + 1e-9 * state.header.stamp.nanosec)
+        positions.append(state.position[:2])
+
+    settle, measured = (int(rate_hz * seconds) for seconds in (STREAM_SETTLE_S, STREAM_SECONDS))
+    client.echo('joint_states', on_message, settle + measured,
+                START_DEADLINE_S + STREAM_SETTLE_S + STREAM_SECONDS)
+    del arrivals[:settle], stamps[:settle], positions[:settle]
+    sample_index = [int(np.argmin(np.linalg.norm(samples.q_active - q, axis=1)))
+                    for q in np.array(positions)]
+    steps = np.diff(sample_index) % len(samples.t_s)
+    intervals = np.diff(arrivals)
+    stamp_intervals = np.diff(stamps)
+    period = 1.0 / rate_hz
+    return {
+        'rate_hz': rate_hz, 'seconds': STREAM_SECONDS, 'received': len(arrivals),
+        'lost': int(np.sum(steps - 1)),
+        'achieved_hz': (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]),
+        'interval_mean_ms': float(np.mean(intervals)) * 1e3,
+        'jitter_std_ms': float(np.std(intervals)) * 1e3,
+        'jitter_p99_ms': float(np.percentile(np.abs(intervals - period), 99)) * 1e3,
+        'stamp_jitter_std_ms': float(np.std(stamp_intervals)) * 1e3,
+        'max_interval_ms': float(np.max(intervals)) * 1e3,
+    }
+
+
+def trajectory_samples(rate_hz):
+    """Return the core's samples of the demo trajectory at `rate_hz`, nominal design."""
+    return sample_trajectory(load_trajectory_config().plan(), load_params(), rate_hz)
+
+
+def format_table(service_table, stream_table):
+    """Return both tables as text."""
+    lines = ['Service round trip across processes (this process -> the server, median '
+             'and p99, ms)',
+             f'  {"service":<30}{"calls":>7}{"median":>9}{"p99":>9}{"x median":>10}'
+             f'{"x p99":>8}']
+    for row in service_table:
+        lines.append(f'  {row["service"]:<30}{row["calls"]:>7}{row["median_ms"]:>9.3f}'
+                     f'{row["p99_ms"]:>9.3f}{row["ratio_median"]:>10.2f}'
+                     f'{row["ratio_p99"]:>8.2f}')
+    lines += ['', f'JointState stream of the trajectory node ({STREAM_SECONDS:g} s each)',
+              f'  {"rate (Hz)":<11}{"received":>9}{"lost":>6}{"achieved (Hz)":>15}'
+              f'{"jitter std (ms)":>17}{"p99 |dt-T| (ms)":>17}{"stamp std (ms)":>16}'
+              f'{"max dt (ms)":>13}']
+    for row in stream_table:
+        lines.append(f'  {row["rate_hz"]:<11g}{row["received"]:>9}{row["lost"]:>6}'
+                     f'{row["achieved_hz"]:>15.1f}{row["jitter_std_ms"]:>17.3f}'
+                     f'{row["jitter_p99_ms"]:>17.3f}{row["stamp_jitter_std_ms"]:>16.3f}'
+                     f'{row["max_interval_ms"]:>13.2f}')
+    return '\n'.join(lines)
+
+
+def run_servers_and_measure(calls, logs):
+    """Start the servers, measure, stop them; return (service rows, stream rows, codes)."""
+    processes = []
+    codes = []
+    try:
+        processes.append(start_node('model', stdout=logs, stderr=subprocess.STDOUT))
+        processes += [subprocess.Popen(
+            [sys.executable, __file__, '--trigger-server', executor],
+            env=node_environment(LOCALHOST), stdout=logs, stderr=subprocess.STDOUT)
+            for executor in TRIGGER_EXECUTORS]
+        with RosClient() as client:
+            for name in ['solve_idm'] + [trigger_service(e) for e in TRIGGER_EXECUTORS]:
+                client.find(name, [Kind.SERVICE], START_DEADLINE_S)
+            services = service_rows(round_trips(client, calls))
+            print('  measured the services', file=sys.stderr)
+            codes += stop_processes(processes, STOP_DEADLINE_S)
+            streams = []
+            for rate_hz in STREAM_RATES_HZ:
+                processes = [start_node('trajectory', {'rate_hz': rate_hz}, stdout=logs,
+                                        stderr=subprocess.STDOUT)]
+                streams.append(stream(client, rate_hz, trajectory_samples(rate_hz)))
+                print(f'  measured the stream at {rate_hz:g} Hz', file=sys.stderr)
+                codes += stop_processes(processes, STOP_DEADLINE_S)
+    finally:
+        stop_processes(processes, STOP_DEADLINE_S)
+    return services, streams, codes
+
+
+def main():
+    """Run the benchmark, print the table and write the JSON results."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--calls', type=int, default=DEFAULT_CALLS,
+                        help=f'measured calls per service (default {DEFAULT_CALLS})')
+    parser.add_argument('--trigger-server', choices=TRIGGER_EXECUTORS, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.trigger_server == 'multi':
+        return run_nodes([lambda: TriggerServer('multi')])
+    if args.trigger_server == 'single':
+        return serve_single_threaded()
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = LOCALHOST
+    # Other nodes of the machine cannot answer for the benchmark's in a domain of its own.
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain_id())
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    log_path = RESULTS.with_suffix('.log')
+    started = time.perf_counter()
+    with open(log_path, 'wb') as logs:
+        services, streams, codes = run_servers_and_measure(args.calls, logs)
+    within = all(row['ratio_median'] <= TARGET_RATIO for row in services
+                 if row['service'].startswith('Solve'))
+    print(format_table(services, streams))
+    print(f'\nTarget: SolveIGM and SolveIDM within {TARGET_RATIO:g}x of Trigger (median): '
+          f'{"met" if within else "MISSED"}')
+    print(f'Server processes ended with codes {codes} (0: a clean stop on SIGTERM)')
+    total_s = time.perf_counter() - started
+    print(f'Total benchmark time: {total_s:.1f} s')
+    RESULTS.write_text(json.dumps({
+        'machine': {'python': platform.python_version(), 'processor': platform.machine(),
+                    'cpus': os.cpu_count(), 'rclpy_executor': 'MultiThreadedExecutor'},
+        'services': services, 'streams': streams, 'target_ratio': TARGET_RATIO,
+        'within_target': within, 'exit_codes': codes, 'total_seconds': total_s,
+    }, indent=2) + '\n', encoding='utf-8')
+    root = Path(__file__).resolve().parents[1]
+    print(f'Wrote {RESULTS.relative_to(root)} (server logs: {log_path.relative_to(root)})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

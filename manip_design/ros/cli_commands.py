@@ -1,0 +1,211 @@
+"""Commands over ROS 2: bringup, call and echo.
+
+They are this package's `ros2 launch`, `ros2 service call`, `ros2 action send_goal` and
+`ros2 topic echo`, for where the ros2 command line is missing.
+
+Names are absolute or relative to /manip_design; the interface types come from the ROS
+graph. Requests and goals are YAML mappings of their fields. Output is YAML-like text, or
+with --json one JSON object per message. Exit codes: 0 answered with success, 1 answered
+with an error code (or a goal rejected, cancelled or aborted), 2 no answer (nothing of that
+name, a timeout, a malformed request), 130 interrupted.
+
+This module is imported by every `manip-design` command, so it imports rclpy and the ROS
+modules only inside the handlers: the core's commands run without ROS.
+"""
+
+import argparse
+import json
+import sys
+
+import yaml
+
+from ..cli.common import finite_float, jsonable
+from ..errors import InputError
+
+DEFAULT_WAIT_S = 5.0
+DEFAULT_ECHO_S = 10.0
+# An optimisation of the report's whole problem takes seconds; the deadline only keeps a
+# lost server from hanging a script.
+DEFAULT_GOAL_S = 600.0
+EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
+# No line breaks inside a field's value.
+YAML_WIDTH = 1 << 16
+
+
+def register(subparsers):
+    """Add bringup, call and echo to the manip-design parser."""
+    description = ('run the model, optimiser and trajectory nodes in this process (one '
+                   'MultiThreadedExecutor) until Ctrl-C or SIGTERM')
+    parser = subparsers.add_parser('bringup', help=description, description=description)
+    parser.add_argument('--params-file', metavar='FILE.yaml',
+                        help='ROS parameter file for the nodes (example: config/nodes.yaml)')
+    parser.add_argument('--ros-args', nargs=argparse.REMAINDER, default=[], metavar='ARG',
+                        help='ROS arguments for the nodes (-p name:=value, -r ..., etc.)')
+    parser.set_defaults(handler=_run_bringup)
+
+    description = ('call a service, or send an action goal, with the request fields as YAML '
+                   '(e.g. solve_igm "{x: -0.5, y: 0.4}"); Ctrl-C cancels a goal')
+    parser = subparsers.add_parser('call', help=description, description=description)
+    parser.add_argument('name', metavar='NAME',
+                        help='service or action, absolute or relative to /manip_design')
+    parser.add_argument('request', nargs='?', default='{}', metavar='YAML',
+                        help='the request (goal) fields as a YAML mapping; default: {}')
+    parser.add_argument('--feedback', action='store_true',
+                        help='print the feedback of an action goal as it arrives')
+    parser.add_argument('--wait', type=finite_float, default=DEFAULT_WAIT_S, metavar='S',
+                        help=f'deadline for the server to appear and answer (s, default '
+                             f'{DEFAULT_WAIT_S:g})')
+    parser.add_argument('--timeout', type=finite_float, default=DEFAULT_GOAL_S, metavar='S',
+                        help=f'deadline for an action result; then the goal is cancelled (s, '
+                             f'default {DEFAULT_GOAL_S:g})')
+    parser.add_argument('--json', action='store_true', help='print JSON, one object a line')
+    parser.set_defaults(handler=_run_call)
+
+    description = 'print the messages of a topic, a bounded number or for a bounded time'
+    parser = subparsers.add_parser('echo', help=description, description=description)
+    parser.add_argument('topic', metavar='TOPIC', help='absolute or relative to /manip_design')
+    parser.add_argument('--count', type=int, metavar='N',
+                        help='stop after N messages (default: at the timeout)')
+    parser.add_argument('--timeout', type=finite_float, default=DEFAULT_ECHO_S, metavar='S',
+                        help=f'stop after S seconds (default {DEFAULT_ECHO_S:g})')
+    parser.add_argument('--json', action='store_true', help='print one JSON object a message')
+    parser.set_defaults(handler=_run_echo)
+
+
+# --- bringup ------------------------------------------------------------------------------
+
+
+def _run_bringup(args):
+    from . import bringup
+    return bringup.run(args.params_file, args.ros_args)
+
+
+# --- call ---------------------------------------------------------------------------------
+
+
+def parse_fields(text):
+    """Return the mapping of a YAML request text ('' or null: {}).
+
+    Raises
+    ------
+    InputError
+        If the text is not YAML or not a mapping.
+    """
+    try:
+        fields = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise InputError(f'the request is not YAML: {" ".join(str(error).split())}') from None
+    if fields is None:
+        return {}
+    if not isinstance(fields, dict):
+        raise InputError(f'the request must be a YAML mapping of fields, got {text!r}')
+    return fields
+
+
+def _run_call(args):
+    from .client import Kind, RosClient, set_fields
+    fields = parse_fields(args.request)
+    with RosClient() as client:
+        endpoint = client.find(args.name, [Kind.SERVICE, Kind.ACTION], args.wait)
+        interface = endpoint.interface
+        if endpoint.kind is Kind.SERVICE:
+            request = set_fields(interface.Request(), fields)
+            response = client.call(interface, endpoint.name, request, args.wait)
+            _print_message(args, response)
+            return _exit_code(response)
+        goal = set_fields(interface.Goal(), fields)
+        return _run_goal(args, client, interface, endpoint.name, goal)
+
+
+def _run_goal(args, client, action_type, name, goal):
+    on_feedback = (lambda feedback: _print_message(args, feedback, 'feedback', flow=True)
+                   ) if args.feedback else None
+    handle = client.send_goal(action_type, name, goal, on_feedback, args.wait)
+    if not handle.accepted:
+        print(f'goal rejected by {name}', file=sys.stderr)
+        return EXIT_REFUSED
+    _print_line(args, {'goal': 'accepted'}, f'goal accepted by {name}')
+    try:
+        outcome = client.goal_result(handle, args.timeout)
+    except KeyboardInterrupt:
+        print('cancelling the goal', file=sys.stderr, flush=True)
+        _print_outcome(args, client.cancel_goal(handle, args.wait))
+        return EXIT_INTERRUPTED
+    _print_outcome(args, outcome)
+    if outcome.status_text != 'succeeded':
+        return EXIT_REFUSED
+    return _exit_code(outcome.result)
+
+
+def _print_outcome(args, outcome):
+    _print_line(args, {'status': outcome.status_text}, f'status: {outcome.status_text}')
+    _print_message(args, outcome.result, 'result')
+
+
+def _exit_code(response):
+    """0 for a response without a code field or with code 0, else 1."""
+    return EXIT_OK if getattr(response, 'code', 0) == 0 else EXIT_REFUSED
+
+
+# --- echo ---------------------------------------------------------------------------------
+
+
+def _run_echo(args):
+    from .client import RosClient
+    if args.count is not None and args.count < 1:
+        raise InputError(f'--count must be at least 1, got {args.count}')
+
+    def on_message(message):
+        _print_message(args, message)
+        if not args.json:
+            print('---', flush=True)
+
+    with RosClient() as client:
+        received = client.echo(args.topic, on_message, args.count, args.timeout)
+    if args.count is not None and received < args.count:
+        print(f'manip-design: {received} of {args.count} messages within {args.timeout:g} s',
+              file=sys.stderr)
+        return EXIT_REFUSED
+    return EXIT_OK
+
+
+# --- output -------------------------------------------------------------------------------
+
+
+def message_text(message, flow=False):
+    """Return a message as YAML text: a field a line, its lists and small messages inline.
+
+    flow=True puts the whole message on one line.
+    """
+    from .client import message_to_dict
+    fields = message_to_dict(message)
+    if flow:
+        return _yaml(fields, flow_style=True)
+    # Block style for the fields; None lets lists and mappings of scalars go inline.
+    return '\n'.join(
+        _yaml({name: value}, flow_style=None if isinstance(value, (dict, list)) else False)
+        for name, value in fields.items())
+
+
+def _yaml(value, flow_style):
+    return yaml.safe_dump(value, sort_keys=False, width=YAML_WIDTH,
+                          default_flow_style=flow_style).rstrip('\n')
+
+
+def _print_message(args, message, label=None, flow=False):
+    from .client import message_to_dict
+    if args.json:
+        payload = message_to_dict(message)
+        _print_line(args, {label: payload} if label else payload, None)
+        return
+    text = message_text(message, flow)
+    if label is None:
+        print(text, flush=True)
+    elif flow:
+        print(f'{label}: {text}', flush=True)
+    else:
+        print(f'{label}:\n' + '\n'.join('  ' + line for line in text.splitlines()), flush=True)
+
+
+def _print_line(args, payload, text):
+    print(json.dumps(jsonable(payload)) if args.json else text, flush=True)

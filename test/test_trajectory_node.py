@@ -1,0 +1,327 @@
+"""The trajectory node in-process: the stream against the core, one-shot, design switches."""
+
+import threading
+import time
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+import yaml
+
+from manip_design.action import OptimiseDesign
+from manip_design.dynamics import inverse_dynamics
+from manip_design.kinematics import dgm, PASSIVE_JACOBIAN
+from manip_design.params import Design, load_params
+from manip_design.ros import conversions
+from manip_design.ros.conversions import ResultCode
+from manip_design.ros.trajectory_node import next_tick_s, TrajectoryNode
+from manip_design.trajectory import load_trajectory_config, sample_trajectory
+
+PREFIX = '/manip_design/'
+JOINT_NAMES = ['q1', 'q2', 'q3', 'q1b', 'q2b', 'q3b', 'q4b']
+NOMINAL = Design()
+OPTIMUM = Design(0.62, 0.46, 0.28, 0.15, -0.1)
+# Reaches no point of the path below: its links are 0.66 m long together.
+SHORT_L1 = Design(0.2, 0.46, 0.28, 0.15, -0.1)
+MASS = load_params().mass
+# A 0.01 m hop at the far top of the workspace: a 0.2 s cycle, 51 samples at 250 Hz.
+SHORT_PATH = {'points': [[-0.85, 0.60], [-0.84, 0.60]], 'rate': 250.0}
+# Deep enough that the listener never drops a sample of a test's window.
+LISTEN_DEPTH = 2000
+DEADLINE_S = 10.0
+POLL_S = 0.005
+# The stream copies float64 values: a sample matches its message to the last bit.
+MATCH_TOLERANCE = 1e-12
+# Effort against the core's inverse dynamics: different summation orders only.
+EFFORT_RTOL = 1e-9
+# The machine is noisy: counts and mean periods need only be right within this factor.
+RATE_FACTOR = 2.0
+RESULT_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+
+class StreamHarness:
+    """The node under test and a listener in a private context, spun in a thread."""
+
+    def __init__(self, **parameters):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.listener = rclpy.create_node('trajectory_listener', context=self.context)
+        self.joint_states, self.points = [], []
+        self.listener.create_subscription(JointState, PREFIX + 'joint_states',
+                                          self.joint_states.append, LISTEN_DEPTH)
+        self.listener.create_subscription(PointStamped, PREFIX + 'end_effector',
+                                          self.points.append, LISTEN_DEPTH)
+        self.results = self.listener.create_publisher(
+            OptimiseDesign.Result, PREFIX + 'optimised_design', RESULT_QOS)
+        self.restart_client = self.listener.create_client(Trigger,
+                                                          PREFIX + 'restart_trajectory')
+        self.node = TrajectoryNode(context=self.context, parameter_overrides=[
+            Parameter(name, value=value) for name, value in parameters.items()])
+        # rclpy's MultiThreadedExecutor takes a whole core and falls far behind a 200 Hz
+        # subscription here; the node streams from a thread of its own either way.
+        self.executor = SingleThreadedExecutor(context=self.context)
+        for node in (self.node, self.listener):
+            self.executor.add_node(node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def wait_until(self, done, deadline_s=DEADLINE_S):
+        """Poll done() until it holds; fail after deadline_s."""
+        deadline = time.monotonic() + deadline_s
+        while not done():
+            assert time.monotonic() < deadline, 'timed out'
+            time.sleep(POLL_S)
+
+    def wait_for_listener(self):
+        """Wait until the node's stream reaches the listener."""
+        self.wait_until(lambda: self.node.count_subscribers(PREFIX + 'joint_states') > 0)
+
+    def restart(self):
+        """Call restart_trajectory and return its response."""
+        self.wait_until(self.restart_client.service_is_ready)
+        future = self.restart_client.call_async(Trigger.Request())
+        self.wait_until(future.done)
+        return future.result()
+
+    def publish_result(self, design, code=ResultCode.SUCCESS):
+        """Publish an optimiser result for `design` (a Design or xi) on optimised_design."""
+        self.wait_until(lambda: self.results.get_subscription_count() > 0)
+        result = OptimiseDesign.Result(code=int(code), message='from the test',
+                                       design=conversions.design_to_msg(design))
+        self.results.publish(result)
+
+    def close(self):
+        """Stop spinning, destroy the nodes, shut the context down."""
+        self.executor.shutdown()
+        self.thread.join()
+        self.node.destroy_node()
+        self.listener.destroy_node()
+        self.context.try_shutdown()
+
+
+@pytest.fixture
+def harness(monkeypatch):
+    """Return a factory of StreamHarness; every harness is closed after the test."""
+    # In-process tests: nothing leaves the process.
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    made = []
+
+    def make(**parameters):
+        made.append(StreamHarness(**parameters))
+        return made[-1]
+
+    yield make
+    for one in made:
+        one.close()
+
+
+@pytest.fixture
+def short_path_file(tmp_path):
+    """A trajectory file with the short path."""
+    path = tmp_path / 'short.yaml'
+    path.write_text(yaml.safe_dump(SHORT_PATH))
+    return str(path)
+
+
+def core_samples(design, rate_hz, trajectory_file=None):
+    """The core's samples of the trajectory for `design`."""
+    plan = load_trajectory_config(trajectory_file).plan()
+    return sample_trajectory(plan, load_params().with_design(design), rate_hz)
+
+
+def sample_index(samples, msg):
+    """Return the index of the sample at the message's active joints, or None."""
+    distances = np.linalg.norm(samples.q_active - np.asarray(msg.position[:2]), axis=1)
+    index = int(np.argmin(distances))
+    return index if distances[index] < MATCH_TOLERANCE else None
+
+
+def check_against_core(msg, samples, index, design):
+    """Assert that a JointState is sample `index`, torques from the core's dynamics."""
+    assert list(msg.name) == JOINT_NAMES
+    assert len(msg.position) == len(msg.velocity) == len(msg.effort) == len(JOINT_NAMES)
+    q, qd = np.asarray(msg.position[:2]), np.asarray(msg.velocity[:2])
+    np.testing.assert_allclose(msg.position[2:], samples.q_passive[index],
+                               atol=MATCH_TOLERANCE)
+    np.testing.assert_allclose(qd, samples.qd_active[index], atol=MATCH_TOLERANCE)
+    np.testing.assert_allclose(msg.velocity[2:], PASSIVE_JACOBIAN @ qd, atol=MATCH_TOLERANCE)
+    tau = inverse_dynamics(q, qd, samples.qdd_active[index], design, MASS)
+    np.testing.assert_allclose(msg.effort[:2], tau, rtol=EFFORT_RTOL)
+    assert list(msg.effort[2:]) == [0.0] * 5
+
+
+def stamp_s(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def classify(messages, samples_by_design):
+    """Return (design, index) of each message; each must match one design's samples."""
+    labels = []
+    for msg in messages:
+        matches = [(design, sample_index(samples, msg))
+                   for design, samples in samples_by_design.items()]
+        matches = [(design, index) for design, index in matches if index is not None]
+        assert len(matches) == 1, f'{list(msg.position)} matches {len(matches)} designs'
+        labels.append(matches[0])
+    return labels
+
+
+def test_conversions_of_a_sample():
+    samples = core_samples(NOMINAL, 100.0)
+    index = 123
+    stamp = Time(sec=17, nanosec=250)
+    msg = conversions.joint_state(samples, index, stamp)
+    check_against_core(msg, samples, index, NOMINAL)
+    assert msg.header.stamp == stamp
+    point = conversions.end_effector_point(samples, index, stamp)
+    assert point.header.frame_id == 'base'
+    assert point.header.stamp == stamp
+    np.testing.assert_allclose([point.point.x, point.point.y, point.point.z],
+                               [*dgm(msg.position[:2], NOMINAL), 0.0], atol=MATCH_TOLERANCE)
+
+
+def test_next_tick_skips_the_ticks_a_stall_missed():
+    assert next_tick_s(1.0, 0.01, 1.005) == pytest.approx(1.01)
+    # 35 ms late: the ticks at 1.01, 1.02, 1.03 are gone; the next is on the grid.
+    assert next_tick_s(1.0, 0.01, 1.035) == pytest.approx(1.04)
+
+
+def test_stream_matches_the_core(harness):
+    rate_hz = 200.0
+    ros = harness(rate_hz=rate_hz, autostart=False)
+    assert ros.node.get_parameter('loop').value is True
+    assert not ros.node.set_parameters_atomically(
+        [Parameter('rate_hz', value=50.0)]).successful
+    ros.wait_for_listener()
+    time.sleep(0.2)
+    assert ros.joint_states == [], 'autostart false must wait for restart_trajectory'
+
+    response = ros.restart()
+    started = time.monotonic()
+    assert response.success
+    assert 'first sample' in response.message
+    window_s = 1.0
+    time.sleep(window_s)
+    elapsed_s = time.monotonic() - started
+    messages, points = list(ros.joint_states), list(ros.points)
+
+    expected = rate_hz * elapsed_s
+    assert expected / RATE_FACTOR <= len(messages) <= expected * RATE_FACTOR
+    mean_period_s = (stamp_s(messages[-1]) - stamp_s(messages[0])) / (len(messages) - 1)
+    assert 1.0 / (RATE_FACTOR * rate_hz) <= mean_period_s <= RATE_FACTOR / rate_hz
+
+    samples = core_samples(NOMINAL, rate_hz)
+    indices = [sample_index(samples, msg) for msg in messages]
+    # Every tick publishes the next sample, from the first one on.
+    assert indices == list(range(len(messages)))
+    for msg, index in zip(messages, indices):
+        check_against_core(msg, samples, index, NOMINAL)
+
+    by_stamp = {(p.header.stamp.sec, p.header.stamp.nanosec): p for p in points}
+    paired = [(msg, by_stamp.get((msg.header.stamp.sec, msg.header.stamp.nanosec)))
+              for msg in messages]
+    paired = [(msg, point) for msg, point in paired if point is not None]
+    # The window may close between a joint state and its point.
+    assert len(paired) >= len(messages) - 1
+    for msg, point in paired:
+        assert point.header.frame_id == 'base'
+        np.testing.assert_allclose([point.point.x, point.point.y],
+                                   dgm(msg.position[:2], NOMINAL), atol=MATCH_TOLERANCE)
+
+
+def test_one_shot_stops_after_one_cycle(harness, short_path_file):
+    ros = harness(trajectory_file=short_path_file, loop=False, autostart=False)
+    rate_hz = ros.node.get_parameter('rate_hz').value
+    assert rate_hz == SHORT_PATH['rate'], "rate_hz defaults to the trajectory file's rate"
+    samples = core_samples(NOMINAL, rate_hz, short_path_file)
+    cycle = len(samples.t_s)
+    ros.wait_for_listener()
+
+    for cycles in (1, 2):
+        assert ros.restart().success
+        ros.wait_until(lambda: len(ros.joint_states) >= cycles * cycle)
+        # Half a cycle more: nothing comes after the last sample.
+        time.sleep(0.5 * cycle / rate_hz + 0.1)
+        assert len(ros.joint_states) == cycles * cycle
+    indices = [sample_index(samples, msg) for msg in ros.joint_states]
+    assert indices == 2 * list(range(cycle))
+    last = ros.joint_states[cycle - 1]
+    check_against_core(last, samples, cycle - 1, NOMINAL)
+    np.testing.assert_allclose(last.velocity, 0.0, atol=MATCH_TOLERANCE)
+
+
+def test_switch_to_an_optimised_design_at_the_next_cycle(harness, short_path_file):
+    ros = harness(trajectory_file=short_path_file)
+    rate_hz = SHORT_PATH['rate']
+    samples = {design: core_samples(design, rate_hz, short_path_file)
+               for design in (NOMINAL, OPTIMUM)}
+    cycle = len(samples[NOMINAL].t_s)
+    ros.wait_until(lambda: len(ros.joint_states) >= cycle // 2)
+    ros.publish_result(OPTIMUM)
+    ros.wait_until(lambda: sum(
+        sample_index(samples[OPTIMUM], msg) is not None for msg in ros.joint_states) >= cycle)
+    labels = classify(list(ros.joint_states), samples)
+
+    designs = [design for design, _ in labels]
+    switch = designs.index(OPTIMUM)
+    assert switch > 0
+    assert designs[switch:] == [OPTIMUM] * (len(designs) - switch), 'one switch, no return'
+    # The old cycle ends on its last sample; the new one starts on its first.
+    assert labels[switch - 1] == (NOMINAL, cycle - 1)
+    assert labels[switch] == (OPTIMUM, 0)
+    for msg, (design, index) in zip(ros.joint_states, labels):
+        check_against_core(msg, samples[design], index, design)
+    # The check means something: at every sample the two designs' torques differ by more
+    # than 60 N m at q1 and 20 N m at q2.
+    gap_nm = np.min(np.abs(samples[OPTIMUM].tau_nm - samples[NOMINAL].tau_nm), axis=0)
+    assert np.all(gap_nm > [60.0, 20.0])
+    assert ros.node.get_parameter('design.L1').value == pytest.approx(OPTIMUM.L1)
+    assert ros.node.get_parameter('design.alpha').value == pytest.approx(OPTIMUM.alpha)
+
+
+def test_unusable_designs_are_refused(harness, short_path_file):
+    ros = harness(trajectory_file=short_path_file)
+    rate_hz = SHORT_PATH['rate']
+    samples = {design: core_samples(design, rate_hz, short_path_file)
+               for design in (NOMINAL, OPTIMUM)}
+    two_cycles_s = 2.0 * len(samples[NOMINAL].t_s) / rate_hz
+    ros.wait_until(lambda: len(ros.joint_states) > 0)
+
+    refused = ros.node.set_parameters_atomically([Parameter('design.L1', value=SHORT_L1.L1)])
+    assert not refused.successful
+    assert 'outside the reach' in refused.reason
+    # A design that is no mechanism at all (L1 < 0), then one that cannot reach the path;
+    # the subscription keeps one result, so the node takes each before the next comes.
+    ros.publish_result([-0.5, 0.46, 0.28, 0.15, -0.1])
+    time.sleep(two_cycles_s)
+    ros.publish_result(SHORT_L1)
+    time.sleep(two_cycles_s)
+    # A cancelled optimisation's best design is not followed.
+    ros.publish_result(OPTIMUM, code=ResultCode.CANCELED)
+    time.sleep(two_cycles_s)
+    assert ros.node.set_parameters_atomically(
+        [Parameter('follow_optimiser', value=False)]).successful
+    ros.publish_result(OPTIMUM)
+    time.sleep(two_cycles_s)
+    before = len(ros.joint_states)
+    assert ros.node.get_parameter('design.L1').value == NOMINAL.L1
+    assert {design for design, _ in classify(ros.joint_states[:before], samples)} == {NOMINAL}
+
+    # A design change through the parameters that can follow the path is taken.
+    accepted = ros.node.set_parameters_atomically(
+        [Parameter(f'design.{name}', value=float(getattr(OPTIMUM, name)))
+         for name in ('L1', 'L2', 'L3', 'alpha')])
+    assert accepted.successful
+    ros.wait_until(lambda: sample_index(samples[OPTIMUM], ros.joint_states[-1]) is not None)
+    labels = classify(list(ros.joint_states), samples)
+    switch = [design for design, _ in labels].index(OPTIMUM)
+    assert switch >= before
+    assert labels[switch] == (OPTIMUM, 0)
