@@ -6,8 +6,8 @@ Prints a table and writes bench/results/ros.json:
    model node in a process of its own, beside std_srvs/Trigger served by a tiny node in
    another process (started by this script, with the nodes' executor: the baseline), measured
    in the same run with the calls interleaved: median, p99 and their ratio to Trigger
-   (target: within 1.5x). A second Trigger server on rclpy's SingleThreadedExecutor shows
-   what the executor itself costs.
+   (target: within 1.5x). A second Trigger server on a MultiThreadedExecutor (as in the
+   bring-up process, for the optimiser's action) shows what that executor costs.
 2. The joint-state stream of the trajectory node (a process, rate_hz set) at 100 Hz and
    1 kHz: achieved rate, jitter of the arrival intervals here and of the header stamps,
    and the samples lost (each message is matched to the core's sample it carries).
@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -51,9 +51,10 @@ STREAM_SECONDS = 4.0
 # The first messages are left out: the stream settles after the subscription matched.
 STREAM_SETTLE_S = 0.5
 TRIGGER_NAMESPACE = 'manip_design_bench'
-# The baseline server runs the nodes' executor (runtime.run_nodes, a MultiThreadedExecutor);
-# a second one rclpy's SingleThreadedExecutor, to show what the executor costs.
-TRIGGER_EXECUTORS = ('multi', 'single')
+# The baseline server runs as the model node does (runtime.run_nodes: rclpy's
+# SingleThreadedExecutor); a second one a MultiThreadedExecutor, as in the bring-up process
+# with the optimiser, to show what that executor costs.
+TRIGGER_EXECUTORS = ('nodes', 'multi')
 # A workspace point and a moving configuration: the requests of the benchmark.
 IGM_REQUEST = SolveIGM.Request(x=-0.5, y=0.4)
 IDM_REQUEST = SolveIDM.Request(q=[1.0, 1.3], qd=[0.4, -0.2], qdd=[1.5, 0.5])
@@ -76,15 +77,18 @@ class TriggerServer(Node):
         return response
 
 
-def serve_single_threaded():
-    """Serve the single-threaded baseline until SIGTERM; return 0."""
+def serve_multi_threaded():
+    """Serve the multi-threaded comparison until SIGTERM; return 0."""
     rclpy.init()
-    node = TriggerServer('single')
+    node = TriggerServer('multi')
+    executor = MultiThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -93,10 +97,10 @@ def serve_single_threaded():
 def round_trips(client, calls):
     """Return the round-trip times (s) of each service, the calls interleaved."""
     services = {
-        'std_srvs/Trigger (baseline)': (Trigger, trigger_service('multi'), Trigger.Request()),
+        'std_srvs/Trigger (baseline)': (Trigger, trigger_service('nodes'), Trigger.Request()),
         'SolveIGM': (SolveIGM, 'solve_igm', IGM_REQUEST),
         'SolveIDM': (SolveIDM, 'solve_idm', IDM_REQUEST),
-        'Trigger, single-threaded': (Trigger, trigger_service('single'), Trigger.Request()),
+        'Trigger, multi-threaded': (Trigger, trigger_service('multi'), Trigger.Request()),
     }
     times = {label: [] for label in services}
     for index in range(WARMUP_CALLS + calls):
@@ -215,10 +219,10 @@ def main():
                         help=f'measured calls per service (default {DEFAULT_CALLS})')
     parser.add_argument('--trigger-server', choices=TRIGGER_EXECUTORS, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.trigger_server == 'nodes':
+        return run_nodes([lambda: TriggerServer('nodes')])
     if args.trigger_server == 'multi':
-        return run_nodes([lambda: TriggerServer('multi')])
-    if args.trigger_server == 'single':
-        return serve_single_threaded()
+        return serve_multi_threaded()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = LOCALHOST
     # Other nodes of the machine cannot answer for the benchmark's in a domain of its own.
     os.environ['ROS_DOMAIN_ID'] = str(private_domain_id())

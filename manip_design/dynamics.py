@@ -126,6 +126,39 @@ def _gravity_torques(q_active, coef):
     return np.stack(np.broadcast_arrays(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12), axis=-1)
 
 
+@dataclass(frozen=True)
+class MotionTerms:
+    """The terms of eq. (44) at one state, each of shape (...).
+
+    Attributes
+    ----------
+    mass_matrix : ndarray, shape (..., 2, 2)
+        B(q) (kg m^2).
+    velocity_torques : ndarray, shape (..., 2)
+        C(q, qd) qd (N m).
+    gravity_torques : ndarray, shape (..., 2)
+        G(q) (N m).
+    """
+
+    mass_matrix: np.ndarray
+    velocity_torques: np.ndarray
+    gravity_torques: np.ndarray
+
+    def torques(self, qdd_active):
+        """Return tau = B qdd + C qd + G for accelerations of shape (..., 2) (N m)."""
+        return (np.einsum('...ij,...j->...i', self.mass_matrix, qdd_active)
+                + self.velocity_torques + self.gravity_torques)
+
+
+def motion_terms(q_active, qd_active, design, mass_model):
+    """Return B, C qd and G at the state (q_active, qd_active) as MotionTerms."""
+    q_active = as_vectors('q_active', q_active, 2)
+    qd_active = as_vectors('qd_active', qd_active, 2)
+    coef = arm_coefficients(design, mass_model)
+    return MotionTerms(_mass_matrix(q_active, coef), _velocity_torques(q_active, qd_active, coef),
+                       _gravity_torques(q_active, coef))
+
+
 def inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model):
     """Return the actuator torques tau = B qdd + C qd + G, shape (..., 2) (N m).
 
@@ -136,12 +169,8 @@ def inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model):
     design : Design or array-like, shape (..., 5)
     mass_model : MassModel
     """
-    q_active = as_vectors('q_active', q_active, 2)
-    qd_active = as_vectors('qd_active', qd_active, 2)
     qdd_active = as_vectors('qdd_active', qdd_active, 2)
-    coef = arm_coefficients(design, mass_model)
-    return (np.einsum('...ij,...j->...i', _mass_matrix(q_active, coef), qdd_active)
-            + _velocity_torques(q_active, qd_active, coef) + _gravity_torques(q_active, coef))
+    return motion_terms(q_active, qd_active, design, mass_model).torques(qdd_active)
 
 
 def forward_dynamics(q_active, qd_active, tau, design, mass_model):

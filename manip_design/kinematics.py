@@ -65,18 +65,18 @@ def design_xi(design):
 
 
 def passive_joints(q_active, design):
-    """Return the passive joints [q3 q1b q2b q3b q4b] of eq. (20), shape (..., 5) (rad)."""
+    """Return the passive joints [q3 q1b q2b q3b q4b] of eq. (20), shape (..., 5) (rad).
+
+    Eq. (20) is affine in q_active: Q_passive = PASSIVE_JACOBIAN q_active + offsets(xi).
+    """
     q_active = as_vectors('q_active', q_active, 2)
     xi = design_xi(design)
-    q1, q2 = q_active[..., 0], q_active[..., 1]
-    alpha, beta = xi[..., 4], cut_link_angle(xi)
-    return np.stack(np.broadcast_arrays(
-        np.pi - q1 - q2,
-        q1,
-        0.75 * np.pi + alpha - q1,
-        q1 + q2 - 0.75 * np.pi - alpha,
-        np.pi + beta - q1 - q2,
-    ), axis=-1)
+    alpha = xi[..., 4]
+    beta = design.beta if isinstance(design, Design) else cut_link_angle(xi)
+    zero = np.zeros_like(alpha)
+    offsets = np.stack([zero + np.pi, zero, 0.75 * np.pi + alpha, -0.75 * np.pi - alpha,
+                        np.pi + beta], axis=-1)
+    return q_active @ PASSIVE_JACOBIAN.T + offsets
 
 
 def dgm(q_active, design):

@@ -6,6 +6,7 @@ exists is a mechanism that can be assembled. Lengths in m, angles in rad, masses
 
 from dataclasses import dataclass, field, fields, replace
 import enum
+import functools
 import math
 
 import numpy as np
@@ -63,10 +64,12 @@ class Design:
                 f'L3 - l sin(alpha) must be positive for link 6 to close the loop, '
                 f'got L3={self.L3}, l={self.l}, alpha={alpha}')
 
-    @property
+    @functools.cached_property
     def xi(self):
-        """Return xi = [L1 L2 L3 l alpha] as an array of shape (5,)."""
-        return np.array([self.L1, self.L2, self.L3, self.l, self.alpha])
+        """Return xi = [L1 L2 L3 l alpha] as a read-only array of shape (5,)."""
+        xi = np.array([self.L1, self.L2, self.L3, self.l, self.alpha])
+        xi.setflags(write=False)
+        return xi
 
     @classmethod
     def from_xi(cls, xi):
@@ -77,12 +80,12 @@ class Design:
                 f'xi must have shape (5,) = [L1 L2 L3 l alpha], got shape {values.shape}')
         return cls(*values.tolist())
 
-    @property
+    @functools.cached_property
     def L_cut(self):  # noqa: N802 (the report's name)
         """Length L of the massless cut link closing Chain 2 (m)."""
         return cut_link_length(self.xi)
 
-    @property
+    @functools.cached_property
     def beta(self):
         """End correction angle beta of Chain 2, eq. (4) (rad)."""
         return cut_link_angle(self.xi)

@@ -192,14 +192,14 @@ def idm_request(request, default_design, default_mass):
     )
 
 
-def fill_idm_response(response, tau_nm, mass_matrix, gravity_nm, velocity_nm):
-    """Fill a SolveIDM response."""
+def fill_idm_response(response, tau_nm, terms):
+    """Fill a SolveIDM response with the torques and the MotionTerms they came from."""
     response.code = int(ResultCode.SUCCESS)
     response.message = 'ok'
-    response.tau = [float(v) for v in tau_nm]
-    response.mass_matrix = [float(v) for v in np.ravel(mass_matrix)]
-    response.gravity = [float(v) for v in gravity_nm]
-    response.velocity_torques = [float(v) for v in velocity_nm]
+    response.tau = tau_nm.tolist()
+    response.mass_matrix = terms.mass_matrix.ravel().tolist()
+    response.gravity = terms.gravity_torques.tolist()
+    response.velocity_torques = terms.velocity_torques.tolist()
     return response
 
 

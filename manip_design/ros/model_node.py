@@ -15,7 +15,7 @@ from .conversions import RequestError, ResultCode
 from .parameters import declare_model
 from .runtime import run_nodes
 from ..criterion import angle_margins, evaluate_design
-from ..dynamics import gravity_torques, inverse_dynamics, mass_matrix, velocity_torques
+from ..dynamics import motion_terms
 from ..errors import ManipDesignError
 from ..kinematics import dgm, igm, jacobian, passive_joints
 
@@ -93,13 +93,8 @@ def solve_dgm(request, response, params):
 def solve_idm(request, response, params):
     """Answer a SolveIDM request with the model `params` (closed-form dynamics)."""
     query = conversions.idm_request(request, params.design, params.mass)
-    args = (query.design, query.mass)
-    return conversions.fill_idm_response(
-        response,
-        inverse_dynamics(query.q_active, query.qd_active, query.qdd_active, *args),
-        mass_matrix(query.q_active, *args),
-        gravity_torques(query.q_active, *args),
-        velocity_torques(query.q_active, query.qd_active, *args))
+    terms = motion_terms(query.q_active, query.qd_active, query.design, query.mass)
+    return conversions.fill_idm_response(response, terms.torques(query.qdd_active), terms)
 
 
 def evaluate(request, response, params):

@@ -94,6 +94,9 @@ class _Run:
 class OptimiserNode(Node):
     """Runs the design optimisation as the OptimiseDesign action, one goal at a time."""
 
+    # An optimisation runs in its goal's callback: the executor needs more threads.
+    parallel_callbacks = True
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, namespace=NAMESPACE, **kwargs)
         self._params = declare_model(self, on_change=self._set_params)

@@ -4,7 +4,8 @@ import os
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor)
 
 from ..errors import ManipDesignError
 
@@ -12,7 +13,11 @@ MIN_THREADS = 4
 
 
 def run_nodes(node_factories, args=None):
-    """Create the nodes, spin them in one MultiThreadedExecutor, shut down cleanly.
+    """Create the nodes, spin them in one executor, shut down cleanly.
+
+    The executor is a MultiThreadedExecutor when a node's class sets
+    `parallel_callbacks = True` (a node whose callbacks run long, like an action), and
+    otherwise rclpy's SingleThreadedExecutor, whose dispatch costs less per callback.
 
     Parameters
     ----------
@@ -37,8 +42,7 @@ def run_nodes(node_factories, args=None):
         print(f'manip_design: error: {error}', file=sys.stderr)
         _destroy(nodes)
         return 2
-    # A long optimisation holds one thread: keep others free for services and timers.
-    executor = MultiThreadedExecutor(num_threads=max(MIN_THREADS, os.cpu_count() or 1))
+    executor = make_executor(nodes)
     for node in nodes:
         executor.add_node(node)
     try:
@@ -49,6 +53,14 @@ def run_nodes(node_factories, args=None):
         executor.shutdown()
         _destroy(nodes)
     return 0
+
+
+def make_executor(nodes):
+    """Return the executor `nodes` need (see run_nodes)."""
+    if any(getattr(type(node), 'parallel_callbacks', False) for node in nodes):
+        # A long optimisation holds one thread: keep others free for services and timers.
+        return MultiThreadedExecutor(num_threads=max(MIN_THREADS, os.cpu_count() or 1))
+    return SingleThreadedExecutor()
 
 
 def _destroy(nodes):
