@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import arm_coefficients
-from .kinematics import Branch, design_xi, igm
+from .kinematics import ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH
 from .params import Design
 from .validation import as_vectors
 
@@ -98,10 +98,17 @@ def angle_margins(q_active, xi, gamma_min):
     |cos(q1 + q2 - alpha)| - sin(gamma_min) for the elbow one: negative where the
     parallelogram is flatter than gamma_min allows.
     """
-    alpha = xi[..., 4]
-    limit = np.sin(gamma_min)
-    return (np.abs(np.sin(q_active[..., 0] - alpha)) - limit,
-            np.abs(np.cos(q_active[..., 0] + q_active[..., 1] - alpha)) - limit)
+    return _margins(q_active[..., 0], q_active[..., 1], xi[..., 4], gamma_min, ARRAY_MATH)
+
+
+def angle_margin_point(q1, q2, design, gamma_min):
+    """Return the smaller angle margin of one configuration, a float (see angle_margins)."""
+    return min(_margins(q1, q2, design.alpha, gamma_min, SCALAR_MATH))
+
+
+def _margins(q1, q2, alpha, gamma_min, ops):
+    limit = ops.sin(gamma_min)
+    return ops.abs(ops.sin(q1 - alpha)) - limit, ops.abs(ops.cos(q1 + q2 - alpha)) - limit
 
 
 def point_values(points, xi, mass_model, settings):

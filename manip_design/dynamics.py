@@ -21,7 +21,7 @@ import functools
 
 import numpy as np
 
-from .kinematics import design_xi
+from .kinematics import ARRAY_MATH, design_xi, SCALAR_MATH
 from .mass_properties import link_inertias
 from .params import Design
 from .validation import as_vectors
@@ -57,9 +57,7 @@ def arm_coefficients(design, mass_model):
 @functools.lru_cache(maxsize=64)
 def _cached_coefficients(design, mass_model):
     coef = _coefficients(design.xi, mass_model)
-    for value in vars(coef).values():
-        value.setflags(write=False)
-    return coef
+    return ArmCoefficients(**{name: float(value) for name, value in vars(coef).items()})
 
 
 def _coefficients(xi, mass_model):
@@ -96,9 +94,13 @@ def mass_matrix(q_active, design, mass_model):
 
 
 def _mass_matrix(q_active, coef):
-    coupling = coef.k1 * np.cos(q_active[..., 1])
-    b11, b12, b22 = np.broadcast_arrays(coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2)
+    b11, b12, b22 = np.broadcast_arrays(*_inertia_entries(q_active[..., 1], coef, ARRAY_MATH))
     return np.stack([np.stack([b11, b12], axis=-1), np.stack([b12, b22], axis=-1)], axis=-2)
+
+
+def _inertia_entries(q2, coef, ops):
+    coupling = coef.k1 * ops.cos(q2)
+    return coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2 + 0.0 * coupling
 
 
 def velocity_torques(q_active, qd_active, design, mass_model):
@@ -109,9 +111,13 @@ def velocity_torques(q_active, qd_active, design, mass_model):
 
 
 def _velocity_torques(q_active, qd_active, coef):
-    h = coef.k1 * np.sin(q_active[..., 1])
-    qd1, qd2 = qd_active[..., 0], qd_active[..., 1]
-    return np.stack(np.broadcast_arrays(-h * (2.0 * qd1 * qd2 + qd2 ** 2), h * qd1 ** 2), axis=-1)
+    return np.stack(np.broadcast_arrays(*_velocity_entries(
+        q_active[..., 1], qd_active[..., 0], qd_active[..., 1], coef, ARRAY_MATH)), axis=-1)
+
+
+def _velocity_entries(q2, qd1, qd2, coef, ops):
+    h = coef.k1 * ops.sin(q2)
+    return -h * (2.0 * qd1 * qd2 + qd2 ** 2), h * qd1 ** 2
 
 
 def gravity_torques(q_active, design, mass_model):
@@ -121,9 +127,13 @@ def gravity_torques(q_active, design, mass_model):
 
 
 def _gravity_torques(q_active, coef):
-    c1 = np.cos(q_active[..., 0])
-    c12 = np.cos(q_active[..., 0] + q_active[..., 1])
-    return np.stack(np.broadcast_arrays(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12), axis=-1)
+    return np.stack(np.broadcast_arrays(*_gravity_entries(
+        q_active[..., 0], q_active[..., 1], coef, ARRAY_MATH)), axis=-1)
+
+
+def _gravity_entries(q1, q2, coef, ops):
+    c12 = ops.cos(q1 + q2)
+    return coef.g1 * ops.cos(q1) + coef.g2 * c12, coef.g2 * c12
 
 
 @dataclass(frozen=True)
@@ -157,6 +167,32 @@ def motion_terms(q_active, qd_active, design, mass_model):
     coef = arm_coefficients(design, mass_model)
     return MotionTerms(_mass_matrix(q_active, coef), _velocity_torques(q_active, qd_active, coef),
                        _gravity_torques(q_active, coef))
+
+
+def inverse_dynamics_point(q, qd, qdd, design, mass_model):
+    """Return tau and the MotionTerms at one state given as plain floats (the services' path).
+
+    Parameters
+    ----------
+    q, qd, qdd : sequence of 2 floats
+        Active joint positions (rad), rates (rad/s), accelerations (rad/s^2), finite.
+    design : Design
+    mass_model : MassModel
+
+    Returns
+    -------
+    tau_nm : tuple of 2 floats
+        Actuator torques (N m).
+    terms : MotionTerms
+        B, C qd and G as nested tuples of floats.
+    """
+    coef = arm_coefficients(design, mass_model)
+    b11, b12, b22 = _inertia_entries(q[1], coef, SCALAR_MATH)
+    velocity = _velocity_entries(q[1], qd[0], qd[1], coef, SCALAR_MATH)
+    gravity = _gravity_entries(q[0], q[1], coef, SCALAR_MATH)
+    tau_nm = (b11 * qdd[0] + b12 * qdd[1] + velocity[0] + gravity[0],
+              b12 * qdd[0] + b22 * qdd[1] + velocity[1] + gravity[1])
+    return tau_nm, MotionTerms(((b11, b12), (b12, b22)), velocity, gravity)
 
 
 def inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model):

@@ -7,6 +7,8 @@ broadcasts over leading axes of its arrays and of the design xi, shape (..., 5).
 
 from dataclasses import dataclass
 import enum
+import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -28,6 +30,12 @@ CHAIN_JACOBIAN = np.vstack([np.eye(2), PASSIVE_JACOBIAN])
 # A configuration counts as singular when |det J_man| < this fraction of L1 L2, i.e.
 # when |sin q2| is below it.
 SINGULARITY_TOLERANCE = 1e-9
+# The formulas below are written once for arrays and for plain floats: one point, as a
+# service asks for, costs far less in Python's math than in numpy.
+ARRAY_MATH = SimpleNamespace(sqrt=np.sqrt, atan2=np.arctan2, sin=np.sin, cos=np.cos,
+                             abs=np.abs, nonnegative=lambda v: np.maximum(v, 0.0))
+SCALAR_MATH = SimpleNamespace(sqrt=math.sqrt, atan2=math.atan2, sin=math.sin, cos=math.cos,
+                              abs=abs, nonnegative=lambda v: max(v, 0.0))
 
 
 class Branch(str, enum.Enum):
@@ -65,18 +73,24 @@ def design_xi(design):
 
 
 def passive_joints(q_active, design):
-    """Return the passive joints [q3 q1b q2b q3b q4b] of eq. (20), shape (..., 5) (rad).
-
-    Eq. (20) is affine in q_active: Q_passive = PASSIVE_JACOBIAN q_active + offsets(xi).
-    """
+    """Return the passive joints [q3 q1b q2b q3b q4b] of eq. (20), shape (..., 5) (rad)."""
     q_active = as_vectors('q_active', q_active, 2)
     xi = design_xi(design)
-    alpha = xi[..., 4]
     beta = design.beta if isinstance(design, Design) else cut_link_angle(xi)
-    zero = np.zeros_like(alpha)
-    offsets = np.stack([zero + np.pi, zero, 0.75 * np.pi + alpha, -0.75 * np.pi - alpha,
-                        np.pi + beta], axis=-1)
-    return q_active @ PASSIVE_JACOBIAN.T + offsets
+    return np.stack(np.broadcast_arrays(
+        *_passive_formula(q_active[..., 0], q_active[..., 1], xi[..., 4], beta)), axis=-1)
+
+
+def passive_joints_point(q1, q2, design):
+    """Return the passive joints of one configuration as a tuple of 5 floats (rad)."""
+    return _passive_formula(q1, q2, design.alpha, design.beta)
+
+
+def _passive_formula(q1, q2, alpha, beta):
+    # Eq. (20): link 6 horizontal, link 2 parallel to link 1, link 3 translating, link 5
+    # parallel to link 4.
+    return (np.pi - q1 - q2, q1 + 0.0 * q2, 0.75 * np.pi + alpha - q1,
+            q1 + q2 - 0.75 * np.pi - alpha, np.pi + beta - q1 - q2)
 
 
 def dgm(q_active, design):
@@ -112,18 +126,55 @@ def igm(x_ee, design, branch=Branch.REPORT):
     L1, L2, L3 = xi[..., 0], xi[..., 1], xi[..., 2]
     # Link 6 stays horizontal, so the wrist O2 sits L3 to the right of X.
     wrist_x, wrist_y = x_ee[..., 0] + L3, x_ee[..., 1]
-    reach_sq = wrist_x ** 2 + wrist_y ** 2
-    c2 = (reach_sq - L1 ** 2 - L2 ** 2) / (2.0 * L1 * L2)
-    # A wrist exactly on the base axis (possible only for L1 = L2) leaves q1 undefined.
-    reachable = (np.abs(c2) <= 1.0) & (reach_sq > 0.0)
-    sign = 1.0 if Branch(branch) is Branch.REPORT else -1.0
-    s2 = sign * np.sqrt(np.clip(1.0 - c2 ** 2, 0.0, None))
+    reach_sq, c2 = _elbow_cosine(wrist_x, wrist_y, L1, L2)
+    reachable = _reachable(reach_sq, c2)
     with np.errstate(invalid='ignore', divide='ignore'):
-        s1 = (c2 * L2 * wrist_y + L1 * wrist_y - wrist_x * s2 * L2) / reach_sq
-        c1 = (wrist_y * s2 * L2 + wrist_x * c2 * L2 + wrist_x * L1) / reach_sq
-    q_active = np.stack([np.arctan2(s1, c1), np.arctan2(s2, c2)], axis=-1)
-    q_active = np.where(reachable[..., None], q_active, np.nan)
+        q1, q2 = _two_link_angles(wrist_x, wrist_y, reach_sq, c2, L1, L2, Branch(branch),
+                                  ARRAY_MATH)
+    q_active = np.where(reachable[..., None], np.stack([q1, q2], axis=-1), np.nan)
     return IgmSolution(q_active=q_active, reachable=reachable)
+
+
+def igm_point(x, y, design, branch=Branch.REPORT):
+    """Solve the IGM for one point in plain floats (the services' path).
+
+    Parameters
+    ----------
+    x, y : float
+        End-effector point X (m, F0), finite.
+    design : Design
+    branch : Branch
+
+    Returns
+    -------
+    tuple of float or None
+        (q1, q2) (rad), or None if X is out of reach.
+    """
+    wrist_x, wrist_y = x + design.L3, y
+    reach_sq, c2 = _elbow_cosine(wrist_x, wrist_y, design.L1, design.L2)
+    if not _reachable(reach_sq, c2):
+        return None
+    return _two_link_angles(wrist_x, wrist_y, reach_sq, c2, design.L1, design.L2,
+                            Branch(branch), SCALAR_MATH)
+
+
+def _elbow_cosine(wrist_x, wrist_y, L1, L2):  # noqa: N803 (the report's names)
+    reach_sq = wrist_x ** 2 + wrist_y ** 2
+    return reach_sq, (reach_sq - L1 ** 2 - L2 ** 2) / (2.0 * L1 * L2)
+
+
+def _reachable(reach_sq, c2):
+    # A wrist exactly on the base axis (possible only for L1 = L2) leaves q1 undefined.
+    return (abs(c2) <= 1.0) & (reach_sq > 0.0)
+
+
+def _two_link_angles(wrist_x, wrist_y, reach_sq, c2, L1, L2, branch, ops):  # noqa: N803
+    # Eq. (22): the two-link arm of links 1 and 4 reaching the wrist.
+    sign = 1.0 if branch is Branch.REPORT else -1.0
+    s2 = sign * ops.sqrt(ops.nonnegative(1.0 - c2 ** 2))
+    s1 = (c2 * L2 * wrist_y + L1 * wrist_y - wrist_x * s2 * L2) / reach_sq
+    c1 = (wrist_y * s2 * L2 + wrist_x * c2 * L2 + wrist_x * L1) / reach_sq
+    return ops.atan2(s1, c1), ops.atan2(s2, c2)
 
 
 def jacobian(q_active, design):

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from manip_design.criterion import (
-    evaluate_design, min_criterion, point_values, torque_bound)
+    angle_margin_point, angle_margins, evaluate_design, min_criterion, point_values,
+    torque_bound)
 from manip_design.dynamics import gravity_torques, mass_matrix
 from manip_design.kinematics import igm, jacobian
 from manip_design.params import Design, InertiaReading, MassModel
@@ -103,3 +104,12 @@ def test_vectorised_minimum_equals_one_design_at_a_time(rng, report_params):
         one = evaluate_design(Design.from_xi(xi[k]), report_params.mass,
                               report_params.criterion)
         assert vectorised[k] == one.min_J
+
+
+def test_one_point_margin_equals_the_vectorised_margins(rng, report_params):
+    gamma_min = report_params.criterion.gamma_min
+    for xi in random_designs(rng, 50):
+        q_active = rng.uniform(-np.pi, np.pi, 2)
+        expected = min(angle_margins(q_active, xi, gamma_min))
+        assert angle_margin_point(*q_active, Design.from_xi(xi), gamma_min) == pytest.approx(
+            expected, abs=1e-15)

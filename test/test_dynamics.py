@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from manip_design.dynamics import (
-    forward_dynamics, gravity_torques, inverse_dynamics, kinetic_energy, mass_matrix,
-    potential_energy, velocity_torques)
+    forward_dynamics, gravity_torques, inverse_dynamics, inverse_dynamics_point,
+    kinetic_energy, mass_matrix, potential_energy, velocity_torques)
 from manip_design.kinematics import passive_joints
 from manip_design.mass_properties import link_inertias
 from manip_design.params import Design, InertiaReading, MassModel
@@ -142,3 +142,21 @@ def test_inertia_readings_differ():
     # Gravity does not depend on how inertias are read.
     np.testing.assert_allclose(gravity_torques(q_active, Design(), READINGS[0]),
                                gravity_torques(q_active, Design(), READINGS[1]))
+
+
+@pytest.mark.parametrize('mass_model', READINGS, ids=lambda m: m.inertia.value)
+def test_one_point_path_equals_the_vectorised_dynamics(rng, mass_model):
+    for xi in random_designs(rng, 30):
+        design = Design.from_xi(xi)
+        q, qd, qdd = rng.normal(size=(3, 2))
+        tau_nm, terms = inverse_dynamics_point(tuple(q), tuple(qd), tuple(qdd), design,
+                                               mass_model)
+        np.testing.assert_allclose(tau_nm, inverse_dynamics(q, qd, qdd, xi, mass_model),
+                                   rtol=1e-13, atol=1e-10)
+        np.testing.assert_allclose(terms.mass_matrix, mass_matrix(q, xi, mass_model),
+                                   rtol=1e-13)
+        np.testing.assert_allclose(terms.velocity_torques,
+                                   velocity_torques(q, qd, xi, mass_model), rtol=1e-13,
+                                   atol=1e-12)
+        np.testing.assert_allclose(terms.gravity_torques, gravity_torques(q, xi, mass_model),
+                                   rtol=1e-13, atol=1e-10)

@@ -6,8 +6,8 @@ import pytest
 
 from manip_design.errors import InputError, SingularityError
 from manip_design.kinematics import (
-    Branch, CHAIN_JACOBIAN, dgm, dik, igm, iik, jacobian, jacobian_dot, PASSIVE_JACOBIAN,
-    passive_joints)
+    Branch, CHAIN_JACOBIAN, dgm, dik, igm, igm_point, iik, jacobian, jacobian_dot,
+    PASSIVE_JACOBIAN, passive_joints, passive_joints_point)
 from manip_design.params import Design
 
 STEP = 1e-6
@@ -120,3 +120,21 @@ def test_passive_velocity_map_is_the_derivative_of_eq_20(rng):
 def test_bad_joint_arrays_are_refused(bad):
     with pytest.raises(InputError, match='q_active'):
         dgm(bad, Design())
+
+
+@pytest.mark.parametrize('branch', list(Branch))
+def test_one_point_path_equals_the_vectorised_igm(rng, branch):
+    xi = random_designs(rng, 300)
+    points = rng.uniform([-1.3, -0.4], [0.4, 1.2], size=(300, 2))
+    vectorised = igm(points, xi, branch)
+    assert 0 < vectorised.reachable.sum() < len(points)
+    for k in range(len(points)):
+        design = Design.from_xi(xi[k])
+        one = igm_point(*points[k], design, branch)
+        if vectorised.reachable[k]:
+            np.testing.assert_allclose(one, vectorised.q_active[k], rtol=0, atol=1e-14)
+            np.testing.assert_allclose(passive_joints_point(*one, design),
+                                       passive_joints(vectorised.q_active[k], design),
+                                       rtol=0, atol=1e-14)
+        else:
+            assert one is None

@@ -80,14 +80,14 @@ def test_empty_rates_mean_rest():
 def test_igm_request_defaults_to_the_report_branch():
     query = conversions.igm_request(SolveIGM.Request(x=-0.5, y=0.4), Design())
     assert query.branch is Branch.REPORT
-    np.testing.assert_array_equal(query.x_ee, [-0.5, 0.4])
+    assert (query.x, query.y) == (-0.5, 0.4)
     with pytest.raises(RequestError) as caught:
         conversions.igm_request(SolveIGM.Request(x=-0.5, y=0.4, branch='left'), Design())
     assert caught.value.code is ResultCode.INVALID_INPUT
 
 
 def test_failure_fills_code_and_message():
-    response = conversions.fail(SolveDGM.Response(), conversions.unreachable([5.0, 0.0]))
+    response = conversions.fail(SolveDGM.Response(), conversions.unreachable(5.0, 0.0))
     assert response.code == SolveIGM.Response.UNREACHABLE
     assert 'out of reach' in response.message
 

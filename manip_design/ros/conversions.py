@@ -96,23 +96,21 @@ def requested_mass(inertia, default):
 
 
 def joint_vector(name, values, empty_means_zero=False):
-    """Return a float64[] field as an array of shape (2,), finite (raises RequestError)."""
-    array = np.asarray(values, dtype=float)
-    if empty_means_zero and array.size == 0:
-        return np.zeros(2)
-    if array.shape != (2,):
+    """Return a float64[] field as a tuple of 2 finite floats (raises RequestError)."""
+    values = tuple(float(v) for v in values)
+    if empty_means_zero and not values:
+        return (0.0, 0.0)
+    if len(values) != 2:
         raise RequestError(ResultCode.INVALID_INPUT,
-                           f'{name} must hold 2 values, got {array.size}')
-    if not np.all(np.isfinite(array)):
-        raise RequestError(ResultCode.INVALID_INPUT,
-                           f'{name} must be finite, got {array.tolist()}')
-    return array
+                           f'{name} must hold 2 values, got {len(values)}')
+    if not all(math.isfinite(v) for v in values):
+        raise RequestError(ResultCode.INVALID_INPUT, f'{name} must be finite, got {list(values)}')
+    return values
 
 
-def _finite_point(x, y):
+def _require_finite_point(x, y):
     if not (math.isfinite(x) and math.isfinite(y)):
         raise RequestError(ResultCode.INVALID_INPUT, f'x and y must be finite, got {x}, {y}')
-    return np.array([x, y])
 
 
 # --- services ------------------------------------------------------------------------------
@@ -120,21 +118,23 @@ def _finite_point(x, y):
 
 @dataclass(frozen=True)
 class IgmRequest:
-    """A SolveIGM request in core terms."""
+    """A SolveIGM request in core terms: the point X = (x, y) (m, F0), finite."""
 
-    x_ee: np.ndarray
+    x: float
+    y: float
     design: Design
     branch: Branch
 
 
 def igm_request(request, default_design):
     """Convert a SolveIGM request (raises RequestError)."""
-    x_ee = _finite_point(request.x, request.y)
+    _require_finite_point(request.x, request.y)
     branch = request.branch or Branch.REPORT.value
     if branch not in {b.value for b in Branch}:
         raise RequestError(ResultCode.INVALID_INPUT,
                            f"branch must be 'report' or 'other', got {request.branch!r}")
-    return IgmRequest(x_ee, requested_design(request, default_design), Branch(branch))
+    return IgmRequest(request.x, request.y, requested_design(request, default_design),
+                      Branch(branch))
 
 
 def fill_igm_response(response, q_active, q_passive, margin):
@@ -149,10 +149,10 @@ def fill_igm_response(response, q_active, q_passive, margin):
     return response
 
 
-def unreachable(x_ee):
-    """Return the RequestError answering a point out of reach."""
+def unreachable(x, y):
+    """Return the RequestError answering a point X = (x, y) out of reach."""
     return RequestError(ResultCode.UNREACHABLE,
-                        f'X = [{x_ee[0]:g}, {x_ee[1]:g}] m is out of reach: no IGM solution')
+                        f'X = [{x:g}, {y:g}] m is out of reach: no IGM solution')
 
 
 def dgm_request(request, default_design):
@@ -174,9 +174,9 @@ def fill_dgm_response(response, x_ee, jacobian, q_passive):
 class IdmRequest:
     """A SolveIDM request in core terms."""
 
-    q_active: np.ndarray
-    qd_active: np.ndarray
-    qdd_active: np.ndarray
+    q_active: tuple
+    qd_active: tuple
+    qdd_active: tuple
     design: Design
     mass: MassModel
 
@@ -196,10 +196,10 @@ def fill_idm_response(response, tau_nm, terms):
     """Fill a SolveIDM response with the torques and the MotionTerms they came from."""
     response.code = int(ResultCode.SUCCESS)
     response.message = 'ok'
-    response.tau = tau_nm.tolist()
-    response.mass_matrix = terms.mass_matrix.ravel().tolist()
-    response.gravity = terms.gravity_torques.tolist()
-    response.velocity_torques = terms.velocity_torques.tolist()
+    response.tau = [float(v) for v in tau_nm]
+    response.mass_matrix = [float(v) for row in terms.mass_matrix for v in row]
+    response.gravity = [float(v) for v in terms.gravity_torques]
+    response.velocity_torques = [float(v) for v in terms.velocity_torques]
     return response
 
 

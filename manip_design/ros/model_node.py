@@ -14,10 +14,10 @@ from . import conversions
 from .conversions import RequestError, ResultCode
 from .parameters import declare_model
 from .runtime import run_nodes
-from ..criterion import angle_margins, evaluate_design
-from ..dynamics import motion_terms
+from ..criterion import angle_margin_point, evaluate_design
+from ..dynamics import inverse_dynamics_point
 from ..errors import ManipDesignError
-from ..kinematics import dgm, igm, jacobian, passive_joints
+from ..kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
 
 NODE_NAME = 'model'
 NAMESPACE = 'manip_design'
@@ -71,15 +71,14 @@ class ModelNode(Node):
 
 
 def solve_igm(request, response, params):
-    """Answer a SolveIGM request with the model `params`."""
+    """Answer a SolveIGM request with the model `params` (one point, in plain floats)."""
     query = conversions.igm_request(request, params.design)
-    solution = igm(query.x_ee, query.design, query.branch)
-    if not solution.reachable:
-        raise conversions.unreachable(query.x_ee)
-    q_active = solution.q_active
-    margin = min(angle_margins(q_active, query.design.xi, params.criterion.gamma_min))
+    q_active = igm_point(query.x, query.y, query.design, query.branch)
+    if q_active is None:
+        raise conversions.unreachable(query.x, query.y)
+    margin = angle_margin_point(*q_active, query.design, params.criterion.gamma_min)
     return conversions.fill_igm_response(
-        response, q_active, passive_joints(q_active, query.design), float(margin))
+        response, q_active, passive_joints_point(*q_active, query.design), margin)
 
 
 def solve_dgm(request, response, params):
@@ -91,10 +90,11 @@ def solve_dgm(request, response, params):
 
 
 def solve_idm(request, response, params):
-    """Answer a SolveIDM request with the model `params` (closed-form dynamics)."""
+    """Answer a SolveIDM request with the model `params` (closed form, in plain floats)."""
     query = conversions.idm_request(request, params.design, params.mass)
-    terms = motion_terms(query.q_active, query.qd_active, query.design, query.mass)
-    return conversions.fill_idm_response(response, terms.torques(query.qdd_active), terms)
+    tau_nm, terms = inverse_dynamics_point(query.q_active, query.qd_active, query.qdd_active,
+                                           query.design, query.mass)
+    return conversions.fill_idm_response(response, tau_nm, terms)
 
 
 def evaluate(request, response, params):
