@@ -29,7 +29,13 @@ req_stamp="${VENV}/.manip_design_ros_requirements"
 req_wanted="$(digest requirements-ros.txt)"
 if [ ! -f "${req_stamp}" ] || [ "$(cat "${req_stamp}")" != "${req_wanted}" ]; then
   echo "[setup-ros] installing the ROS 2 Jazzy wheels (requirements-ros.txt)"
-  "${PY}" -m pip install --quiet --disable-pip-version-check -r "${ROOT}/requirements-ros.txt"
+  # Its output goes to a log, shown only if pip fails.
+  if ! "${PY}" -m pip install --disable-pip-version-check -r "${ROOT}/requirements-ros.txt" \
+      > "${VENV}/pip-install-ros.log" 2>&1; then
+    cat "${VENV}/pip-install-ros.log" >&2
+    echo "[setup-ros] pip failed" >&2
+    exit 1
+  fi
   echo "${req_wanted}" > "${req_stamp}"
 fi
 
