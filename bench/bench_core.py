@@ -123,12 +123,16 @@ def idm_measurements(params, rng):
     q_many = igm(points, design, Branch.REPORT).q_active
     qd_many, qdd_many = rng.normal(size=(2,) + q_many.shape)
     q_one, qd_one, qdd_one = q_many[0], qd_many[0], qdd_many[0]
+    q_point, qd_point, qdd_point = (tuple(v.tolist()) for v in (q_one, qd_one, qdd_one))
     models = chain_dynamics.build_models(design, mass)
     data = chain_dynamics.create_data(models)
     return [
         Measurement('IDM closed form, 1 configuration',
                     median_seconds(lambda: dynamics.inverse_dynamics(
                         q_one, qd_one, qdd_one, design, mass)), 1),
+        Measurement('IDM closed form, 1 configuration in plain floats (the services)',
+                    median_seconds(lambda: dynamics.inverse_dynamics_point(
+                        q_point, qd_point, qdd_point, design, mass)), 1),
         Measurement(f'IDM closed form, {len(q_many)} configurations',
                     median_seconds(lambda: dynamics.inverse_dynamics(
                         q_many, qd_many, qdd_many, design, mass)),
