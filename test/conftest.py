@@ -30,3 +30,13 @@ def random_configurations(rng, count):
     q1 = rng.uniform(-np.pi, np.pi, count)
     q2 = rng.uniform(0.2, np.pi - 0.2, count)
     return np.column_stack([q1, q2])
+
+
+@pytest.fixture(scope='module')
+def private_ros_domain():
+    """Let a module's ROS processes talk over loopback only, in a ROS domain of their own."""
+    from manip_design.ros.bringup import private_domain_id
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        patch.setenv('ROS_DOMAIN_ID', str(private_domain_id()))
+        yield

@@ -21,7 +21,7 @@ from manip_design.kinematics import igm
 from manip_design.msg import CriterionPoint
 from manip_design.params import Design, load_params
 from manip_design.ros.bringup import (
-    node_environment, private_domain_id, start_node, stop_processes)
+    node_environment, start_node, stop_processes)
 from manip_design.ros.cli_commands import parse_fields
 from manip_design.ros.client import (
     interface_type, Kind, message_to_dict, resolve_name, RosClient, set_fields)
@@ -33,6 +33,8 @@ STOP_DEADLINE_S = 10.0
 # A brute-force grid of 41^4 designs: it runs far longer than the test, so only a cancel ends
 # it.
 LONG_GOAL = '{method: brute, n_min: [20], n_max: [20], step: [0.001]}'
+# Nodes and clients talk over loopback, in a ROS domain of the module's own.
+pytestmark = pytest.mark.usefixtures('private_ros_domain')
 CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
 
 
@@ -121,17 +123,8 @@ def test_parse_fields():
 # --- the commands against the nodes ---------------------------------------------------------
 
 
-@pytest.fixture(scope='module', autouse=True)
-def private_domain():
-    """This module's nodes and clients talk over loopback, in a ROS domain of their own."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        patch.setenv('ROS_DOMAIN_ID', str(private_domain_id()))
-        yield
-
-
 @pytest.fixture(scope='module')
-def nodes(tmp_path_factory):
+def nodes(tmp_path_factory, private_ros_domain):
     """The three nodes as child processes, each logging to a file; stopped at the end."""
     logs = tmp_path_factory.mktemp('node_logs')
     processes = []

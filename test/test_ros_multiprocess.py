@@ -24,7 +24,7 @@ from manip_design.kinematics import dgm, igm, jacobian, passive_joints
 from manip_design.optimise import load_optimise_config, make_grid, Method, optimise
 from manip_design.params import Design, DESIGN_NAMES, InertiaReading, load_params, MassModel
 from manip_design.ros.bringup import (
-    node_environment, NODE_SCRIPTS, NODES, private_domain_id, start_node, stop_processes)
+    node_environment, NODE_SCRIPTS, NODES, start_node, stop_processes)
 from manip_design.ros.client import Kind, RosClient
 from manip_design.ros.conversions import design_to_msg, JOINT_NAMES
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
@@ -43,20 +43,13 @@ STATES_PER_CHECK = 25
 # A brute-force search of 3^4 designs around the report's grid centre.
 GRID = {'names': ('L1', 'L2', 'L3', 'alpha'), 'step': 0.02, 'n_min': 1, 'n_max': 1}
 CASES = 8
+# Nodes and clients talk over loopback, in a ROS domain of the module's own.
+pytestmark = pytest.mark.usefixtures('private_ros_domain')
 CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
 
 
-@pytest.fixture(scope='module', autouse=True)
-def private_domain():
-    """This module's nodes and clients talk over loopback, in a ROS domain of their own."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        patch.setenv('ROS_DOMAIN_ID', str(private_domain_id()))
-        yield
-
-
 @pytest.fixture(scope='module')
-def nodes(tmp_path_factory):
+def nodes(tmp_path_factory, private_ros_domain):
     """The model, optimiser and trajectory nodes as processes; killed if a test left one."""
     logs = tmp_path_factory.mktemp('node_logs')
     processes = {}
