@@ -19,7 +19,8 @@ from .criterion import evaluate_design
 from .errors import ParameterError
 from .optimise.pipeline import optimise
 from .optimise.results import ignore_progress, Method, never_stop
-from .params import Design, DESIGN_NAMES, MASS_NAMES
+from .optimise.table import REPORTED
+from .params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES
 from .trajectory import sample_trajectory
 
 REPORT_FILE_NAME = 'report.md'
@@ -296,7 +297,7 @@ def report_markdown(params, grid, trajectory_config, rows, local):
         'Every number and figure here was computed by `manip-design report` from the '
         'model, the design grid and the demo trajectory listed under Parameters.',
         '## Table 3, recomputed',
-        _table3(grid, rows),
+        _table3(grid, rows, params.mass.inertia),
         'min_J is the smallest criterion value J = 1 / (J_pen + J_obj) over the '
         f'{len(params.criterion.workspace.points())} workspace points; tau_max = 1 / min_J '
         'is the worst-case torque bound (N m). Evaluations count criterion values J(X, xi), '
@@ -333,14 +334,24 @@ def _markdown_table(header, rows):
     return '\n'.join(lines)
 
 
-def _table3(grid, rows):
+def _table3(grid, rows, inertia):
     header = ('design', 'method', f'[{" ".join(grid.names)}]', 'min_J (1/(N m))',
-              'tau_max (N m)', 'feasible (min margin)', 'evaluations', 'time (s)')
+              'tau_max (N m)', 'feasible (min margin)', 'evaluations', 'time (s)',
+              "report's printed tau_max (N m)")
     return _markdown_table(header, [
         (row.label, row.method, _vector(grid.optimised_part(row.xi_full)),
          f'{row.min_J:.4e}', f'{row.tau_max:.1f}',
          f'{"yes" if row.feasible else "no"} ({row.min_margin:.4f})', str(row.evaluations),
-         f'{row.seconds:.3f}') for row in rows])
+         f'{row.seconds:.3f}', _printed_tau_max(row.method, inertia)) for row in rows])
+
+
+def _printed_tau_max(method, inertia):
+    # The report's numbers were computed with its own reading of the inertias only; they are
+    # shown for comparison, never used.
+    reported = REPORTED.get(method)
+    if reported is None or inertia is not InertiaReading.REPORT:
+        return '-'
+    return f'{reported.tau_max:.1f}'
 
 
 def _peak_table(rows, plan):
