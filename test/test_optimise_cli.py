@@ -1,10 +1,12 @@
 """The optimise and table commands, run in-process through main()."""
 
 import json
+import signal
 
 import pytest
 
-from manip_design.cli import main
+from manip_design.cli import main, optimise_commands
+from manip_design.optimise import optimise
 
 REQUIRED_FIELDS = {'method', 'xi', 'xi_full', 'min_J', 'tau_max', 'feasible', 'evaluations',
                    'seconds'}
@@ -115,3 +117,29 @@ def test_table_text(capsys):
     out = capsys.readouterr().out
     assert 'Table 3 recomputed' in out
     assert "The report's printed values, for comparison only" in out
+
+
+def test_ctrl_c_becomes_a_stop_request(monkeypatch, capsys):
+    # SIGINT arrives during the run: the best design so far is printed, exit code 130.
+    calls = []
+
+    def interrupt_after_a_few_checks():
+        calls.append(None)
+        if len(calls) == 3:
+            signal.raise_signal(signal.SIGINT)
+        return original_should_stop()
+
+    original_should_stop = None
+
+    def run(method, grid, params, config, on_progress=None, should_stop=None):
+        nonlocal original_should_stop
+        original_should_stop = should_stop
+        return optimise(method, grid, params, config, on_progress,
+                        interrupt_after_a_few_checks)
+
+    monkeypatch.setattr(optimise_commands, 'optimise', run)
+    code = main(['optimise', '--method', 'brute', '--json'])
+    result = json.loads(capsys.readouterr().out)
+    assert code == optimise_commands.INTERRUPTED_EXIT_CODE
+    assert result['cancelled'] and result['evaluations'] < 658845
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

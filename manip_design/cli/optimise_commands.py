@@ -4,8 +4,11 @@ With --json each command prints one JSON object; without it, aligned tables with
 Lengths in m, angles in rad, torques in N m.
 """
 
+import contextlib
 from dataclasses import replace
+import signal
 import sys
+import threading
 import time
 
 from .common import add_design_options, emit, finite_float, format_table, params_from_args
@@ -16,6 +19,8 @@ from ..params import DESIGN_NAMES
 # Seconds between two progress lines of --progress.
 PROGRESS_INTERVAL_S = 0.5
 NO_VALUE = '-'
+# The shell's code for a run ended by Ctrl-C; the best design so far is printed first.
+INTERRUPTED_EXIT_CODE = 130
 
 
 def register(subparsers):
@@ -93,10 +98,24 @@ def _run_optimise(args):
     params, config, grid = _setup(args)
     config = _with_local_options(config, args)
     on_progress = _progress_printer() if args.progress else None
-    result = optimise(args.method, grid, params, config, on_progress=on_progress)
+    with _interrupt_requests() as interrupted:
+        result = optimise(args.method, grid, params, config, on_progress=on_progress,
+                          should_stop=interrupted.is_set)
     payload = result.as_dict()
     payload['grid'] = _grid_payload(grid)
     emit(args, payload, _result_text(result, grid))
+    return INTERRUPTED_EXIT_CODE if result.cancelled else 0
+
+
+@contextlib.contextmanager
+def _interrupt_requests():
+    """Turn Ctrl-C into a stop request: the run ends with the best design so far."""
+    interrupted = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+    try:
+        yield interrupted
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _with_local_options(config, args):
