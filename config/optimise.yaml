@@ -4,8 +4,10 @@ grid:
   # The optimised parameters, any of L1 L2 L3 l alpha; the others keep the model's design
   # (config/model.yaml). The report optimises L1 L2 L3 alpha with l = 0.15 fixed.
   optimise: [L1, L2, L3, alpha]
-  # Grid centre xi_C (eq. 75); a parameter left out is centred on the model's design.
-  center: {L1: 0.6, L2: 0.5, L3: 0.2, l: 0.15, alpha: 0.0}
+  # Grid centre xi_C (eq. 75), by name, e.g. {L1: 0.6, alpha: 0.0}; a parameter left out
+  # is centred on the model's design (the report's: xi_C = [0.6 0.5 0.2 0]), so --xi moves
+  # the grid with the design.
+  center: {}
   # Step and the values below (n_min) and above (n_max) the centre, eq. (69): one number
   # for every parameter, or a mapping by name. 0.02 and 5 + 5 + 1 = 11 values each give
   # the report's 11^4 = 14641 designs.

@@ -13,11 +13,13 @@ xi of shape (N, 1, 5) against points of shape (M, 2) give values of shape (N, M)
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from .dynamics import arm_coefficients
-from .kinematics import ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH
+from .kinematics import (
+    ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH, SINGULARITY_TOLERANCE)
 from .params import Design
 from .validation import as_vectors
 
@@ -86,7 +88,8 @@ def torque_bound(q_active, xi, mass_model, a_nom):
         det_a = a11 * a22 - a12 * a21
         discriminant = np.sqrt(np.maximum(frobenius_sq ** 2 - 4.0 * det_a ** 2, 0.0))
         sigma_max = np.sqrt(0.5 * (frobenius_sq + discriminant))
-    sigma_max = np.where(det == 0.0, np.inf, sigma_max)
+    # The same test of singularity as the IIK's: there the bound is infinite.
+    sigma_max = np.where(np.abs(np.sin(q2)) < SINGULARITY_TOLERANCE, np.inf, sigma_max)
     gravity_norm = np.hypot(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12)
     return sigma_max * a_nom + gravity_norm
 
@@ -162,6 +165,43 @@ def min_criterion(xi, mass_model, settings, points=None):
 
 
 @dataclass(frozen=True)
+class DesignSummary:
+    """The criterion of one design over the workspace, in a few numbers.
+
+    Attributes
+    ----------
+    min_J : float
+        Smallest J over the workspace (1/(N m)).
+    tau_max : float
+        1 / min_J, the worst-case torque bound (N m); inf if some point fails.
+    feasible : bool
+        Every point reachable, regular (a finite torque bound) and within the angle limits
+        (J_pen = 0).
+    min_margin : float
+        Smallest angle margin over the workspace (negative if a limit is violated, NaN if a
+        point is unreachable).
+    """
+
+    min_J: float
+    tau_max: float
+    feasible: bool
+    min_margin: float
+
+
+def summary_of(values):
+    """Return the DesignSummary of one design's PointValues (arrays of shape (M,) or (1, M))."""
+    min_j = float(np.min(values.J))
+    all_reachable = bool(np.all(values.reachable))
+    return DesignSummary(
+        min_J=min_j,
+        tau_max=1.0 / min_j if min_j > 0.0 else math.inf,
+        feasible=(all_reachable and bool(np.all(values.J_pen == 0.0))
+                  and bool(np.all(np.isfinite(values.J_obj)))),
+        min_margin=float(np.min(values.margin)) if all_reachable else math.nan,
+    )
+
+
+@dataclass(frozen=True)
 class DesignEvaluation:
     """The criterion of one design over the workspace.
 
@@ -179,7 +219,7 @@ class DesignEvaluation:
     worst_index : int
         Index of the point where J is smallest (the first of ties).
     feasible : bool
-        Every point reachable and within the angle limits (J_pen = 0 everywhere).
+        Every point reachable, regular and within the angle limits (see DesignSummary).
     min_margin : float
         Smallest angle margin over the workspace; negative if a limit is violated, NaN
         if a point is unreachable.
@@ -215,16 +255,14 @@ def evaluate_design(design, mass_model, settings):
     """
     points = settings.workspace.points()
     values = point_values(points, design.xi, mass_model, settings)
-    worst = int(np.argmin(values.J))
-    min_j = float(values.J[worst])
-    all_reachable = bool(np.all(values.reachable))
+    summary = summary_of(values)
     return DesignEvaluation(
         design=design,
         points=points,
         values=values,
-        min_J=min_j,
-        tau_max=1.0 / min_j if min_j > 0.0 else float('inf'),
-        worst_index=worst,
-        feasible=all_reachable and bool(np.all(values.J_pen == 0.0)),
-        min_margin=float(np.min(values.margin)) if all_reachable else float('nan'),
+        min_J=summary.min_J,
+        tau_max=summary.tau_max,
+        worst_index=int(np.argmin(values.J)),
+        feasible=summary.feasible,
+        min_margin=summary.min_margin,
     )

@@ -18,6 +18,10 @@ from .validation import finite_number, non_negative_number, parse_choice, positi
 DESIGN_NAMES = ('L1', 'L2', 'L3', 'l', 'alpha')
 MASS_NAMES = ('r1', 'r2', 'rho', 'M', 'Mmot')
 CONFIG_FILE_NAME = 'model.yaml'
+# Every criterion evaluation covers the whole workspace grid: keep it of a sensible size.
+MAX_WORKSPACE_POINTS = 10_000
+# Grid points within this fraction of a step of the far corner still count (rounding).
+GRID_ROUNDING = 1e-9
 
 
 class InertiaReading(str, enum.Enum):
@@ -200,12 +204,17 @@ class Workspace:
         object.__setattr__(self, 'lower_left', lower)
         object.__setattr__(self, 'upper_right', upper)
         object.__setattr__(self, 'step', step)
+        count = self.shape[0] * self.shape[1]
+        if count > MAX_WORKSPACE_POINTS:
+            raise ParameterError(f'the workspace grid holds {count} points, more than '
+                                 f'{MAX_WORKSPACE_POINTS}: choose larger steps')
 
     @property
     def shape(self):
         """Grid size (M1, M2) along x and y."""
         return tuple(
-            int(math.floor((self.upper_right[i] - self.lower_left[i]) / self.step[i] + 1e-9)) + 1
+            int(math.floor((self.upper_right[i] - self.lower_left[i]) / self.step[i]
+                           + GRID_ROUNDING)) + 1
             for i in range(2))
 
     def points(self):

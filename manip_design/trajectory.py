@@ -32,6 +32,12 @@ SAME_POINT_TOLERANCE_M = 1e-9
 # A uniform sampling grid whose last instant falls short of the end by more than this
 # gets the end appended, so that the samples always finish at rest on the last point.
 END_TIME_TOLERANCE_S = 1e-9
+# Limits far beyond any pallet loader, so that nonsense values get a clear error instead of
+# an overflow or a sampled trajectory that does not fit in memory.
+MAX_SPEED_MPS = 10.0
+MAX_ACCELERATION_MPS2 = 100.0
+MAX_RATE_HZ = 100_000.0
+MAX_SAMPLES = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -200,6 +206,20 @@ class TrajectoryConfig:
         return plan_trajectory(self.points, self.v_max_mps, self.a_max_mps2)
 
 
+def motion_limits(v_max_mps, a_max_mps2):
+    """Return (v_max, a_max) checked: positive, finite and within the sensible limits."""
+    return (at_most('v_max', positive_number('v_max', v_max_mps), MAX_SPEED_MPS, 'm/s'),
+            at_most('a_max', positive_number('a_max', a_max_mps2), MAX_ACCELERATION_MPS2,
+                    'm/s^2'))
+
+
+def at_most(name, value, upper, unit):
+    """Return `value`; raise ParameterError naming it if it exceeds `upper`."""
+    if value > upper:
+        raise ParameterError(f'{name} = {value:g} {unit} exceeds the limit of {upper:g} {unit}')
+    return value
+
+
 def segment_profile(start, end, v_max_mps, a_max_mps2, t_start_s=0.0):
     """Return the fastest rest-to-rest profile along the segment from `start` to `end`.
 
@@ -219,8 +239,7 @@ def segment_profile(start, end, v_max_mps, a_max_mps2, t_start_s=0.0):
     """
     start = as_vectors('start', start, 2)
     end = as_vectors('end', end, 2)
-    v_max = positive_number('v_max', v_max_mps)
-    a_max = positive_number('a_max', a_max_mps2)
+    v_max, a_max = motion_limits(v_max_mps, a_max_mps2)
     length = float(np.linalg.norm(end - start))
     if length <= SAME_POINT_TOLERANCE_M:
         raise InputError(f'the segment from {start.tolist()} to {end.tolist()} has no length')
@@ -259,8 +278,7 @@ def plan_trajectory(points, v_max_mps, a_max_mps2):
         raise InputError(f'points must have shape (N, 2), got shape {points.shape}')
     if points.shape[0] < MIN_POINTS:
         raise InputError(f'a path needs at least {MIN_POINTS} points, got {points.shape[0]}')
-    v_max = positive_number('v_max', v_max_mps)
-    a_max = positive_number('a_max', a_max_mps2)
+    v_max, a_max = motion_limits(v_max_mps, a_max_mps2)
     gaps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     repeated = np.flatnonzero(gaps <= SAME_POINT_TOLERANCE_M)
     if repeated.size:
@@ -285,8 +303,11 @@ def sample_times(plan, rate_hz):
     ParameterError
         If `rate_hz` is not a positive finite number.
     """
-    rate = positive_number('rate', rate_hz)
+    rate = at_most('rate', positive_number('rate', rate_hz), MAX_RATE_HZ, 'Hz')
     duration = plan.duration_s
+    if duration * rate > MAX_SAMPLES:
+        raise ParameterError(f'{duration:.4g} s at {rate:g} Hz makes more than {MAX_SAMPLES} '
+                             'samples: lower the rate or raise v_max and a_max')
     times = np.arange(int(math.floor(duration * rate)) + 1) / rate
     times = times[times <= duration]
     if duration - times[-1] > END_TIME_TOLERANCE_S:

@@ -42,7 +42,7 @@ def test_brute_force_on_the_reports_grid(capsys):
 
 def test_pipeline_on_a_small_asymmetric_grid(capsys):
     payload = _run_json(capsys, ['optimise', '--method', 'pipeline', '--local', 'nelder-mead',
-                                 '--optimise', 'alpha', 'L1', '--n-min', '1', '2',
+                                 '--optimise', 'L1', 'alpha', '--n-min', '1', '2',
                                  '--n-max', '2', '0', '--step', '0.02', '0.05'])
     assert payload['grid']['names'] == ['L1', 'alpha']
     assert payload['grid']['shape'] == [4, 3]
@@ -143,3 +143,17 @@ def test_ctrl_c_becomes_a_stop_request(monkeypatch, capsys):
     assert code == optimise_commands.INTERRUPTED_EXIT_CODE
     assert result['cancelled'] and result['evaluations'] < 658845
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.parametrize('argv, named', [
+    (['--optimise', 'alpha', 'L1', '--center', '0.05', '0.6'], 'list the names in the order'),
+    (['--optimise', 'L1', '--center', '0.02', '--step', '0.02', '--count', '3'],
+     'lengths must stay positive'),
+    (['--optimise', 'alpha', '--center', '1.5', '--step', '0.1', '--count', '3'],
+     'beyond (-pi/2, pi/2)'),
+    (['--step', '0.0001', '--count', '101'], 'more than the'),
+])
+def test_grids_that_make_no_sense_are_refused(capsys, argv, named):
+    assert main(['optimise', '--method', 'culling'] + argv) == 2
+    error = capsys.readouterr().err
+    assert named in error and error.count('\n') == 1

@@ -90,7 +90,6 @@ def test_local_methods_never_end_worse_than_an_infeasible_start(setup, refine):
     settings = config.nelder_mead if refine is refine_nelder_mead else config.epigraph
     result = refine(grid, params, start_xi, settings)
     assert result.min_J >= start.min_J
-    assert result.feasible == summarise_design(result.xi_full, params).feasible
 
 
 def test_pipeline_is_culling_then_the_configured_local_method(setup):

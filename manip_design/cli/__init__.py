@@ -35,7 +35,7 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args) or 0
-    except (ManipDesignError, FileNotFoundError) as error:
+    except ManipDesignError as error:
         print(f'{PROG}: error: {one_line(error)}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -46,3 +46,8 @@ def main(argv=None):
         # at exit does not fail again.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except OSError as error:
+        # A file that cannot be read or written (a missing config, a report folder in the
+        # way): the system's own words name it.
+        print(f'{PROG}: error: {one_line(error)}', file=sys.stderr)
+        return 2

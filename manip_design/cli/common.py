@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
 from ..params import Design, load_params, MassModel, parse_inertia_reading
 
 
@@ -87,13 +86,6 @@ def emit(args, payload, text):
         print(json.dumps(jsonable(payload)))
     else:
         print(text)
-
-
-def require_count(name, values, count):
-    """Raise InputError unless `values` holds exactly `count` numbers."""
-    if len(values) != count:
-        raise InputError(f'{name} needs {count} numbers, got {len(values)}')
-    return values
 
 
 def format_table(header, rows, align=None, indent='  '):

@@ -12,6 +12,7 @@ import threading
 import time
 
 from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from ..errors import ParameterError
 from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
 from ..optimise.results import LOCAL_METHODS
 from ..params import DESIGN_NAMES
@@ -88,10 +89,26 @@ def _setup(args):
     """Return (params, config, grid) that the options select."""
     params = params_from_args(args)
     config = load_optimise_config(args.config)
+    _require_design_order(args)
     grid = config.grid.grid(params.design.xi, optimise=args.optimise, center=args.center,
                             step=args.step, n_min=args.n_min, n_max=args.n_max,
                             count=args.count)
     return params, config, grid
+
+
+def _require_design_order(args):
+    # Per-parameter values follow the order L1 L2 L3 l alpha; names listed in another order
+    # would silently pair values with the wrong parameters.
+    if args.optimise is None or list(args.optimise) == sorted(args.optimise,
+                                                              key=DESIGN_NAMES.index):
+        return
+    per_parameter = [option for option in ('center', 'step', 'n_min', 'n_max', 'count')
+                     if getattr(args, option) is not None and len(getattr(args, option)) > 1]
+    if per_parameter:
+        raise ParameterError(
+            f'--optimise {" ".join(args.optimise)}: list the names in the order '
+            f'{" ".join(DESIGN_NAMES)} when giving --{per_parameter[0].replace("_", "-")} '
+            'one value per parameter')
 
 
 def _run_optimise(args):
@@ -213,13 +230,12 @@ def _table_text(rows, grid):
                for row in rows if row.reported is not None]
     report_header = ('', 'xi [L1 L2 L3 alpha]', 'min_J (1/(N m))', 'tau_max (N m)',
                      'evaluations', 'time (s)', '')
-    return '\n'.join([
-        f'Table 3 recomputed (grid of {grid.size} designs over {names})',
-        format_table(header, computed),
-        '',
-        "The report's printed values, for comparison only (Matlab, 5 ms per evaluation)",
-        format_table(report_header, printed, align='lrrrrrl'),
-    ])
+    lines = [f'Table 3 recomputed (grid of {grid.size} designs over {names})',
+             format_table(header, computed)]
+    if printed:
+        lines += ['', "The report's printed values, for comparison only (Matlab, 5 ms per "
+                  'evaluation)', format_table(report_header, printed, align='lrrrrrl')]
+    return '\n'.join(lines)
 
 
 def _optional(value):

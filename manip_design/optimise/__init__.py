@@ -17,11 +17,12 @@ from .grid import DesignGrid, make_grid
 from .local import refine_epigraph, refine_nelder_mead
 from .matrix import ArrayMatrix, CriterionMatrix
 from .pipeline import optimise, refine, run_pipeline
-from .results import (DesignSummary, GridSearch, Method, OptimisationResult, Phase, Progress,
+from .results import (GridSearch, Method, OptimisationResult, Phase, Progress,
                       summarise_design)
 from .settings import (Bounds, EpigraphSettings, GridSpec, load_optimise_config,
                        NelderMeadSettings, OptimiseConfig, SearchSettings)
 from .table import REPORTED, ReportedValues, table3, TableRow
+from ..criterion import DesignSummary
 
 __all__ = [
     'ArrayMatrix', 'Bounds', 'brute_force', 'CriterionMatrix', 'cull', 'DesignGrid',

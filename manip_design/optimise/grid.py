@@ -16,6 +16,10 @@ from ..errors import ParameterError
 from ..params import DESIGN_NAMES
 from ..validation import finite_number, positive_number, whole_number
 
+# A search keeps a few bytes per design (culling: its running minimum and status): this
+# bounds its memory to a few hundred MB.
+MAX_GRID_DESIGNS = 20_000_000
+
 
 @dataclass(frozen=True)
 class DesignGrid:
@@ -62,6 +66,19 @@ class DesignGrid:
         if len(base) != len(DESIGN_NAMES):
             raise ParameterError(f'base_xi must hold {len(DESIGN_NAMES)} numbers, got {len(base)}')
         object.__setattr__(self, 'base_xi', base)
+        if self.size > MAX_GRID_DESIGNS:
+            raise ParameterError(f'the grid holds {self.size} designs, more than the '
+                                 f'{MAX_GRID_DESIGNS} a search keeps in memory')
+        self._require_physical_box()
+
+    def _require_physical_box(self):
+        for name, low, high in zip(self.names, self.lower, self.upper):
+            if name == 'alpha' and max(abs(low), abs(high)) >= math.pi / 2:
+                raise ParameterError(f'the grid of alpha spans [{low:g}, {high:g}] rad, '
+                                     'beyond (-pi/2, pi/2)')
+            if name != 'alpha' and low <= 0.0:
+                raise ParameterError(f'the grid of {name} reaches {low:g} m: lengths must '
+                                     'stay positive')
 
     @property
     def indices(self):

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..criterion import point_values
+from ..criterion import point_values, summary_of
 
 
 class Method(str, enum.Enum):
@@ -63,29 +63,6 @@ class Progress:
         return 1.0 / self.best_value if self.best_value > 0.0 else math.inf
 
 
-@dataclass(frozen=True)
-class DesignSummary:
-    """The criterion of one design over the workspace, in a few numbers.
-
-    Attributes
-    ----------
-    min_J : float
-        Smallest J over the workspace (1/(N m)).
-    tau_max : float
-        1 / min_J, the worst-case torque bound (N m); inf if some point fails.
-    feasible : bool
-        Every point reachable and J_pen = 0 at every point.
-    min_margin : float
-        Smallest angle margin over the workspace (negative if a limit is violated, NaN if a
-        point is unreachable).
-    """
-
-    min_J: float
-    tau_max: float
-    feasible: bool
-    min_margin: float
-
-
 def summarise_design(xi_full, params):
     """Evaluate one design over the workspace of `params`.
 
@@ -103,18 +80,6 @@ def summarise_design(xi_full, params):
     values = point_values(points, np.asarray(xi_full, dtype=float), params.mass,
                           params.criterion)
     return summary_of(values)
-
-
-def summary_of(values):
-    """Return the DesignSummary of one design's PointValues (arrays of shape (M,) or (1, M))."""
-    min_j = float(np.min(values.J))
-    all_reachable = bool(np.all(values.reachable))
-    return DesignSummary(
-        min_J=min_j,
-        tau_max=1.0 / min_j if min_j > 0.0 else math.inf,
-        feasible=all_reachable and bool(np.all(values.J_pen == 0.0)),
-        min_margin=float(np.min(values.margin)) if all_reachable else math.nan,
-    )
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from .culling import optimise_culling
 from .local import refine_epigraph, refine_nelder_mead
 from .results import summarise_design
 from .settings import Bounds
+from ..params import InertiaReading
 
 
 @dataclass(frozen=True)
@@ -112,13 +113,19 @@ def table3(grid, params, config, on_progress=None, should_stop=None):
         optimum; the epigraph method from the grid optimum within the grid box and without.
     """
     chunk = config.search.chunk_evaluations
-    rows = [_nominal_row(grid, params)]
+    # The printed values were computed with the report's reading of the inertias only.
+    compared = params.mass.inertia is InertiaReading.REPORT
+
+    def key(name):
+        return name if compared else ''
+
+    rows = [_nominal_row(grid, params, key('nominal'))]
     brute = optimise_brute_force(grid, params, chunk, on_progress, should_stop)
-    rows.append(_row('grid optimum (brute force)', 'brute force', brute))
+    rows.append(_row('grid optimum (brute force)', key('brute force'), brute))
     culling = optimise_culling(grid, params, chunk, on_progress, should_stop)
-    rows.append(_row('grid optimum (culling)', 'culling', culling))
+    rows.append(_row('grid optimum (culling)', key('culling'), culling))
     start = culling.xi_full
-    rows.append(_row('Nelder-Mead from the grid optimum', 'nelder-mead', refine_nelder_mead(
+    rows.append(_row('Nelder-Mead from the grid optimum', key('nelder-mead'), refine_nelder_mead(
         grid, params, start, config.nelder_mead, on_progress, should_stop)))
     for bounds, label in ((Bounds.GRID, 'within the grid box'), (Bounds.NONE, 'unbounded')):
         settings = replace(config.epigraph, bounds=bounds)
@@ -127,12 +134,12 @@ def table3(grid, params, config, on_progress=None, should_stop=None):
     return tuple(rows)
 
 
-def _nominal_row(grid, params):
+def _nominal_row(grid, params, key):
     started = time.perf_counter()
     xi_full = grid.designs(grid.center_index)
     summary = summarise_design(xi_full, params)
     return TableRow(
-        label='nominal (grid centre)', key='nominal',
+        label='nominal (grid centre)', key=key,
         xi=tuple(grid.optimised_part(xi_full).tolist()), xi_full=tuple(xi_full.tolist()),
         min_J=summary.min_J, tau_max=summary.tau_max, feasible=summary.feasible,
         min_margin=summary.min_margin, evaluations=len(params.criterion.workspace.points()),
