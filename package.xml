@@ -19,6 +19,12 @@
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <!-- Parameter descriptors, goal ids, stamps; the client reads interface definitions. -->
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>unique_identifier_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <!-- The nodes: JointState, the end-effector point, the Trigger service; the launch file. -->
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

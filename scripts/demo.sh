@@ -21,8 +21,8 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(($$ % 101 + 1))}"
 unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
 STOP_DEADLINE_S=10
 START_DEADLINE_S=30
-# Long enough for one whole cycle of the demo path (4.75 s) at the stream's rate.
-CYCLE_S=5
+# A whole cycle's worth of joint states, with time to spare for discovery and load.
+CYCLE_TIMEOUT_S=20
 
 BRINGUP_PID=''
 stop_bringup() {
@@ -64,6 +64,11 @@ json_field() {
   "${PY}" -c 'import json, sys; print(json.dumps(json.loads(sys.stdin.readline())[sys.argv[1]]))' "$1"
 }
 
+# The samples of one cycle of the demo path at the stream's rate (the same for every design:
+# the path and its speed profile do not depend on it).
+CYCLE_SAMPLES="$("${MD}" trajectory --json | "${PY}" -c \
+  'import json, sys; print(len(json.load(sys.stdin)["samples"]))')"
+
 section "Bring-up: model, optimiser and trajectory nodes in one process (ROS domain ${ROS_DOMAIN_ID})"
 mkdir -p "${LOG_DIR}"
 # Feedback at 100 Hz: the report's problem takes well under a second here.
@@ -84,7 +89,8 @@ echo "\$ manip-design call solve_idm \"${request}\""
 section 'The trajectory stream, nominal design: three joint states, then one whole cycle'
 echo '$ manip-design echo joint_states --count 3'
 "${MD}" echo joint_states --count 3
-"${MD}" echo joint_states --timeout "${CYCLE_S}" --json | peak_torques
+"${MD}" echo joint_states --count "${CYCLE_SAMPLES}" --timeout "${CYCLE_TIMEOUT_S}" --json \
+  | peak_torques
 
 section "Optimisation through the action: the report's problem (culling, then the local method)"
 echo '$ manip-design call optimise_design "{}" --feedback'
@@ -106,7 +112,8 @@ echo "  trajectory node design.L1 = ${streamed} m (the optimised design's: ${l1}
 
 section 'The trajectory stream, optimised design: three joint states, then one whole cycle'
 "${MD}" echo joint_states --count 3
-"${MD}" echo joint_states --timeout "${CYCLE_S}" --json | peak_torques
+"${MD}" echo joint_states --count "${CYCLE_SAMPLES}" --timeout "${CYCLE_TIMEOUT_S}" --json \
+  | peak_torques
 
 section "Table 3 of the report, recomputed"
 "${MD}" table

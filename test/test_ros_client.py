@@ -2,6 +2,7 @@
 the three nodes running as child processes (over loopback)."""
 
 import json
+import select
 import signal
 import subprocess
 import sys
@@ -220,6 +221,9 @@ def test_ctrl_c_cancels_the_goal(nodes):
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, env=node_environment())
     try:
+        # Bounded: a child that says nothing must not hang the suite.
+        ready, _, _ = select.select([process.stdout], [], [], START_DEADLINE_S)
+        assert ready, 'no answer to the goal'
         assert process.stdout.readline().startswith('goal accepted')
         # Let the optimisation find something before the cancel.
         time.sleep(0.5)

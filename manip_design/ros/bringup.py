@@ -19,7 +19,7 @@ import time
 
 from .model_node import ModelNode
 from .optimiser_node import OptimiserNode
-from .runtime import run_nodes
+from .runtime import DISCOVERY_VARIABLE, LOCALHOST, run_nodes
 from .trajectory_node import TrajectoryNode
 
 PACKAGE = 'manip_design'
@@ -30,13 +30,10 @@ NODE_SCRIPTS = {
     'optimiser': 'manip-design-optimiser-node',
     'trajectory': 'manip-design-trajectory-node',
 }
-DISCOVERY_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 DOMAIN_VARIABLE = 'ROS_DOMAIN_ID'
 # Domain IDs 1 to 101 stay clear of the default domain 0 and of the ports of Linux's
 # ephemeral range.
 PRIVATE_DOMAINS = range(1, 102)
-# Nodes in several processes of one machine find each other over loopback only.
-LOCALHOST = 'LOCALHOST'
 # The ROS wheels' start-up re-executes Python with the library path set, marking that in
 # this variable; a child that inherits it skips the set-up and cannot load librcl.
 BOOTSTRAP_MARKER = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'

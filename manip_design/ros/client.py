@@ -27,6 +27,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosidl_parser import definition
 
+from .runtime import keep_discovery_local
 from ..errors import InputError, ManipDesignError
 
 NAMESPACE = '/manip_design'
@@ -264,6 +265,7 @@ class RosClient:
     """
 
     def __init__(self, node_name=None, args=None):
+        keep_discovery_local()
         self.context = rclpy.Context()
         rclpy.init(args=args, context=self.context,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -277,6 +279,7 @@ class RosClient:
             self.context.try_shutdown()
             raise
         self._clients = {}
+        self._action_client = None
 
     def __enter__(self):
         return self
@@ -411,8 +414,17 @@ class RosClient:
             raise ClientTimeout(f'no action server {absolute} within {timeout_s:g} s')
         callback = None if on_feedback is None else (lambda msg: on_feedback(msg.feedback))
         future = client.send_goal_async(goal, feedback_callback=callback)
-        if not self.spin_until(future.done, timeout_s):
+        try:
+            answered = self.spin_until(future.done, timeout_s)
+        except KeyboardInterrupt:
+            # The server may accept the goal all the same: cancel it, or it keeps running.
+            if self.spin_until(future.done, DEFAULT_WAIT_S) and future.result().accepted:
+                self.cancel_goal(future.result())
+            raise
+        if not answered:
             raise ClientTimeout(f'{absolute} did not answer the goal within {timeout_s:g} s')
+        # goal_result watches this server: a result never comes from a server that is gone.
+        self._action_client = client
         return future.result()
 
     def goal_result(self, handle, timeout_s):
@@ -424,9 +436,15 @@ class RosClient:
             If the result does not arrive within `timeout_s`; the goal is then cancelled.
         """
         future = handle.get_result_async()
-        if not self.spin_until(future.done, timeout_s):
+
+        def finished():
+            return future.done() or not self._action_client.server_is_ready()
+
+        if not self.spin_until(finished, timeout_s):
             self.cancel_goal(handle, DEFAULT_WAIT_S)
             raise ClientTimeout(f'no result within {timeout_s:g} s: the goal was cancelled')
+        if not future.done():
+            raise ClientTimeout('the action server went away before sending the result')
         return GoalOutcome(status=future.result().status, result=future.result().result)
 
     def cancel_goal(self, handle, timeout_s=DEFAULT_WAIT_S):

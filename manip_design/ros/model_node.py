@@ -52,6 +52,11 @@ class ModelNode(Node):
         except ManipDesignError as error:
             self.get_logger().warning(f'{service}: {error}')
             return conversions.fail(response, RequestError(ResultCode.INVALID_INPUT, str(error)))
+        except OverflowError:
+            # Finite but absurd inputs (1e200 m): nothing a robot can be asked.
+            error = RequestError(ResultCode.INVALID_INPUT, 'a value is too large to compute with')
+            self.get_logger().warning(f'{service}: {error}')
+            return conversions.fail(response, error)
         except Exception as error:  # noqa: B902 (a bug must not take the node down)
             self.get_logger().error(f'{service}: internal error: {error!r}')
             return conversions.fail(

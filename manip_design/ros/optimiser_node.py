@@ -40,6 +40,8 @@ RESULT_TOPIC = 'optimised_design'
 RESULT_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                         reliability=ReliabilityPolicy.RELIABLE)
 DEFAULT_FEEDBACK_RATE_HZ = 10.0
+# A goal sees a shutdown within one chunk of evaluations; this bounds the wait for it.
+GOAL_STOP_WAIT_S = 10.0
 
 OPTIMISE_FILE = ParameterSpec(
     'optimise_file', '', 'YAML file overriding the packaged config/optimise.yaml (grid, '
@@ -106,6 +108,10 @@ class OptimiserNode(Node):
         self._config = with_local_method(self._config, options['local_method'])
         self._lock = threading.Lock()
         self._running = None
+        # Set while no goal runs: destroy_node waits for it, so that a goal's thread never
+        # outlives the action server it answers through.
+        self._idle = threading.Event()
+        self._idle.set()
         group = ReentrantCallbackGroup()
         self._results = self.create_publisher(OptimiseDesign.Result, RESULT_TOPIC, RESULT_QOS)
         self._server = ActionServer(self, OptimiseDesign, ACTION_NAME, self._execute,
@@ -119,13 +125,14 @@ class OptimiserNode(Node):
             f'{options["feedback_rate_hz"]:g} Hz')
 
     def destroy_node(self):
-        """Destroy the action server, then the node."""
+        """Let a running goal stop (it sees the shutdown), then destroy the server and node."""
+        if not self._idle.wait(timeout=GOAL_STOP_WAIT_S):
+            self.get_logger().warning('a goal did not stop in time; destroying its server')
         self._server.destroy()
         super().destroy_node()
 
     def _set_params(self, params):
-        # Every accepted parameter change calls every declared group's callback: act on
-        # a change of the model only.
+        # A set that names the model's parameters without changing them changes nothing.
         if params == self._params:
             return
         # One assignment: a goal starting meanwhile sees the old or the new model whole.
@@ -147,6 +154,7 @@ class OptimiserNode(Node):
             running = self._running
             if running is None:
                 self._running = run
+                self._idle.clear()
         if running is not None:
             error = conversions.busy(running.name, time.monotonic() - running.started)
             self.get_logger().warning(f'goal {run.name}: {error}')
@@ -157,7 +165,10 @@ class OptimiserNode(Node):
             # Under the lock: no feedback of this goal is published after its result.
             with self._lock:
                 self._running = None
-        return self._finish(run, result)
+        try:
+            return self._finish(run, result)
+        finally:
+            self._idle.set()
 
     def _optimise(self, run):
         """Run the goal of `run`; return its result message, whatever happens."""

@@ -110,24 +110,33 @@ def declare(node, specs, check_values=None, on_change=None):
         check_values(values)
 
     def accept(parameters):
-        if not any(parameter.name in by_name for parameter in parameters):
+        # Validation only: rclpy may still refuse the set in another callback.
+        ours = [parameter for parameter in parameters if parameter.name in by_name]
+        if not ours:
             return SetParametersResult(successful=True)
         changed = dict(values)
         try:
-            for parameter in parameters:
-                if parameter.name in by_name:
-                    by_name[parameter.name].check(parameter.value)
-                    changed[parameter.name] = parameter.value
+            for parameter in ours:
+                by_name[parameter.name].check(parameter.value)
+                changed[parameter.name] = parameter.value
             if check_values is not None:
                 check_values(changed)
         except ManipDesignError as error:
             return SetParametersResult(successful=False, reason=str(error))
-        values.update(changed)
-        if on_change is not None:
-            on_change(dict(values))
         return SetParametersResult(successful=True)
 
+    def applied(parameters):
+        # Called once every callback has accepted and the values are set.
+        ours = {parameter.name: parameter.value for parameter in parameters
+                if parameter.name in by_name}
+        if not ours:
+            return
+        values.update(ours)
+        if on_change is not None:
+            on_change(dict(values))
+
     node.add_on_set_parameters_callback(accept)
+    node.add_post_set_parameters_callback(applied)
     return dict(values)
 
 

@@ -4,12 +4,26 @@ import os
 import sys
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import (
     ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor)
 
 from ..errors import ManipDesignError
 
 MIN_THREADS = 4
+DISCOVERY_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+LOCALHOST = 'LOCALHOST'
+# How often the spin loop looks whether the context is still up.
+SPIN_STEP_S = 0.1
+
+
+def keep_discovery_local():
+    """Make ROS discovery stay on this machine unless the environment already says more.
+
+    ROS 2's default discovery range reaches the whole subnet: every process of this package
+    starts on loopback instead.
+    """
+    os.environ.setdefault(DISCOVERY_VARIABLE, LOCALHOST)
 
 
 def run_nodes(node_factories, args=None):
@@ -31,14 +45,20 @@ def run_nodes(node_factories, args=None):
     int
         0 after a requested shutdown, 2 if a node refused its parameters.
     """
+    keep_discovery_local()
     # rclpy's default signal handlers turn SIGINT and SIGTERM into a shutdown of the
     # context, which ends the spin below.
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as error:  # rcl's own error: command-line arguments it cannot parse
+        print(f'manip_design: error: {error}', file=sys.stderr)
+        return 2
     nodes = []
     try:
         for factory in node_factories:
             nodes.append(factory())
-    except ManipDesignError as error:
+    except (ManipDesignError, ParameterException, OSError) as error:
+        # A start-up value of the wrong type or range, a parameter file that is missing.
         print(f'manip_design: error: {error}', file=sys.stderr)
         _destroy(nodes)
         return 2
@@ -46,7 +66,9 @@ def run_nodes(node_factories, args=None):
     for node in nodes:
         executor.add_node(node)
     try:
-        executor.spin()
+        # Not executor.spin(): it can miss the wake-up of a shutdown under load and wait on.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_STEP_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

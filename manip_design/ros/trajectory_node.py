@@ -235,7 +235,7 @@ class TrajectoryNode(Node):
         return self._next or self._streamed
 
     def _set_params(self, params):
-        # Every accepted parameter change lands here, also those of other parameters.
+        # A set that names the model's parameters without changing them changes nothing.
         with self._condition:
             if params == self._target()[0]:
                 return
