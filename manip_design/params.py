@@ -78,7 +78,7 @@ class Design:
     @classmethod
     def from_xi(cls, xi):
         """Build a design from xi = [L1 L2 L3 l alpha], shape (5,)."""
-        values = np.asarray(xi, dtype=float)
+        values = _float_array('xi', xi)
         if values.shape != (5,):
             raise ParameterError(
                 f'xi must have shape (5,) = [L1 L2 L3 l alpha], got shape {values.shape}')
@@ -163,11 +163,18 @@ class MassModel:
     @classmethod
     def from_mu(cls, mu, **kwargs):
         """Build a mass model from mu = [r1 r2 rho M Mmot], shape (5,)."""
-        values = np.asarray(mu, dtype=float)
+        values = _float_array('mu', mu)
         if values.shape != (5,):
             raise ParameterError(
                 f'mu must have shape (5,) = [r1 r2 rho M Mmot], got shape {values.shape}')
         return cls(*values.tolist(), **kwargs)
+
+
+def _float_array(name, value):
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f'{name} must hold numbers, got {value!r}') from None
 
 
 def parse_inertia_reading(value):

@@ -152,6 +152,9 @@ def refine_nelder_mead(grid, params, start_xi, settings, on_progress=None, shoul
                'maxfev': settings.max_evaluations_per_parameter * len(x0)}
     try:
         tracker.evaluate(x0[None, :])
+        if bounds is not None:
+            # The simplex starts inside the box it must stay in.
+            x0 = np.clip(x0, grid.lower, grid.upper)
         solution = minimize(negative_min_j, x0, method='Nelder-Mead', bounds=bounds,
                             options=options)
     except _Stopped:
