@@ -289,3 +289,14 @@ def test_console_script_entry_point(report_params):
                              capture_output=True, text=True, timeout=60, check=False)
     assert refused.returncode == 2
     assert len(refused.stderr.splitlines()) == 1 and 'Traceback' not in refused.stderr
+
+
+def test_every_command_is_in_the_table_of_command_modules():
+    from manip_design.cli import build_parser, COMMAND_MODULES
+    subparsers = next(action for action in build_parser()._actions
+                      if action.dest == 'command')
+    assert list(subparsers.choices) == list(COMMAND_MODULES)
+    for command in COMMAND_MODULES:
+        one = next(action for action in build_parser(command)._actions
+                   if action.dest == 'command')
+        assert command in one.choices

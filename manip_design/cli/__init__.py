@@ -4,6 +4,7 @@ Each command group lives in a module of this package with a `register(subparsers
 function; `main` builds the parser from them and maps the core's errors to exit code 2.
 """
 
+import importlib
 import os
 import sys
 
@@ -11,28 +12,41 @@ from .common import CliParser, one_line
 from ..errors import ManipDesignError
 
 PROG = 'manip-design'
-
-
-def _command_modules():
-    from . import model_commands, optimise_commands, trajectory_commands
+# The module that registers each command, in the order of the help. A command line imports
+# only its own command's module: scipy, matplotlib, Pinocchio and rclpy take a second to
+# import, which `manip-design call` should not pay. The help imports them all.
+COMMAND_MODULES = {
+    'dgm': 'model_commands', 'igm': 'model_commands', 'idm': 'model_commands',
+    'criterion': 'model_commands', 'summary': 'model_commands',
+    'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
+    'optimise': 'optimise_commands', 'table': 'optimise_commands',
     # The ROS commands import rclpy inside their handlers only.
-    from ..ros import cli_commands as ros_commands
-    return (model_commands, trajectory_commands, optimise_commands, ros_commands)
+    'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',
+    'echo': '..ros.cli_commands',
+}
 
 
-def build_parser():
-    """Return the argument parser with every command registered."""
+def _command_modules(command=None):
+    names = ([COMMAND_MODULES[command]] if command in COMMAND_MODULES
+             else list(dict.fromkeys(COMMAND_MODULES.values())))
+    return [importlib.import_module(name if name.startswith('..') else '.' + name,
+                                    __name__) for name in names]
+
+
+def build_parser(command=None):
+    """Return the argument parser with `command`'s module registered (default: all)."""
     parser = CliParser(prog=PROG, description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True,
                                        parser_class=CliParser)
-    for module in _command_modules():
+    for module in _command_modules(command):
         module.register(subparsers)
     return parser
 
 
 def main(argv=None):
     """Run the command line; return the process exit code."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return args.handler(args) or 0
     except ManipDesignError as error:
