@@ -109,3 +109,11 @@ def test_culling_stop_on_a_bare_matrix_evaluates_nothing_more():
         # The best so far is a fully evaluated design with its true minimum.
         if search.evaluations:
             assert search.min_J == table[search.index].min()
+
+
+@pytest.mark.parametrize('method', [Method.BRUTE, Method.CULLING])
+def test_a_stop_before_any_evaluation_reports_the_grid_centre(setup, method):
+    params, config, grid = setup
+    result = optimise(method, grid, params, config, should_stop=lambda: True)
+    assert result.cancelled and result.evaluations <= len(params.criterion.workspace.points())
+    np.testing.assert_allclose(result.xi_full, grid.designs(grid.center_index))

@@ -15,7 +15,7 @@ DEFAULT_CHUNK_EVALUATIONS = 32768
 
 
 def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress=None,
-                should_stop=None):
+                should_stop=None, first_guess=0):
     """Find the design with the largest min over the points by evaluating every pair.
 
     Parameters
@@ -29,6 +29,8 @@ def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress
         Called after every chunk.
     should_stop : callable() -> bool, optional
         Asked before every chunk; once it returns True no further pair is evaluated.
+    first_guess : int
+        The design reported if a stop comes before the first chunk (a grid's centre).
 
     Returns
     -------
@@ -40,7 +42,7 @@ def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress
     n_designs, n_points = matrix.shape
     designs_per_chunk = max(1, int(chunk_evaluations) // n_points)
     all_points = np.arange(n_points)
-    best_index, best_value, evaluations = 0, -math.inf, 0
+    best_index, best_value, evaluations = first_guess, -math.inf, 0
     for start in range(0, n_designs, designs_per_chunk):
         if should_stop():
             return GridSearch(best_index, best_value, evaluations, cancelled=True)
@@ -74,7 +76,7 @@ def optimise_brute_force(grid, params, chunk_evaluations=DEFAULT_CHUNK_EVALUATIO
     """
     started = time.perf_counter()
     search = brute_force(CriterionMatrix(grid, params), chunk_evaluations, on_progress,
-                         should_stop)
+                         should_stop, first_guess=grid.center_index)
     return grid_search_result(Method.BRUTE, grid, params, search, time.perf_counter() - started)
 
 
