@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .dynamics import arm_coefficients
+from .dynamics import arm_coefficients, inertia_entries
 from .kinematics import (
     ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH, SINGULARITY_TOLERANCE)
 from .params import Design
@@ -73,8 +73,7 @@ def torque_bound(q_active, xi, mass_model, a_nom):
     q12 = q1 + q2
     coef = arm_coefficients(xi, mass_model)
     s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
-    coupling = coef.k1 * np.cos(q2)
-    b11, b12, b22 = coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2
+    b11, b12, b22 = inertia_entries(q2, coef, ARRAY_MATH)
     # J_man^-1 = adj(J_man) / det, det = L1 L2 sin q2.
     det = L1 * L2 * np.sin(q2)
     j11, j12 = -L1 * s1 - L2 * s12, -L2 * s12
@@ -90,6 +89,7 @@ def torque_bound(q_active, xi, mass_model, a_nom):
         sigma_max = np.sqrt(0.5 * (frobenius_sq + discriminant))
     # The same test of singularity as the IIK's: there the bound is infinite.
     sigma_max = np.where(np.abs(np.sin(q2)) < SINGULARITY_TOLERANCE, np.inf, sigma_max)
+    # G of dynamics.gravity_entries, from the cosines the Jacobian already needed.
     gravity_norm = np.hypot(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12)
     return sigma_max * a_nom + gravity_norm
 

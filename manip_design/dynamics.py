@@ -94,13 +94,17 @@ def mass_matrix(q_active, design, mass_model):
 
 
 def _mass_matrix(q_active, coef):
-    b11, b12, b22 = np.broadcast_arrays(*_inertia_entries(q_active[..., 1], coef, ARRAY_MATH))
+    b11, b12, b22 = np.broadcast_arrays(*inertia_entries(q_active[..., 1], coef, ARRAY_MATH))
     return np.stack([np.stack([b11, b12], axis=-1), np.stack([b12, b22], axis=-1)], axis=-2)
 
 
-def _inertia_entries(q2, coef, ops):
+def inertia_entries(q2, coef, ops):
+    """Return (B11, B12, B22) at elbow angles q2 for coefficients `coef` (kg m^2).
+
+    `ops` is kinematics.ARRAY_MATH for arrays or SCALAR_MATH for plain floats.
+    """
     coupling = coef.k1 * ops.cos(q2)
-    return coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2 + 0.0 * coupling
+    return coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2
 
 
 def velocity_torques(q_active, qd_active, design, mass_model):
@@ -111,11 +115,12 @@ def velocity_torques(q_active, qd_active, design, mass_model):
 
 
 def _velocity_torques(q_active, qd_active, coef):
-    return np.stack(np.broadcast_arrays(*_velocity_entries(
+    return np.stack(np.broadcast_arrays(*velocity_entries(
         q_active[..., 1], qd_active[..., 0], qd_active[..., 1], coef, ARRAY_MATH)), axis=-1)
 
 
-def _velocity_entries(q2, qd1, qd2, coef, ops):
+def velocity_entries(q2, qd1, qd2, coef, ops):
+    """Return the two entries of C(q, qd) qd (N m); `ops` as for inertia_entries."""
     h = coef.k1 * ops.sin(q2)
     return -h * (2.0 * qd1 * qd2 + qd2 ** 2), h * qd1 ** 2
 
@@ -127,11 +132,12 @@ def gravity_torques(q_active, design, mass_model):
 
 
 def _gravity_torques(q_active, coef):
-    return np.stack(np.broadcast_arrays(*_gravity_entries(
+    return np.stack(np.broadcast_arrays(*gravity_entries(
         q_active[..., 0], q_active[..., 1], coef, ARRAY_MATH)), axis=-1)
 
 
-def _gravity_entries(q1, q2, coef, ops):
+def gravity_entries(q1, q2, coef, ops):
+    """Return the two entries of G(q) (N m); `ops` as for inertia_entries."""
     c12 = ops.cos(q1 + q2)
     return coef.g1 * ops.cos(q1) + coef.g2 * c12, coef.g2 * c12
 
@@ -187,9 +193,9 @@ def inverse_dynamics_point(q, qd, qdd, design, mass_model):
         B, C qd and G as nested tuples of floats.
     """
     coef = arm_coefficients(design, mass_model)
-    b11, b12, b22 = _inertia_entries(q[1], coef, SCALAR_MATH)
-    velocity = _velocity_entries(q[1], qd[0], qd[1], coef, SCALAR_MATH)
-    gravity = _gravity_entries(q[0], q[1], coef, SCALAR_MATH)
+    b11, b12, b22 = inertia_entries(q[1], coef, SCALAR_MATH)
+    velocity = velocity_entries(q[1], qd[0], qd[1], coef, SCALAR_MATH)
+    gravity = gravity_entries(q[0], q[1], coef, SCALAR_MATH)
     tau_nm = (b11 * qdd[0] + b12 * qdd[1] + velocity[0] + gravity[0],
               b12 * qdd[0] + b22 * qdd[1] + velocity[1] + gravity[1])
     return tau_nm, MotionTerms(((b11, b12), (b12, b22)), velocity, gravity)

@@ -110,10 +110,8 @@ class DesignRow:
         Criterion evaluations the method made (the workspace grid, for the nominal design).
     seconds : float
         Wall-clock time of the method (s).
-    peak_tau_nm : ndarray, shape (2,)
-        [max |tau1|, max |tau2|] along the demo trajectory (N m).
-    peak_tau_norm_nm : float
-        Largest |tau| along the demo trajectory (N m).
+    samples : TrajectorySamples
+        The design's run of the demo trajectory.
     """
 
     label: str
@@ -125,8 +123,17 @@ class DesignRow:
     min_margin: float
     evaluations: int
     seconds: float
-    peak_tau_nm: np.ndarray
-    peak_tau_norm_nm: float
+    samples: object
+
+    @property
+    def peak_tau_nm(self):
+        """[max |tau1|, max |tau2|] along the demo trajectory, shape (2,) (N m)."""
+        return self.samples.peak_tau_nm
+
+    @property
+    def peak_tau_norm_nm(self):
+        """Largest |tau| along the demo trajectory (N m)."""
+        return self.samples.peak_tau_norm_nm
 
 
 @dataclass(frozen=True)
@@ -199,8 +206,7 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
     on_progress(ReportProgress(ReportStep.FIGURES))
     compared = (rows[None], rows[ReportStep.GRID_SEARCH],
                 rows[LOCAL_STEPS[optimise_config.pipeline_local]])
-    figure_data = _draw_figures(out_dir, params, grid, plan, trajectory_config.rate_hz,
-                                *compared)
+    figure_data = _draw_figures(out_dir, params, grid, plan, *compared)
     on_progress(ReportProgress(ReportStep.MARKDOWN))
     markdown = out_dir / REPORT_FILE_NAME
     markdown.write_text(
@@ -230,7 +236,7 @@ def _nominal_row(params, plan, rate_hz):
         label='nominal', method='nominal', xi_full=params.design.xi, min_J=evaluation.min_J,
         tau_max=evaluation.tau_max, feasible=evaluation.feasible,
         min_margin=evaluation.min_margin, evaluations=len(evaluation.points), seconds=seconds,
-        peak_tau_nm=samples.peak_tau_nm, peak_tau_norm_nm=samples.peak_tau_norm_nm)
+        samples=samples)
 
 
 def _optimised_row(step, result, params, plan, rate_hz):
@@ -240,7 +246,7 @@ def _optimised_row(step, result, params, plan, rate_hz):
         label=STEP_LABELS[step], method=result.method.value, xi_full=design.xi,
         min_J=result.min_J, tau_max=result.tau_max, feasible=result.feasible,
         min_margin=result.min_margin, evaluations=result.evaluations, seconds=result.seconds,
-        peak_tau_nm=samples.peak_tau_nm, peak_tau_norm_nm=samples.peak_tau_norm_nm)
+        samples=samples)
 
 
 def distinct_poses(points, min_separation_m=MIN_POSE_SEPARATION_M):
@@ -252,13 +258,12 @@ def distinct_poses(points, min_separation_m=MIN_POSE_SEPARATION_M):
     return kept
 
 
-def _draw_figures(out_dir, params, grid, plan, rate_hz, nominal, grid_row, local):
+def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
     """Draw every ReportFigure; return what each plotted."""
     runs, evaluations = {}, {}
     for row in (nominal, grid_row, local):
-        design_params = params.with_design(Design.from_xi(row.xi_full))
-        runs[row.label] = sample_trajectory(plan, design_params, rate_hz)
-        evaluations[row.label] = evaluate_design(design_params.design, params.mass,
+        runs[row.label] = row.samples
+        evaluations[row.label] = evaluate_design(Design.from_xi(row.xi_full), params.mass,
                                                  params.criterion)
     shape = params.criterion.workspace.shape
     units = tuple('rad' if name in ANGLE_NAMES else 'm' for name in grid.names)

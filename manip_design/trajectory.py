@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .config_files import load_layered
-from .criterion import point_values
+from .criterion import angle_margins
 from .dynamics import inverse_dynamics
 from .errors import InputError, ParameterError, UnreachableError
 from .kinematics import Branch, igm, iik, passive_joints
@@ -420,7 +420,6 @@ def trajectory_at(plan, t_s, params):
             f'{design.xi.tolist()} at {x_ee[first].tolist()} m')
     q_active = solution.q_active
     qd_active, qdd_active = iik(q_active, xd_ee, xdd_ee, design)
-    values = point_values(x_ee, design.xi, params.mass, params.criterion)
     return TrajectorySamples(
         t_s=as_times(t_s),
         segment_index=segment_index,
@@ -428,7 +427,8 @@ def trajectory_at(plan, t_s, params):
         q_active=q_active, qd_active=qd_active, qdd_active=qdd_active,
         q_passive=passive_joints(q_active, design),
         tau_nm=inverse_dynamics(q_active, qd_active, qdd_active, design, params.mass),
-        angle_margin=values.margin,
+        angle_margin=np.minimum(*angle_margins(q_active, design.xi,
+                                               params.criterion.gamma_min)),
     )
 
 

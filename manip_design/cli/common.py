@@ -9,6 +9,10 @@ import numpy as np
 from ..params import Design, load_params, MassModel, parse_inertia_reading
 
 
+# Shown where a table has no value.
+NO_VALUE = '-'
+
+
 class CliParser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
 
@@ -112,3 +116,13 @@ def format_table(header, rows, align=None, indent='  '):
                  for cell, width, side in zip(row, widths, align)]
         lines.append(indent + '  '.join(cells).rstrip())
     return '\n'.join(lines)
+
+
+def vector_text(values, decimals=4):
+    """Return numbers as '[a b c]' with `decimals` decimals."""
+    return '[' + ' '.join(f'{value:.{decimals}f}' for value in np.ravel(values)) + ']'
+
+
+def yes_no(flag):
+    """Return 'yes' or 'no'."""
+    return 'yes' if flag else 'no'

@@ -9,7 +9,9 @@ import enum
 
 import numpy as np
 
-from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from .common import (
+    add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
+    vector_text, yes_no)
 from .. import dynamics
 from ..criterion import evaluate_design
 from ..errors import InputError, SingularityError
@@ -38,7 +40,6 @@ MASS_MEANINGS = (
 TRANSLATING_LINKS = ('link3', 'link6')
 # The summary's sample motion: the end effector, at rest, lifts at a_nom along +y0.
 SAMPLE_DIRECTION = np.array([0.0, 1.0])
-NO_VALUE = '-'
 INERTIA_READING_NOTES = {
     InertiaReading.REPORT: 'eq. (12) as printed (reproduces the published table)',
     InertiaReading.PHYSICAL: 'solid cylinders about their CoM, motor as a point mass',
@@ -155,10 +156,6 @@ def _numbers(values, decimals=4):
     return [f'{value:.{decimals}f}' for value in np.ravel(values)]
 
 
-def _vector(values, decimals=4):
-    return '[' + ' '.join(_numbers(values, decimals)) + ']'
-
-
 def _run_dgm(args):
     params = params_from_args(args)
     q_active = np.array([args.q1, args.q2])
@@ -166,7 +163,7 @@ def _run_dgm(args):
     passive = passive_joints(q_active, params.design)
     rows = [('x', f'{x_ee[0]:.4f}', 'm'), ('y', f'{x_ee[1]:.4f}', 'm')]
     rows += [(name, f'{value:.4f}', 'rad') for name, value in zip(PASSIVE_JOINT_NAMES, passive)]
-    text = (f'DGM at q = {_vector(q_active)} rad\n'
+    text = (f'DGM at q = {vector_text(q_active)} rad\n'
             + format_table(('', 'value', 'unit'), rows, align='lrl'))
     emit(args, {'x': x_ee[0], 'y': x_ee[1], 'passive': passive}, text)
 
@@ -186,7 +183,7 @@ def _run_igm(args):
 
 
 def _igm_text(x_ee, branches, q_active, passive):
-    title = f'IGM of X = {_vector(x_ee)} m'
+    title = f'IGM of X = {vector_text(x_ee)} m'
     if not q_active:
         return title + ': unreachable (the wrist lies beyond the reach of links 1 and 4)'
     header = ('branch',) + ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
@@ -269,7 +266,7 @@ def _idm_text(method, q_active, qd_active, qdd_active, terms):
               'G (N m)', 'B (kg m^2)')
     columns = (_numbers(q_active), _numbers(qd_active), _numbers(qdd_active),
                _numbers(terms.tau, 2), _numbers(terms.C_qd, 2), _numbers(terms.G, 2))
-    rows = [(name, *(column[joint] for column in columns), _vector(terms.B[joint]))
+    rows = [(name, *(column[joint] for column in columns), vector_text(terms.B[joint]))
             for joint, name in enumerate(ACTIVE_JOINT_NAMES)]
     return (f'IDM ({method}): tau = B qdd + C qd + G\n'
             + format_table(header, rows))
@@ -322,13 +319,9 @@ def _grid_cell(index, values, worst_index):
 def _criterion_line(evaluation):
     return (f'min_J = {evaluation.min_J:.4e} 1/(N m)   '
             f'tau_max = 1/min_J = {evaluation.tau_max:.2f} N m   '
-            f'worst point = {_vector(evaluation.worst_point, 3)} m\n'
-            f'feasible: {_yes_no(evaluation.feasible)}   '
+            f'worst point = {vector_text(evaluation.worst_point, 3)} m\n'
+            f'feasible: {yes_no(evaluation.feasible)}   '
             f'smallest angle margin: {_margin_text(evaluation.min_margin)}')
-
-
-def _yes_no(flag):
-    return 'yes' if flag else 'no'
 
 
 def _margin_text(margin):
@@ -350,7 +343,7 @@ def _run_summary(args):
         'criterion': _criterion_payload(evaluation),
         'sample': sample,
     }
-    title = (f'manip_design model summary: xi = {_vector(params.design.xi)}, '
+    title = (f'manip_design model summary: xi = {vector_text(params.design.xi)}, '
              f'inertia reading {params.mass.inertia.value}')
     sections = (title, _parameters_text(params), _links_text(links),
                 _summary_criterion_text(evaluation, params.criterion),
@@ -416,30 +409,30 @@ def _summary_criterion_text(evaluation, settings):
     rows = [
         ('min_J', f'{evaluation.min_J:.4e}', '1/(N m)'),
         ('tau_max = 1/min_J', f'{evaluation.tau_max:.2f}', 'N m'),
-        ('worst point', _vector(evaluation.worst_point, 3), 'm'),
-        ('feasible', _yes_no(evaluation.feasible), ''),
+        ('worst point', vector_text(evaluation.worst_point, 3), 'm'),
+        ('feasible', yes_no(evaluation.feasible), ''),
         ('smallest angle margin', _margin_text(evaluation.min_margin), ''),
     ]
     return (f'Design criterion over the {columns} x {rows_count} workspace grid from '
-            f'{_vector(workspace.lower_left, 3)} to {_vector(workspace.upper_right, 3)} m '
+            f'{vector_text(workspace.lower_left, 3)} to {vector_text(workspace.upper_right, 3)} m '
             f'(gamma_min = {np.degrees(settings.gamma_min):g} deg, a_nom = {settings.a_nom:g} '
             f'm/s^2)\n' + format_table(('', 'value', 'unit'), rows, align='lrl'))
 
 
 def _sample_text(sample):
-    title = f'Sample at the worst point X = {_vector(sample["x"], 3)} m'
+    title = f'Sample at the worst point X = {vector_text(sample["x"], 3)} m'
     if not sample['reachable']:
         return title + ': unreachable'
     lines = [title,
-             f'  IGM (report branch)  q = {_vector(sample["q"])} rad',
+             f'  IGM (report branch)  q = {vector_text(sample["q"])} rad',
              f'  passive joints       {" ".join(PASSIVE_JOINT_NAMES)} = '
-             f'{_vector(sample["passive"])} rad']
+             f'{vector_text(sample["passive"])} rad']
     if sample['singular']:
         return '\n'.join(lines + ['  IDM: J_man is singular here, no end-effector motion maps'])
     rows = [(name, qdd, g, tau) for name, qdd, g, tau in zip(
         ACTIVE_JOINT_NAMES, _numbers(sample['qdd']), _numbers(sample['G'], 2),
         _numbers(sample['tau'], 2))]
-    lines += [f'  IDM: at rest, lifting at xdd = {_vector(sample["xdd"], 2)} m/s^2',
+    lines += [f'  IDM: at rest, lifting at xdd = {vector_text(sample["xdd"], 2)} m/s^2',
               format_table(('joint', 'qdd (rad/s^2)', 'G (N m)', 'tau (N m)'), rows,
                            indent='    '),
               f'  |tau| = {sample["tau_norm"]:.2f} N m <= J_obj = {sample["J_obj"]:.2f} N m '

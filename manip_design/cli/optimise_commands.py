@@ -11,7 +11,9 @@ import sys
 import threading
 import time
 
-from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from .common import (
+    add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
+    vector_text, yes_no)
 from ..errors import ParameterError
 from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
 from ..optimise.results import LOCAL_METHODS
@@ -19,7 +21,6 @@ from ..params import DESIGN_NAMES
 
 # Seconds between two progress lines of --progress.
 PROGRESS_INTERVAL_S = 0.5
-NO_VALUE = '-'
 # The shell's code for a run ended by Ctrl-C; the best design so far is printed first.
 INTERRUPTED_EXIT_CODE = 130
 
@@ -154,7 +155,7 @@ def _progress_printer():
             return
         last[0] = now
         print(f'[{progress.phase.value}] evaluations {progress.evaluations}, best tau_max '
-              f'{progress.tau_max:.2f} N m at {_vector(progress.best_xi)}', file=sys.stderr)
+              f'{progress.tau_max:.2f} N m at {vector_text(progress.best_xi)}', file=sys.stderr)
 
     return on_progress
 
@@ -164,29 +165,21 @@ def _grid_payload(grid):
             'n_min': grid.n_min, 'n_max': grid.n_max, 'shape': grid.shape, 'size': grid.size}
 
 
-def _vector(values, decimals=4):
-    return '[' + ' '.join(f'{value:.{decimals}f}' for value in values) + ']'
-
-
-def _yes_no(flag):
-    return 'yes' if flag else 'no'
-
-
 def _result_text(result, grid):
     names = ' '.join(grid.names)
     stages = result.stages or (result,)
     header = ('method', f'xi [{names}]', 'tau_max (N m)', 'min_J (1/(N m))', 'feasible',
               'min margin', 'evaluations', 'time (s)')
-    rows = [(stage.method.value, _vector(stage.xi), f'{stage.tau_max:.2f}',
-             f'{stage.min_J:.4e}', _yes_no(stage.feasible), f'{stage.min_margin:.2e}',
+    rows = [(stage.method.value, vector_text(stage.xi), f'{stage.tau_max:.2f}',
+             f'{stage.min_J:.4e}', yes_no(stage.feasible), f'{stage.min_margin:.2e}',
              str(stage.evaluations), f'{stage.seconds:.3f}') for stage in stages]
     lines = [
         f'optimise ({result.method.value}) over {names}: grid of {grid.size} designs '
-        f'({" x ".join(map(str, grid.shape))}), box {_vector(grid.lower)} .. '
-        f'{_vector(grid.upper)}',
+        f'({" x ".join(map(str, grid.shape))}), box {vector_text(grid.lower)} .. '
+        f'{vector_text(grid.upper)}',
         format_table(header, rows),
-        f'result: xi = {_vector(result.xi_full)} [L1 L2 L3 l alpha], '
-        f'tau_max = 1/min_J = {result.tau_max:.2f} N m, feasible: {_yes_no(result.feasible)}, '
+        f'result: xi = {vector_text(result.xi_full)} [L1 L2 L3 l alpha], '
+        f'tau_max = 1/min_J = {result.tau_max:.2f} N m, feasible: {yes_no(result.feasible)}, '
         f'{result.evaluations} evaluations in {result.seconds:.3f} s'
         + (' (cancelled)' if result.cancelled else ''),
         f'  {result.message}',
@@ -221,10 +214,10 @@ def _table_text(rows, grid):
     names = ' '.join(grid.names)
     header = ('', f'xi [{names}]', 'min_J (1/(N m))', 'tau_max (N m)', 'feasible',
               'evaluations', 'time (s)')
-    computed = [(row.label, _vector(row.xi), f'{row.min_J:.4e}', f'{row.tau_max:.2f}',
-                 _yes_no(row.feasible), str(row.evaluations), f'{row.seconds:.3f}')
+    computed = [(row.label, vector_text(row.xi), f'{row.min_J:.4e}', f'{row.tau_max:.2f}',
+                 yes_no(row.feasible), str(row.evaluations), f'{row.seconds:.3f}')
                 for row in rows]
-    printed = [(row.label, _vector(row.reported.xi), f'{row.reported.min_J:.3e}',
+    printed = [(row.label, vector_text(row.reported.xi), f'{row.reported.min_J:.3e}',
                 f'{row.reported.tau_max:.1f}', _optional(row.reported.evaluations),
                 _optional(row.reported.seconds), row.reported.note)
                for row in rows if row.reported is not None]
