@@ -22,10 +22,10 @@ import time
 
 import numpy as np
 
-from manip_design import chain_dynamics, dynamics
-from manip_design.criterion import min_criterion, point_values
-from manip_design.kinematics import Branch, igm
-from manip_design.params import load_params
+from manip_design.criteria.criterion import min_criterion, point_values
+from manip_design.model import chain_dynamics, dynamics
+from manip_design.model.kinematics import Branch, igm
+from manip_design.model.params import load_params
 
 # Section 5.2 of the report: Matlab, 5 ms per criterion evaluation; brute force over the
 # grid estimated at 54.9 min.

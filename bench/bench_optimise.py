@@ -29,12 +29,12 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
+from manip_design.model.params import load_params  # noqa: E402
 from manip_design.optimise import (brute_force, CriterionMatrix, cull,  # noqa: E402
                                    load_optimise_config, optimise_brute_force,
                                    optimise_culling, refine_epigraph, refine_nelder_mead,
                                    REPORTED)
 from manip_design.optimise.settings import Bounds  # noqa: E402
-from manip_design.params import load_params  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'optimise.json'
 REPEATS = 3

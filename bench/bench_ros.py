@@ -31,13 +31,13 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from manip_design.params import load_params
+from manip_design.model.params import load_params
+from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.ros.bringup import (
     LOCALHOST, node_environment, private_domain_id, start_node, stop_processes)
 from manip_design.ros.client import Kind, RosClient
 from manip_design.ros.runtime import run_nodes
 from manip_design.srv import SolveIDM, SolveIGM
-from manip_design.trajectory import load_trajectory_config, sample_trajectory
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'ros.json'
 DEFAULT_CALLS = 2000

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from manip_design.params import Design, load_params
+from manip_design.model.params import Design, load_params
 
 
 @pytest.fixture(scope='session')

@@ -4,11 +4,11 @@ from conftest import random_configurations, random_designs
 import numpy as np
 import pytest
 
-from manip_design import chain_dynamics, dynamics
 from manip_design.errors import InputError
-from manip_design.kinematics import CHAIN_JACOBIAN
-from manip_design.mass_properties import link_inertias
-from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.model import chain_dynamics, dynamics
+from manip_design.model.kinematics import CHAIN_JACOBIAN
+from manip_design.model.mass_properties import link_inertias
+from manip_design.model.params import Design, InertiaReading, MassModel
 
 DESIGNS = 12
 CONFIGURATIONS = 8

@@ -4,14 +4,14 @@ from conftest import random_configurations, random_designs
 import numpy as np
 import pytest
 
-from manip_design.chains import (
+from manip_design.errors import ConvergenceError, InputError
+from manip_design.model.chains import (
     chain_1, chain_2, chain_coordinates, chain_frames, constraint_jacobian,
     constraint_jacobian_dot, dh_transform, end_frame, loop_residuals,
     passive_acceleration_bias, passive_jacobian, passive_motion, planar_transform,
     point_jacobian, point_jacobian_dot, SerialChain, solve_passive_joints)
-from manip_design.errors import ConvergenceError, InputError
-from manip_design.kinematics import dgm, PASSIVE_JACOBIAN, passive_joints
-from manip_design.params import Design
+from manip_design.model.kinematics import dgm, PASSIVE_JACOBIAN, passive_joints
+from manip_design.model.params import Design
 
 COUNT = 300
 STEP = 1e-6

@@ -10,12 +10,12 @@ from conftest import random_configurations
 import numpy as np
 import pytest
 
-from manip_design import chain_dynamics, dynamics
 from manip_design.cli import main
-from manip_design.criterion import evaluate_design
-from manip_design.kinematics import Branch, dgm, dik, igm, iik, passive_joints
-from manip_design.mass_properties import link_inertias, LINK_NAMES
-from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.criteria.criterion import evaluate_design
+from manip_design.model import chain_dynamics, dynamics
+from manip_design.model.kinematics import Branch, dgm, dik, igm, iik, passive_joints
+from manip_design.model.mass_properties import link_inertias, LINK_NAMES
+from manip_design.model.params import Design, InertiaReading, MassModel
 
 # Round trips and re-derivations in double precision: a few ulps of the link lengths.
 TIGHT = 1e-12

@@ -4,12 +4,12 @@ from conftest import random_designs
 import numpy as np
 import pytest
 
-from manip_design.criterion import (
+from manip_design.criteria.criterion import (
     angle_margin_point, angle_margins, evaluate_design, min_criterion, point_values,
     torque_bound)
-from manip_design.dynamics import gravity_torques, mass_matrix
-from manip_design.kinematics import igm, jacobian
-from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.model.dynamics import gravity_torques, mass_matrix
+from manip_design.model.kinematics import igm, jacobian
+from manip_design.model.params import Design, InertiaReading, MassModel
 
 GRID_OPTIMUM = Design(0.62, 0.46, 0.28, 0.15, -0.1)
 NELDER_MEAD_POINT = Design(0.5852, 0.4246, 0.3084, 0.15, -0.1857)

@@ -4,12 +4,12 @@ from conftest import random_configurations, random_designs
 import numpy as np
 import pytest
 
-from manip_design.dynamics import (
+from manip_design.model.dynamics import (
     forward_dynamics, gravity_torques, inverse_dynamics, inverse_dynamics_point,
     kinetic_energy, mass_matrix, potential_energy, velocity_torques)
-from manip_design.kinematics import passive_joints
-from manip_design.mass_properties import link_inertias
-from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.model.kinematics import passive_joints
+from manip_design.model.mass_properties import link_inertias
+from manip_design.model.params import Design, InertiaReading, MassModel
 
 READINGS = [MassModel(), MassModel(inertia=InertiaReading.PHYSICAL)]
 STEP = 1e-6

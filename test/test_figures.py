@@ -9,15 +9,15 @@ from conftest import random_configurations
 import numpy as np
 import pytest
 
-from manip_design import figures
 from manip_design.cli import main, trajectory_commands
-from manip_design.criterion import min_criterion, point_values
+from manip_design.criteria.criterion import min_criterion, point_values
 from manip_design.errors import InputError, UnreachableError
-from manip_design.kinematics import dgm, igm, passive_joints
+from manip_design.model.kinematics import dgm, igm, passive_joints
+from manip_design.model.params import Design
+from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.optimise.settings import load_optimise_config
-from manip_design.params import Design
-from manip_design.report import distinct_poses, ReportFigure, ReportStep, write_report
-from manip_design.trajectory import load_trajectory_config, sample_trajectory
+from manip_design.report import figures
+from manip_design.report.document import distinct_poses, ReportFigure, ReportStep, write_report
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 # Values recomputed by the same float64 code path: identical but for summation order.

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from manip_design.errors import InputError, SingularityError
-from manip_design.kinematics import (
+from manip_design.model.kinematics import (
     Branch, CHAIN_JACOBIAN, dgm, dik, igm, igm_point, iik, jacobian, jacobian_dot,
     PASSIVE_JACOBIAN, passive_joints, passive_joints_point)
-from manip_design.params import Design
+from manip_design.model.params import Design
 
 STEP = 1e-6
 

@@ -8,11 +8,11 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from ros_helpers import RosHarness
 
-from manip_design.criterion import evaluate_design
-from manip_design.dynamics import (
+from manip_design.criteria.criterion import evaluate_design
+from manip_design.model.dynamics import (
     gravity_torques, inverse_dynamics, mass_matrix, velocity_torques)
-from manip_design.kinematics import Branch, dgm, igm, jacobian, passive_joints
-from manip_design.params import Design, InertiaReading, MassModel
+from manip_design.model.kinematics import Branch, dgm, igm, jacobian, passive_joints
+from manip_design.model.params import Design, InertiaReading, MassModel
 from manip_design.ros.conversions import ResultCode
 from manip_design.ros.model_node import ModelNode
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM

@@ -5,9 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from manip_design.model.params import load_params
 from manip_design.optimise import (ArrayMatrix, cull, load_optimise_config, Method, optimise,
                                    Phase)
-from manip_design.params import load_params
 
 SMALL_CHUNK = 4096
 METHODS = [Method.BRUTE, Method.CULLING, Method.NELDER_MEAD, Method.EPIGRAPH,

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from manip_design.errors import InputError, ParameterError
+from manip_design.model.params import load_params
 from manip_design.optimise import (ArrayMatrix, brute_force, CriterionMatrix, cull,
                                    load_optimise_config, optimise_brute_force,
                                    optimise_culling)
-from manip_design.params import load_params
 
 REPORT_BRUTE_FORCE_EVALUATIONS = 14641 * 45
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from manip_design.errors import ParameterError
+from manip_design.model.params import load_params
 from manip_design.optimise import GridSpec, load_optimise_config, make_grid, Method
 from manip_design.optimise.settings import Bounds, optimise_config_from_dict
-from manip_design.params import load_params
 
 NOMINAL_XI = (0.6, 0.5, 0.2, 0.15, 0.0)
 

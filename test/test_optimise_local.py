@@ -5,12 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from manip_design.criterion import point_values
+from manip_design.criteria.criterion import point_values
+from manip_design.model.params import load_params
 from manip_design.optimise import (load_optimise_config, Method, optimise_culling,
                                    refine_epigraph, refine_nelder_mead, run_pipeline,
                                    summarise_design)
 from manip_design.optimise.settings import Bounds
-from manip_design.params import load_params
 
 # Box test slack: SLSQP keeps bounds exactly up to rounding (m, rad).
 BOX_TOLERANCE = 1e-12

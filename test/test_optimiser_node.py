@@ -14,10 +14,10 @@ from ros_helpers import RosHarness
 
 from manip_design.action import OptimiseDesign
 from manip_design.errors import ParameterError
+from manip_design.model.params import Design, load_params
 from manip_design.msg import Design as DesignMsg
 from manip_design.optimise import Bounds, load_optimise_config, Method, optimise
 from manip_design.optimise.results import summarise_design
-from manip_design.params import Design, load_params
 from manip_design.ros import optimiser_node
 from manip_design.ros.conversions import goal_name, ResultCode
 from manip_design.ros.model_node import ModelNode

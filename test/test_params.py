@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from manip_design.errors import AssemblyError, ParameterError
-from manip_design.params import (
+from manip_design.model.params import (
     cut_link_angle, cut_link_length, Design, InertiaReading, load_params, MassModel, Workspace)
 
 

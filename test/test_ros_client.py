@@ -16,11 +16,11 @@ import yaml
 
 from manip_design.action import OptimiseDesign
 from manip_design.cli import main
-from manip_design.criterion import evaluate_design
+from manip_design.criteria.criterion import evaluate_design
 from manip_design.errors import InputError
-from manip_design.kinematics import igm
+from manip_design.model.kinematics import igm
+from manip_design.model.params import Design, load_params
 from manip_design.msg import CriterionPoint
-from manip_design.params import Design, load_params
 from manip_design.ros.bringup import (
     node_environment, start_node, stop_processes)
 from manip_design.ros.cli_commands import parse_fields

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from manip_design.action import OptimiseDesign
-from manip_design.criterion import evaluate_design
-from manip_design.kinematics import Branch
+from manip_design.criteria.criterion import evaluate_design
+from manip_design.model.kinematics import Branch
+from manip_design.model.params import Design, InertiaReading, MassModel
 from manip_design.msg import Design as DesignMsg
 from manip_design.optimise import Bounds, load_optimise_config, Method
-from manip_design.params import Design, InertiaReading, MassModel
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM

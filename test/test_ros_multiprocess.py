@@ -17,18 +17,18 @@ from std_srvs.srv import Trigger
 import yaml
 
 from manip_design.action import OptimiseDesign
-from manip_design.criterion import evaluate_design
-from manip_design.dynamics import (
+from manip_design.criteria.criterion import evaluate_design
+from manip_design.model.dynamics import (
     gravity_torques, inverse_dynamics, mass_matrix, velocity_torques)
-from manip_design.kinematics import dgm, igm, jacobian, passive_joints
+from manip_design.model.kinematics import dgm, igm, jacobian, passive_joints
+from manip_design.model.params import Design, DESIGN_NAMES, InertiaReading, load_params, MassModel
+from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.optimise import load_optimise_config, make_grid, Method, optimise
-from manip_design.params import Design, DESIGN_NAMES, InertiaReading, load_params, MassModel
 from manip_design.ros.bringup import (
     node_environment, NODE_SCRIPTS, NODES, start_node, stop_processes)
 from manip_design.ros.client import Kind, RosClient
 from manip_design.ros.conversions import design_to_msg, JOINT_NAMES
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
-from manip_design.trajectory import load_trajectory_config, sample_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_FILE = ROOT / 'config' / 'nodes.yaml'

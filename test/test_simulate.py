@@ -5,12 +5,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from manip_design import dynamics
 from manip_design.errors import ConvergenceError, InputError, ParameterError
-from manip_design.kinematics import CHAIN_JACOBIAN, passive_joints
-from manip_design.mass_properties import link_inertias
-from manip_design.params import Design, InertiaReading, MassModel
-from manip_design.simulate import simulate, total_energy
+from manip_design.model import dynamics
+from manip_design.model.kinematics import CHAIN_JACOBIAN, passive_joints
+from manip_design.model.mass_properties import link_inertias
+from manip_design.model.params import Design, InertiaReading, MassModel
+from manip_design.model.simulate import simulate, total_energy
 
 FALL_DURATION = 2.0  # s, about two swings of the unactuated arm
 # With rtol = 1e-11 per step over a few hundred steps the integrator's energy error is

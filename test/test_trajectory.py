@@ -6,14 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from manip_design import dynamics
 from manip_design.cli import main
 from manip_design.errors import InputError, ParameterError, UnreachableError
-from manip_design.kinematics import dgm, passive_joints
-from manip_design.params import Design
-from manip_design.trajectory import (load_trajectory_config, path_state, plan_trajectory,
-                                     sample_times, sample_trajectory, segment_profile,
-                                     trajectory_at, TrajectoryConfig)
+from manip_design.model import dynamics
+from manip_design.model.kinematics import dgm, passive_joints
+from manip_design.model.params import Design
+from manip_design.motion.trajectory import (
+    load_trajectory_config, path_state, plan_trajectory, sample_times, sample_trajectory,
+    segment_profile, trajectory_at, TrajectoryConfig)
 
 GRID_OPTIMUM_XI = [0.62, 0.46, 0.28, 0.15, -0.1]
 V_MAX = 0.25

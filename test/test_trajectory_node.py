@@ -16,13 +16,13 @@ from std_srvs.srv import Trigger
 import yaml
 
 from manip_design.action import OptimiseDesign
-from manip_design.dynamics import inverse_dynamics
-from manip_design.kinematics import dgm, PASSIVE_JACOBIAN
-from manip_design.params import Design, load_params
+from manip_design.model.dynamics import inverse_dynamics
+from manip_design.model.kinematics import dgm, PASSIVE_JACOBIAN
+from manip_design.model.params import Design, load_params
+from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.ros import conversions
 from manip_design.ros.conversions import ResultCode
 from manip_design.ros.trajectory_node import next_tick_s, TrajectoryNode
-from manip_design.trajectory import load_trajectory_config, sample_trajectory
 
 PREFIX = '/manip_design/'
 JOINT_NAMES = ['q1', 'q2', 'q3', 'q1b', 'q2b', 'q3b', 'q4b']

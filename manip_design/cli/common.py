@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..params import Design, load_params, MassModel, parse_inertia_reading
+from ..model.params import Design, load_params, MassModel, parse_inertia_reading
 
 
 # Shown where a table has no value.

@@ -12,12 +12,12 @@ import numpy as np
 from .common import (
     add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
     vector_text, yes_no)
-from .. import dynamics
-from ..criterion import evaluate_design
+from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
-from ..kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
-from ..mass_properties import link_inertias, LINK_NAMES
-from ..params import DESIGN_NAMES, InertiaReading, MASS_NAMES
+from ..model import dynamics
+from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
+from ..model.mass_properties import link_inertias, LINK_NAMES
+from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')
 DESIGN_UNITS = ('m', 'm', 'm', 'm', 'rad')
@@ -246,7 +246,7 @@ def pinocchio_terms(q_active, qd_active, qdd_active, params):
     params : ModelParams
     """
     # Pinocchio doubles the start-up time of the command line; only this path needs it.
-    from .. import chain_dynamics
+    from ..model import chain_dynamics
 
     models = chain_dynamics.build_models(params.design, params.mass)
     data = chain_dynamics.create_data(models)

@@ -15,9 +15,9 @@ from .common import (
     add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
     vector_text, yes_no)
 from ..errors import ParameterError
+from ..model.params import DESIGN_NAMES
 from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
 from ..optimise.results import LOCAL_METHODS
-from ..params import DESIGN_NAMES
 
 # Seconds between two progress lines of --progress.
 PROGRESS_INTERVAL_S = 0.5

@@ -10,9 +10,9 @@ import numpy as np
 
 from .common import add_design_options, emit, finite_float, format_table, params_from_args
 from ..errors import InputError
+from ..motion.trajectory import load_trajectory_config, sample_trajectory, TrajectoryConfig
 from ..optimise.settings import load_optimise_config
-from ..report import write_report
-from ..trajectory import load_trajectory_config, sample_trajectory, TrajectoryConfig
+from ..report.document import write_report
 
 CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
                'qdd2', 'tau1', 'tau2')

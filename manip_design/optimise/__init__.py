@@ -22,7 +22,7 @@ from .results import (GridSearch, Method, OptimisationResult, Phase, Progress,
 from .settings import (Bounds, EpigraphSettings, GridSpec, load_optimise_config,
                        NelderMeadSettings, OptimiseConfig, SearchSettings)
 from .table import REPORTED, ReportedValues, table3, TableRow
-from ..criterion import DesignSummary
+from ..criteria.criterion import DesignSummary
 
 __all__ = [
     'ArrayMatrix', 'Bounds', 'brute_force', 'CriterionMatrix', 'cull', 'DesignGrid',

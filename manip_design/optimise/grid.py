@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..errors import ParameterError
-from ..params import DESIGN_NAMES
+from ..model.params import DESIGN_NAMES
 from ..validation import finite_number, positive_number, whole_number
 
 # A search keeps a few bytes per design (culling: its running minimum and status): this

@@ -25,9 +25,9 @@ from scipy.optimize import minimize
 from .results import (ignore_progress, make_result, Method, never_stop, Phase, Progress,
                       summary_of)
 from .settings import Bounds
-from ..criterion import angle_margins, point_values
+from ..criteria.criterion import angle_margins, point_values
 from ..errors import InputError
-from ..params import DESIGN_NAMES
+from ..model.params import DESIGN_NAMES
 from ..validation import as_vectors
 
 # Physical limits when the box of the grid does not bound the search: links of at least a

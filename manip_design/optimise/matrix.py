@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..criterion import point_values
+from ..criteria.criterion import point_values
 from ..errors import InputError
 
 

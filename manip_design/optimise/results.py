@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..criterion import point_values, summary_of
+from ..criteria.criterion import point_values, summary_of
 
 
 class Method(str, enum.Enum):

@@ -8,7 +8,7 @@ from .grid import make_grid
 from .results import LOCAL_METHODS, Method
 from ..config_files import load_layered
 from ..errors import ParameterError
-from ..params import DESIGN_NAMES
+from ..model.params import DESIGN_NAMES
 from ..validation import parse_choice, positive_number, whole_number
 
 CONFIG_FILE_NAME = 'optimise.yaml'

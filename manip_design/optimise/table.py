@@ -12,7 +12,7 @@ from .culling import optimise_culling
 from .local import refine_epigraph, refine_nelder_mead
 from .results import summarise_design
 from .settings import Bounds
-from ..params import InertiaReading
+from ..model.params import InertiaReading
 
 
 @dataclass(frozen=True)

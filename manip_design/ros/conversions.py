@@ -18,9 +18,9 @@ from manip_design.action import OptimiseDesign
 from manip_design.msg import CriterionPoint, Design as DesignMsg
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 from ..errors import ManipDesignError
-from ..kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
+from ..model.kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
+from ..model.params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
 from ..optimise import Bounds, GridSpec, make_grid, Method
-from ..params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
 from ..validation import parse_choice
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')

@@ -14,10 +14,10 @@ from . import conversions
 from .conversions import RequestError, ResultCode
 from .parameters import declare_model
 from .runtime import run_nodes
-from ..criterion import angle_margin_point, evaluate_design
-from ..dynamics import inverse_dynamics_point
+from ..criteria.criterion import angle_margin_point, evaluate_design
 from ..errors import ManipDesignError
-from ..kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
+from ..model.dynamics import inverse_dynamics_point
+from ..model.kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
 
 NODE_NAME = 'model'
 NAMESPACE = 'manip_design'

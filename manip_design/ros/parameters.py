@@ -12,7 +12,7 @@ import math
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 
 from ..errors import ManipDesignError, ParameterError
-from ..params import Design, load_params, parse_inertia_reading
+from ..model.params import Design, load_params, parse_inertia_reading
 
 
 @dataclass(frozen=True)

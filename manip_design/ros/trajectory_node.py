@@ -45,8 +45,8 @@ from .parameters import (
     declare, declare_model, model_params_from_values, model_specs, ParameterSpec, positive)
 from .runtime import run_nodes
 from ..errors import ManipDesignError
-from ..params import DESIGN_NAMES
-from ..trajectory import load_trajectory_config, sample_trajectory
+from ..model.params import DESIGN_NAMES
+from ..motion.trajectory import load_trajectory_config, sample_trajectory
 
 NODE_NAME = 'trajectory'
 NAMESPACE = 'manip_design'

@@ -17,11 +17,11 @@ import math
 
 import numpy as np
 
-from .dynamics import arm_coefficients, inertia_entries
-from .kinematics import (
+from ..model.dynamics import arm_coefficients, inertia_entries
+from ..model.kinematics import (
     ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH, SINGULARITY_TOLERANCE)
-from .params import Design
-from .validation import as_vectors
+from ..model.params import Design
+from ..validation import as_vectors
 
 
 @dataclass(frozen=True)

@@ -13,11 +13,11 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 import numpy as np
 
-from .chains import chain_coordinates, loop_geometry
-from .errors import InputError, UnreachableError
-from .kinematics import Branch, igm, passive_joints
-from .params import DESIGN_NAMES
-from .validation import as_vectors
+from ..errors import InputError, UnreachableError
+from ..model.chains import chain_coordinates, loop_geometry
+from ..model.kinematics import Branch, igm, passive_joints
+from ..model.params import DESIGN_NAMES
+from ..validation import as_vectors
 
 DPI = 100
 CRITERION_FIGURE_SIZE_IN = (13.0, 4.0)

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConvergenceError
 from .kinematics import design_xi
 from .params import cut_link_angle, cut_link_length
-from .validation import as_vectors
+from ..errors import ConvergenceError
+from ..validation import as_vectors
 
 ACTIVE_COUNT = 2
 PASSIVE_COUNT = 5

@@ -15,8 +15,8 @@ from scipy.integrate import DOP853
 from . import chain_dynamics
 from .chains import ACTIVE_COUNT
 from .dynamics import kinetic_energy, potential_energy
-from .errors import ConvergenceError, InputError
-from .validation import as_vectors, positive_number
+from ..errors import ConvergenceError, InputError
+from ..validation import as_vectors, positive_number
 
 # Tight enough that the integration error stays far below any physical effect of
 # interest (energy drift ~1e-11 of the energy swing over seconds), yet a 2 s fall takes

@@ -16,12 +16,12 @@ import math
 
 import numpy as np
 
-from .config_files import load_layered
-from .criterion import angle_margins
-from .dynamics import inverse_dynamics
-from .errors import InputError, ParameterError, UnreachableError
-from .kinematics import Branch, igm, iik, passive_joints
-from .validation import as_vectors, positive_number
+from ..config_files import load_layered
+from ..criteria.criterion import angle_margins
+from ..errors import InputError, ParameterError, UnreachableError
+from ..model.dynamics import inverse_dynamics
+from ..model.kinematics import Branch, igm, iik, passive_joints
+from ..validation import as_vectors, positive_number
 
 CONFIG_FILE_NAME = 'trajectory.yaml'
 CONFIG_KEYS = ('points', 'v_max', 'a_max', 'rate')

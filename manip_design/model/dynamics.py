@@ -24,7 +24,7 @@ import numpy as np
 from .kinematics import ARRAY_MATH, design_xi, SCALAR_MATH
 from .mass_properties import link_inertias
 from .params import Design
-from .validation import as_vectors
+from ..validation import as_vectors
 
 
 @dataclass(frozen=True)

@@ -15,13 +15,13 @@ import time
 import numpy as np
 
 from . import figures
-from .criterion import evaluate_design
-from .errors import ParameterError
-from .optimise.pipeline import optimise
-from .optimise.results import ignore_progress, Method, never_stop
-from .optimise.table import REPORTED
-from .params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES
-from .trajectory import sample_trajectory
+from ..criteria.criterion import evaluate_design
+from ..errors import ParameterError
+from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES
+from ..motion.trajectory import sample_trajectory
+from ..optimise.pipeline import optimise
+from ..optimise.results import ignore_progress, Method, never_stop
+from ..optimise.table import REPORTED
 
 REPORT_FILE_NAME = 'report.md'
 ANGLE_NAMES = ('alpha',)
@@ -147,7 +147,7 @@ class ReportResult:
     figures : dict of ReportFigure to Path
         The PNG files written.
     figure_data : dict of ReportFigure to object
-        What each figure plotted (the dataclasses of manip_design.figures).
+        What each figure plotted (the dataclasses of manip_design.report.figures).
     rows : tuple of DesignRow
         Nominal, grid optimum, Nelder-Mead, epigraph (as far as the run got).
     cancelled : bool

@@ -17,11 +17,11 @@ import numpy as np
 import pinocchio as pin
 
 from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
-from .errors import InputError
 from .kinematics import CHAIN_JACOBIAN, passive_joints
 from .mass_properties import link_inertias
 from .params import Design, MassModel
-from .validation import as_vectors
+from ..errors import InputError
+from ..validation import as_vectors
 
 CHAIN1_LINKS = ('link1', 'link4', 'link6')
 # The cut link between joint q4b and F3 carries no mass.

@@ -12,9 +12,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .errors import SingularityError
 from .params import cut_link_angle, Design
-from .validation import as_vectors
+from ..errors import SingularityError
+from ..validation import as_vectors
 
 PASSIVE_JOINT_NAMES = ('q3', 'q1b', 'q2b', 'q3b', 'q4b')
 # dQ_passive / dQ_active of eq. (37): constant for this mechanism.

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from .config_files import load_layered
-from .errors import AssemblyError, ParameterError
-from .validation import finite_number, non_negative_number, parse_choice, positive_number
+from ..config_files import load_layered
+from ..errors import AssemblyError, ParameterError
+from ..validation import finite_number, non_negative_number, parse_choice, positive_number
 
 DESIGN_NAMES = ('L1', 'L2', 'L3', 'l', 'alpha')
 MASS_NAMES = ('r1', 'r2', 'rho', 'M', 'Mmot')
