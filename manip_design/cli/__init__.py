@@ -20,6 +20,7 @@ COMMAND_MODULES = {
     'criterion': 'model_commands', 'summary': 'model_commands',
     'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
     'optimise': 'optimise_commands', 'table': 'optimise_commands',
+    'urdf': 'urdf_commands',
     # The ROS commands import rclpy inside their handlers only.
     'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',
     'echo': '..ros.cli_commands',
