@@ -22,6 +22,8 @@ endif()
 find_package(ament_cmake REQUIRED)
 find_package(ament_cmake_python REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
 
 if(MANIP_DESIGN_INTERFACES_ONLY)
   ament_get_python_install_dir(_site_packages)
@@ -32,10 +34,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/CriterionPoint.msg
   msg/Design.msg
   srv/EvaluateDesign.srv
+  srv/PlanTrajectory.srv
   srv/SolveDGM.srv
   srv/SolveIDM.srv
   srv/SolveIGM.srv
   action/OptimiseDesign.action
+  DEPENDENCIES geometry_msgs trajectory_msgs
 )
 ament_export_dependencies(rosidl_default_runtime)
 

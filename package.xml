@@ -14,8 +14,10 @@
   <buildtool_depend>ament_cmake_python</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
-  <!-- The action's goal, feedback and result messages. -->
+  <!-- The action's goal, feedback and result messages; PlanTrajectory's points and result. -->
   <depend>action_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>trajectory_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <exec_depend>rclpy</exec_depend>
@@ -27,7 +29,9 @@
   <exec_depend>ament_index_python</exec_depend>
   <!-- The nodes: JointState, the end-effector point, the Trigger service; the launch file. -->
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
+  <!-- robot_description, the markers of the arm. -->
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

@@ -27,3 +27,25 @@ class SingularityError(ManipDesignError):
 
 class ConvergenceError(ManipDesignError):
     """A numerical method (loop closure, integration) failed to converge."""
+
+
+class PathSegmentError(ManipDesignError):
+    """A segment of a planned path cannot be followed; says which.
+
+    Attributes
+    ----------
+    segment : int
+        The segment, counted from 1 (segment k runs from point k to point k + 1).
+    """
+
+    def __init__(self, message, segment):
+        super().__init__(message)
+        self.segment = int(segment)
+
+
+class SegmentUnreachableError(PathSegmentError, UnreachableError):
+    """A segment of the path leaves the arm's reach (or meets its singular boundary)."""
+
+
+class AngleLimitError(PathSegmentError):
+    """A segment of the path leaves the parallelogram angle limits (gamma_min)."""

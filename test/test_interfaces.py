@@ -10,7 +10,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from manip_design.action import OptimiseDesign
 from manip_design.msg import CriterionPoint, Design
-from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
+from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
 
 # One value, one meaning, in every interface of the package.
 CODES = {
@@ -21,6 +21,7 @@ CODES = {
     'INVALID_GRID': 4,
     'CANCELED': 5,
     'BUSY': 6,
+    'OUTSIDE_LIMITS': 7,
     'INTERNAL_ERROR': 255,
 }
 RESPONSES = {
@@ -32,6 +33,8 @@ RESPONSES = {
                               'INTERNAL_ERROR'},
     OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INVALID_GRID',
                             'CANCELED', 'BUSY', 'INTERNAL_ERROR'},
+    PlanTrajectory.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
+                              'OUTSIDE_LIMITS', 'INTERNAL_ERROR'},
 }
 NOMINAL = {'l1': 0.6, 'l2': 0.5, 'l3': 0.2, 'l': 0.15, 'alpha': 0.0}
 DEADLINE_S = 10.0

@@ -10,16 +10,22 @@ import enum
 import math
 import uuid
 
-from geometry_msgs.msg import PointStamped
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Point, PointStamped
 import numpy as np
 from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
 
 from manip_design.action import OptimiseDesign
 from manip_design.msg import CriterionPoint, Design as DesignMsg
-from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
-from ..errors import ManipDesignError
+from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
+from ..errors import AngleLimitError, ManipDesignError, PathSegmentError, UnreachableError
 from ..model.kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
 from ..model.params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
+from ..model.urdf import base_link_points
+from ..motion.trajectory import plan_trajectory
 from ..optimise import Bounds, GridSpec, make_grid, Method
 from ..validation import parse_choice
 
@@ -40,6 +46,7 @@ class ResultCode(enum.IntEnum):
     INVALID_GRID = 4
     CANCELED = 5
     BUSY = 6
+    OUTSIDE_LIMITS = 7
     INTERNAL_ERROR = 255
 
 
@@ -410,4 +417,256 @@ def end_effector_point(samples, index, stamp):
 
 
 RESPONSE_TYPES = (SolveIGM.Response, SolveDGM.Response, SolveIDM.Response,
-                  EvaluateDesign.Response, OptimiseDesign.Result)
+                  EvaluateDesign.Response, OptimiseDesign.Result, PlanTrajectory.Response)
+
+
+# --- the robot description, the joint trajectory and the markers ----------------------------
+
+NANOSECONDS_PER_SECOND = 1_000_000_000
+# The frame of the markers: REP-103's z-up base of the robot description.
+MARKER_FRAME_ID = 'base_link'
+# Marker sizes, as multiples of what they show: a grid point's sphere against the grid's
+# smaller step, the path's line against the thinner rod, the stops' spheres against it.
+GRID_POINT_FRACTION = 0.3
+PATH_WIDTH_FRACTION = 0.3
+STOP_SIZE_FRACTION = 1.5
+LABEL_HEIGHT_M = 0.04
+# Where the label floats: above the workspace rectangle's upper left corner (m, F0).
+LABEL_OFFSET_M = (0.0, 0.1)
+ARM_RGBA = (0.20, 0.35, 0.75, 1.0)
+PARALLEL_RGBA = (0.85, 0.55, 0.15, 1.0)
+PLATE_RGBA = (0.55, 0.55, 0.60, 0.8)
+OUTLINE_RGBA = (0.3, 0.3, 0.3, 1.0)
+PATH_RGBA = (0.05, 0.05, 0.05, 1.0)
+LABEL_RGBA = (1.0, 1.0, 1.0, 1.0)
+
+
+def robot_description_msg(text):
+    """Return the std_msgs/String of a URDF text, as robot_state_publisher publishes it."""
+    return String(data=text)
+
+
+def duration_msg(t_s):
+    """Return a builtin_interfaces/Duration of `t_s` >= 0 seconds, to the nanosecond."""
+    nanoseconds = int(round(float(t_s) * NANOSECONDS_PER_SECOND))
+    seconds, remainder = divmod(nanoseconds, NANOSECONDS_PER_SECOND)
+    return Duration(sec=seconds, nanosec=remainder)
+
+
+def joint_trajectory(samples, stamp=None):
+    """Return the trajectory_msgs/JointTrajectory of the actuators along TrajectorySamples.
+
+    One point per sample, for the joints q1 and q2: positions (rad), velocities (rad/s),
+    accelerations (rad/s^2) and, as effort, the inverse dynamics' torques (N m), a
+    controller's feed-forward. time_from_start is the sample time; a zero stamp (the
+    default) means: start when received.
+    """
+    msg = JointTrajectory()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = BASE_FRAME_ID
+    msg.joint_names = list(ACTIVE_JOINT_NAMES)
+    msg.points = [
+        JointTrajectoryPoint(
+            positions=[float(v) for v in q], velocities=[float(v) for v in qd],
+            accelerations=[float(v) for v in qdd], effort=[float(v) for v in tau],
+            time_from_start=duration_msg(t))
+        for t, q, qd, qdd, tau in zip(samples.t_s, samples.q_active, samples.qd_active,
+                                      samples.qdd_active, samples.tau_nm)]
+    return msg
+
+
+@dataclass(frozen=True)
+class JointTrajectoryArrays:
+    """A JointTrajectory of q1 and q2 read back into arrays, K points.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+        time_from_start (s).
+    q_active, qd_active, qdd_active, tau_nm : ndarray, shape (K, 2)
+        Positions (rad), velocities (rad/s), accelerations (rad/s^2), efforts (N m) of
+        [q1 q2].
+    """
+
+    t_s: np.ndarray
+    q_active: np.ndarray
+    qd_active: np.ndarray
+    qdd_active: np.ndarray
+    tau_nm: np.ndarray
+
+
+def joint_trajectory_arrays(msg):
+    """Read a JointTrajectory of the joints q1 and q2 (in any order) into arrays.
+
+    Raises
+    ------
+    RequestError
+        INVALID_INPUT if the joints are not q1 and q2, or a point lacks a field.
+    """
+    if sorted(msg.joint_names) != sorted(ACTIVE_JOINT_NAMES):
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'the trajectory must hold the joints q1 and q2, got '
+                           f'{list(msg.joint_names)}')
+    order = [list(msg.joint_names).index(name) for name in ACTIVE_JOINT_NAMES]
+
+    def column(field):
+        values = [list(getattr(point, field)) for point in msg.points]
+        if any(len(value) != len(order) for value in values):
+            raise RequestError(ResultCode.INVALID_INPUT,
+                               f'every point of the trajectory needs 2 {field}')
+        return np.array(values, dtype=float).reshape(-1, len(order))[:, order]
+
+    times = [point.time_from_start.sec + point.time_from_start.nanosec / NANOSECONDS_PER_SECOND
+             for point in msg.points]
+    return JointTrajectoryArrays(
+        t_s=np.array(times, dtype=float), q_active=column('positions'),
+        qd_active=column('velocities'), qdd_active=column('accelerations'),
+        tau_nm=column('effort'))
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """A PlanTrajectory request in core terms.
+
+    Attributes
+    ----------
+    plan : trajectory.TrajectoryPlan
+    rate_hz : float
+        Sampling rate of the trajectory's points (Hz).
+    params : ModelParams
+        The node's model with the request's design and inertia reading.
+    """
+
+    plan: object
+    rate_hz: float
+    params: object
+
+
+def plan_request(request, params, config):
+    """Convert a PlanTrajectory request (raises RequestError).
+
+    Parameters
+    ----------
+    request : PlanTrajectory.Request
+    params : ModelParams
+        The node's model: the design and inertia reading that empty fields fall back to.
+    config : trajectory.TrajectoryConfig
+        The node's demo path, limits and rate, for the fields left at 0 or empty.
+    """
+    points = ([(point.x, point.y) for point in request.points] if request.points
+              else config.points)
+    v_max = request.v_max or config.v_max_mps
+    a_max = request.a_max or config.a_max_mps2
+    rate_hz = request.rate_hz or config.rate_hz
+    if not all(math.isfinite(value) for value in (v_max, a_max, rate_hz)):
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'v_max, a_max and rate_hz must be finite, got {v_max}, {a_max}, '
+                           f'{rate_hz}')
+    design = requested_design(request, params.design)
+    mass = requested_mass(request.inertia, params.mass)
+    plan = _guard(ResultCode.INVALID_INPUT, plan_trajectory, np.array(points, dtype=float),
+                  v_max, a_max)
+    return PlanRequest(plan=plan, rate_hz=float(rate_hz),
+                       params=replace(params, design=design, mass=mass))
+
+
+def plan_error(error):
+    """Return the RequestError answering a core error of a plan, with its segment.
+
+    A segment out of reach is UNREACHABLE, one outside the angle limits OUTSIDE_LIMITS;
+    any other core error (a rate out of range) is INVALID_INPUT.
+    """
+    if isinstance(error, AngleLimitError):
+        code = ResultCode.OUTSIDE_LIMITS
+    elif isinstance(error, UnreachableError):
+        code = ResultCode.UNREACHABLE
+    else:
+        code = ResultCode.INVALID_INPUT
+    answer = RequestError(code, str(error))
+    answer.segment = error.segment if isinstance(error, PathSegmentError) else 0
+    return answer
+
+
+def fill_plan_response(response, plan, samples):
+    """Fill a PlanTrajectory response with a checked trajectory's samples."""
+    response.code = int(ResultCode.SUCCESS)
+    response.message = (f'{len(samples.t_s)} points over {plan.duration_s:.3f} s through '
+                        f'{len(plan.points)} path points')
+    response.segment = 0
+    response.duration = float(plan.duration_s)
+    response.peak_tau = [float(v) for v in samples.peak_tau_nm]
+    response.trajectory = joint_trajectory(samples)
+    return response
+
+
+def fail_plan(response, error):
+    """Fill a PlanTrajectory response with a RequestError and the segment it names."""
+    fail(response, error)
+    response.segment = int(getattr(error, 'segment', 0))
+    return response
+
+
+def _colour(rgba):
+    return ColorRGBA(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(rgba[3]))
+
+
+def _points(points_f0):
+    return [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in
+            base_link_points(np.asarray(points_f0, dtype=float).reshape(-1, 2))]
+
+
+def _marker(namespace, marker_id, kind, stamp, width, rgba, points=()):
+    marker = Marker()
+    marker.header.frame_id = MARKER_FRAME_ID
+    marker.header.stamp = stamp
+    marker.ns = namespace
+    marker.id = marker_id
+    marker.type = kind
+    marker.action = Marker.ADD
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = marker.scale.y = marker.scale.z = float(width)
+    marker.color = _colour(rgba)
+    marker.points = _points(points) if len(points) else []
+    return marker
+
+
+def marker_array(scene, stamp):
+    """Return the visualization_msgs/MarkerArray of an ArmScene, in the frame base_link.
+
+    Namespaces: 'arm' (links 1 and 4 as one line as thick as the rods, links 2, 5 and the
+    base offset as thinner lines, the plates 3 and 6 as triangles, the outlines of both
+    parallelograms), 'workspace' (the grid points coloured by the criterion, the
+    rectangle), 'path' (the end-effector path and its stops) and 'label'. Each marker
+    keeps its namespace and id, so a new scene replaces the old one.
+    """
+    pose = scene.pose
+    rod, parallel = 2.0 * scene.rod_radius_m, 2.0 * scene.parallel_radius_m
+    grid_size = GRID_POINT_FRACTION * min(scene.grid_step_m)
+    markers = [
+        _marker('arm', 0, Marker.LINE_STRIP, stamp, rod, ARM_RGBA, [pose.O0, pose.O1, pose.O2]),
+        _marker('arm', 1, Marker.LINE_LIST, stamp, parallel, PARALLEL_RGBA,
+                [pose.O0, pose.p0, pose.p0, pose.P, pose.Q, pose.R]),
+        _marker('arm', 2, Marker.TRIANGLE_LIST, stamp, 1.0, PLATE_RGBA,
+                [pose.O1, pose.P, pose.Q, pose.O2, pose.O3, pose.R]),
+        # Parallelogram 1: O0, p0, P, O1 (links 1, 2); parallelogram 2: O1, Q, R, O2
+        # (links 4, 5).
+        _marker('arm', 3, Marker.LINE_LIST, stamp, 0.25 * parallel, OUTLINE_RGBA,
+                [pose.O1, pose.P, pose.O1, pose.Q, pose.O2, pose.R]),
+        _marker('workspace', 0, Marker.SPHERE_LIST, stamp, grid_size, (1.0, 1.0, 1.0, 1.0),
+                scene.grid_points),
+        _marker('workspace', 1, Marker.LINE_STRIP, stamp, 0.25 * parallel, OUTLINE_RGBA,
+                scene.rectangle),
+        _marker('path', 0, Marker.LINE_STRIP, stamp, PATH_WIDTH_FRACTION * parallel,
+                PATH_RGBA, scene.path_points),
+        _marker('path', 1, Marker.SPHERE_LIST, stamp, STOP_SIZE_FRACTION * parallel,
+                PATH_RGBA, scene.stops),
+    ]
+    markers[4].colors = [_colour(rgba) for rgba in scene.grid_rgba]
+    label = _marker('label', 0, Marker.TEXT_VIEW_FACING, stamp, LABEL_HEIGHT_M, LABEL_RGBA)
+    corner = np.array([scene.rectangle[:, 0].min(), scene.rectangle[:, 1].max()])
+    position = _points(corner + np.array(LABEL_OFFSET_M))[0]
+    label.pose.position = position
+    label.text = scene.label
+    markers.append(label)
+    return MarkerArray(markers=markers)

@@ -44,6 +44,7 @@ from .optimiser_node import RESULT_QOS, RESULT_TOPIC
 from .parameters import (
     declare, declare_model, model_params_from_values, model_specs, ParameterSpec, positive)
 from .runtime import run_nodes
+from .visualisation import ArmVisualisation
 from ..errors import ManipDesignError
 from ..model.params import DESIGN_NAMES
 from ..motion.trajectory import load_trajectory_config, sample_trajectory
@@ -131,6 +132,10 @@ class TrajectoryNode(Node):
         self.create_subscription(OptimiseDesign.Result, RESULT_TOPIC,
                                  self._on_optimised_design, RESULT_QOS)
         self.create_service(Trigger, 'restart_trajectory', self._restart)
+        # robot_description, markers, joint_trajectory and plan_trajectory, of the streamed
+        # design.
+        self._visualisation = ArmVisualisation(self, config, self._rate_hz, lambda: self._index)
+        self._visualisation.show(*self._streamed)
         # A thread of its own rather than an executor timer: rclpy's MultiThreadedExecutor
         # starves timers while subscriptions in the same executor are busy (rclpy issue
         # 1223), which would stall the stream in a process that also receives messages.
@@ -183,6 +188,7 @@ class TrajectoryNode(Node):
         if self._index == 0 and self._next is not None:
             self._streamed, self._next = self._next, None
             self.get_logger().info(f'switched to {describe(*self._streamed)}')
+            self._visualisation.show(*self._streamed)
         samples, index = self._streamed[1], self._index
         stamp = self.get_clock().now().to_msg()
         try:

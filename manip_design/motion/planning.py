@@ -1,0 +1,84 @@
+"""Checked trajectories: the path sampled, each sample reachable, regular and within limits.
+
+`checked_trajectory` is `trajectory.sample_trajectory` with every requirement of a motion
+that a controller may execute checked first, and a failure that names the segment: the
+service that plans trajectories for given points answers with it. Positions in m in the
+base frame F0, times in s.
+"""
+
+import numpy as np
+
+from .trajectory import path_state, sample_times, trajectory_at
+from ..errors import AngleLimitError, SegmentUnreachableError
+from ..model.kinematics import Branch, igm, SINGULARITY_TOLERANCE
+
+
+def checked_trajectory(plan, params, rate_hz):
+    """Sample a plan at `rate_hz` and check that the arm can follow it within its limits.
+
+    Parameters
+    ----------
+    plan : trajectory.TrajectoryPlan
+    params : ModelParams
+        The design, mass model and the criterion's gamma_min (the angle limits).
+    rate_hz : float
+        Sampling rate (Hz).
+
+    Returns
+    -------
+    trajectory.TrajectorySamples
+
+    Raises
+    ------
+    SegmentUnreachableError
+        Naming the first segment with a point out of reach or singular (links 1 and 4
+        aligned, where the IIK has no solution). The plan's own points are checked as well
+        as the samples between them.
+    AngleLimitError
+        Naming the first segment with a sample outside the parallelogram angle limits.
+    ParameterError
+        If `rate_hz` is not a positive finite number within the sampling limits.
+    """
+    times = sample_times(plan, rate_hz)
+    design = params.design
+    # The stops themselves, which the sampling grid may step over, belong to the segment
+    # that arrives there (the first point to the first segment).
+    check_times = np.concatenate([plan.stop_times_s, times])
+    segment_index, x_ee, _, _ = path_state(plan, check_times)
+    stop_segments = np.maximum(np.arange(len(plan.points)) - 1, 0)
+    segment_index[:len(plan.points)] = stop_segments
+    solution = igm(x_ee, design, Branch.REPORT)
+    with np.errstate(invalid='ignore'):
+        singular = np.abs(np.sin(solution.q_active[:, 1])) < SINGULARITY_TOLERANCE
+    failing = ~solution.reachable | singular
+    if np.any(failing):
+        # The first failure in time: where the path leaves the reach.
+        first = next(index for index in np.argsort(check_times, kind='stable')
+                     if failing[index])
+        reason = 'leaves the reach of' if not solution.reachable[first] else (
+            'meets the singular boundary (links 1 and 4 aligned) of')
+        raise SegmentUnreachableError(
+            f'{_segment_text(plan, segment_index[first])} {reason} the design '
+            f'{design.xi.tolist()} at X = {_point_text(x_ee[first])} m',
+            segment_index[first] + 1)
+    samples = trajectory_at(plan, times, params)
+    outside = samples.angle_margin < 0.0
+    if np.any(outside):
+        first = int(np.flatnonzero(outside)[0])
+        segment = int(samples.segment_index[first])
+        raise AngleLimitError(
+            f'{_segment_text(plan, segment)} leaves the parallelogram angle limits of the '
+            f'design {design.xi.tolist()} at X = {_point_text(samples.x_ee[first])} m '
+            f'(t = {samples.t_s[first]:.3f} s, margin {samples.angle_margin[first]:.3g})',
+            segment + 1)
+    return samples
+
+
+def _segment_text(plan, index):
+    segment = plan.segments[index]
+    return (f'segment {index + 1}, from {_point_text(segment.start)} to '
+            f'{_point_text(segment.end)} m,')
+
+
+def _point_text(point):
+    return '[' + ', '.join(f'{value:.4g}' for value in point) + ']'

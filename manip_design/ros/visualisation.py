@@ -1,0 +1,163 @@
+"""The arm visible and drivable: robot description, markers, JointTrajectory, planning service.
+
+`ArmVisualisation` is composed into the trajectory node; its topics and service are the
+node's (in its namespace, /manip_design by default):
+
+  robot_description  std_msgs/String                   the URDF of the streamed design
+                                                       (transient local, depth 1: what
+                                                       robot_state_publisher offers)
+  markers            visualization_msgs/MarkerArray    the arm at the streamed sample, the
+                                                       workspace grid coloured by the
+                                                       criterion, the demo path; frame
+                                                       base_link (transient local)
+  joint_trajectory   trajectory_msgs/JointTrajectory   the demo motion of q1, q2 with the
+                                                       torques as effort (transient local)
+  plan_trajectory    manip_design/srv/PlanTrajectory   the same for given points and limits
+
+Everything follows the design the node streams: `show` is called with each design the
+stream switches to, and the three topics are published again; the markers are also published
+every MARKER_PERIOD_S, with the arm at the sample being streamed. A design whose robot
+description cannot be made (one that cannot be assembled) is refused with a warning and the
+last valid description stays published.
+"""
+
+from dataclasses import dataclass, replace
+import threading
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from manip_design.srv import PlanTrajectory
+from . import conversions
+from .conversions import RequestError, ResultCode
+from ..criteria.criterion import evaluate_design
+from ..errors import ManipDesignError
+from ..model.urdf import load_actuator_limits, robot_description
+from ..motion.planning import checked_trajectory
+from ..report.scene import arm_scene
+
+DESCRIPTION_TOPIC = 'robot_description'
+MARKER_TOPIC = 'markers'
+TRAJECTORY_TOPIC = 'joint_trajectory'
+PLAN_SERVICE = 'plan_trajectory'
+# The latest message stays with the topic for subscribers that come later (RViz, a bag).
+LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+# The markers' low rate: the moving arm is robot_state_publisher's job.
+MARKER_PERIOD_S = 1.0
+
+
+@dataclass(frozen=True)
+class Shown:
+    """The design on display and what was made of it."""
+
+    params: object
+    samples: object
+    description: str
+    evaluation: object
+
+
+class ArmVisualisation:
+    """Publishers, timer and service that show a node's streamed design.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that owns the entities.
+    config : trajectory.TrajectoryConfig
+        The demo path and limits: what the planning service's empty fields fall back to.
+    rate_hz : float
+        The stream's sampling rate, the default rate of planned trajectories (Hz).
+    pose_index : callable() -> int
+        The index of the sample being streamed, for the arm's markers.
+    """
+
+    def __init__(self, node, config, rate_hz, pose_index):
+        self._node = node
+        self._config = replace(config, rate_hz=rate_hz)
+        self._pose_index = pose_index
+        self._actuators = load_actuator_limits()
+        self._lock = threading.Lock()
+        self._shown = None
+        self._pending = None
+        self._wake = node.create_guard_condition(self._show_pending)
+        self._description = node.create_publisher(String, DESCRIPTION_TOPIC, LATCHED_QOS)
+        self._markers = node.create_publisher(MarkerArray, MARKER_TOPIC, LATCHED_QOS)
+        self._trajectory = node.create_publisher(JointTrajectory, TRAJECTORY_TOPIC,
+                                                 LATCHED_QOS)
+        node.create_service(PlanTrajectory, PLAN_SERVICE, self._plan)
+        node.create_timer(MARKER_PERIOD_S, self._publish_markers)
+
+    def show(self, params, samples):
+        """Publish the robot description, demo trajectory and markers of a design.
+
+        Safe from any thread, and cheap: the work (the URDF, the criterion over the grid,
+        the messages; a few milliseconds) runs in the node's executor, so a stream thread
+        that calls this at a switch of design keeps its pace.
+
+        Parameters
+        ----------
+        params : ModelParams
+            The design streamed from now on.
+        samples : trajectory.TrajectorySamples
+            Its demo trajectory, as streamed.
+        """
+        with self._lock:
+            self._pending = (params, samples)
+        self._wake.trigger()
+
+    def _show_pending(self):
+        with self._lock:
+            pending, self._pending = self._pending, None
+            shown = self._shown
+        if pending is None:
+            return
+        params, samples = pending
+        if shown is not None and shown.params == params and shown.samples is samples:
+            return
+        try:
+            description = robot_description(
+                params.design, params.mass, params.criterion, self._actuators)
+            evaluation = evaluate_design(params.design, params.mass, params.criterion)
+        except ManipDesignError as error:
+            self._node.get_logger().warning(
+                f'no robot description of design {params.design.xi.tolist()}: {error}; '
+                'keeping the last one')
+            return
+        with self._lock:
+            self._shown = Shown(params, samples, description, evaluation)
+        self._description.publish(conversions.robot_description_msg(description))
+        self._trajectory.publish(conversions.joint_trajectory(samples))
+        self._publish_markers()
+
+    def _publish_markers(self):
+        with self._lock:
+            shown = self._shown
+        if shown is None:
+            return
+        index = min(self._pose_index(), len(shown.samples.t_s) - 1)
+        scene = arm_scene(shown.params, shown.samples, index, shown.evaluation,
+                          self._config.points)
+        stamp = self._node.get_clock().now().to_msg()
+        self._markers.publish(conversions.marker_array(scene, stamp))
+
+    def _plan(self, request, response):
+        shown = self._shown
+        try:
+            if shown is None:
+                raise RequestError(ResultCode.INTERNAL_ERROR, 'no design is streamed yet')
+            query = conversions.plan_request(request, shown.params, self._config)
+            try:
+                samples = checked_trajectory(query.plan, query.params, query.rate_hz)
+            except ManipDesignError as error:
+                raise conversions.plan_error(error) from None
+            return conversions.fill_plan_response(response, query.plan, samples)
+        except RequestError as error:
+            self._node.get_logger().warning(f'{PLAN_SERVICE}: {error}')
+            return conversions.fail_plan(response, error)
+        except Exception as error:  # noqa: B902 (a bug must not take the node down)
+            self._node.get_logger().error(f'{PLAN_SERVICE}: internal error: {error!r}')
+            return conversions.fail_plan(
+                response, RequestError(ResultCode.INTERNAL_ERROR, f'internal error: {error!r}'))
