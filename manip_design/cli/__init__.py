@@ -24,6 +24,7 @@ COMMAND_MODULES = {
     # The ROS commands import rclpy inside their handlers only.
     'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',
     'echo': '..ros.cli_commands',
+    'record': '..ros.record_commands', 'bag-info': '..ros.record_commands',
 }
 
 
