@@ -2,7 +2,8 @@
 # Set everything up, then run the main job over ROS 2: bring the three nodes up, call the IGM
 # and IDM services, optimise the design through the action (printing its progress), stream the
 # trajectory with its torques for the nominal and then the optimised design, and print the
-# recomputed Table 3. Every process started here is stopped before the script ends.
+# recomputed Table 3; record one cycle of every topic into a ROS 2 bag (MCAP) and print its
+# summary. Every process started here is stopped before the script ends.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -68,6 +69,8 @@ json_field() {
 # the path and its speed profile do not depend on it).
 CYCLE_SAMPLES="$("${MD}" trajectory --json | "${PY}" -c \
   'import json, sys; print(len(json.load(sys.stdin)["samples"]))')"
+CYCLE_S="$("${MD}" trajectory --json | "${PY}" -c \
+  'import json, sys; print(json.load(sys.stdin)["duration"])')"
 
 section "Bring-up: model, optimiser and trajectory nodes in one process (ROS domain ${ROS_DOMAIN_ID})"
 mkdir -p "${LOG_DIR}"
@@ -91,6 +94,12 @@ echo '$ manip-design echo joint_states --count 3'
 "${MD}" echo joint_states --count 3
 "${MD}" echo joint_states --count "${CYCLE_SAMPLES}" --timeout "${CYCLE_TIMEOUT_S}" --json \
   | peak_torques
+
+section 'A ROS 2 bag of one cycle: the topics of the suite recorded into an MCAP file'
+BAG="${LOG_DIR}/one_cycle.mcap"
+rm -f "${BAG}"
+echo "\$ manip-design record --out ${BAG#"${ROOT}"/} --duration ${CYCLE_S}"
+"${MD}" record --out "${BAG}" --duration "${CYCLE_S}"
 
 section "Optimisation through the action: the report's problem (culling, then the local method)"
 echo '$ manip-design call optimise_design "{}" --feedback'

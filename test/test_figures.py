@@ -85,6 +85,20 @@ def test_every_figure_is_a_png_of_the_expected_size(report_run):
         assert png_size(path) == figures.pixel_size(EXPECTED_SIZE_IN[figure])
 
 
+def test_report_animates_the_arm_nominal_beside_the_optimum(report_run):
+    result = report_run['result']
+    moving = result.animation
+    path = report_run['out_dir'] / 'arm_animation.gif'
+    assert moving.path == str(path) and report_run['payload']['animation'] == str(path)
+    with open(path, 'rb') as stream:
+        assert stream.read(6) == b'GIF89a'
+    assert moving.labels == (result.rows[0].label, result.rows[-1].label)
+    for column, row in ((0, result.rows[0]), (1, result.rows[-1])):
+        np.testing.assert_allclose(moving.end_points[column],
+                                   row.samples.x_ee[moving.frame_indices], atol=1e-12)
+    assert '](arm_animation.gif)' in result.markdown.read_text(encoding='utf-8')
+
+
 def test_report_markdown_shows_every_figure_and_the_computed_numbers(report_run):
     result = report_run['result']
     text = result.markdown.read_text(encoding='utf-8')

@@ -150,8 +150,9 @@ def _run_report(args):
             for row in result.rows]
     payload = {'report': str(result.markdown),
                'figures': {figure.value: str(path) for figure, path in result.figures.items()},
-               'rows': rows}
+               'animation': result.animation.path, 'rows': rows}
     lines = [f'wrote {result.markdown}'] + [f'wrote {path}' for path in result.figures.values()]
+    lines.append(f'wrote {result.animation.path}')
     lines += [f'  {row.label:<20} tau_max = {row.tau_max:7.2f} N m   peak |tau| on the path = '
               f'{row.peak_tau_norm_nm:7.2f} N m' for row in result.rows]
     emit(args, payload, '\n'.join(lines))

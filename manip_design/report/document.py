@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from . import figures
+from . import animation, figures
 from ..criteria.criterion import evaluate_design
 from ..errors import ParameterError
 from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES
@@ -24,6 +24,7 @@ from ..optimise.results import ignore_progress, Method, never_stop
 from ..optimise.table import REPORTED
 
 REPORT_FILE_NAME = 'report.md'
+ANIMATION_FILE_NAME = 'arm_animation.gif'
 ANGLE_NAMES = ('alpha',)
 # Poses of the arm figure: the path's points, skipping any closer than this to one already
 # drawn, so that no two drawings of the arm lie on top of each other.
@@ -54,6 +55,7 @@ class ReportStep(str, enum.Enum):
     NELDER_MEAD = 'local refinement (nelder-mead)'
     EPIGRAPH = 'local refinement (epigraph)'
     FIGURES = 'figures'
+    ANIMATION = 'animation'
     MARKDOWN = 'report.md'
 
 
@@ -152,6 +154,8 @@ class ReportResult:
         Nominal, grid optimum, Nelder-Mead, epigraph (as far as the run got).
     cancelled : bool
         `should_stop` ended the run before the report was complete.
+    animation : manip_design.report.animation.AnimationData or None
+        The GIF of the arm along the demo path, nominal beside the local optimum.
     """
 
     markdown: object
@@ -159,6 +163,7 @@ class ReportResult:
     figure_data: dict
     rows: tuple
     cancelled: bool
+    animation: object = None
 
 
 def write_report(out_dir, params, optimise_config, trajectory_config, on_progress=None,
@@ -207,6 +212,12 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
     compared = (rows[None], rows[ReportStep.GRID_SEARCH],
                 rows[LOCAL_STEPS[optimise_config.pipeline_local]])
     figure_data = _draw_figures(out_dir, params, grid, plan, *compared)
+    on_progress(ReportProgress(ReportStep.ANIMATION))
+    moving = animation.arm_animation(
+        [(row.label, Design.from_xi(row.xi_full), row.samples)
+         for row in (compared[0], compared[-1])],
+        params.criterion.workspace, plan.points, out_dir / ANIMATION_FILE_NAME,
+        f'The arm along the demo path: {compared[0].label} and {compared[-1].label}')
     on_progress(ReportProgress(ReportStep.MARKDOWN))
     markdown = out_dir / REPORT_FILE_NAME
     markdown.write_text(
@@ -214,7 +225,8 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
         encoding='utf-8')
     return ReportResult(markdown=markdown,
                         figures={key: Path(data.path) for key, data in figure_data.items()},
-                        figure_data=figure_data, rows=tuple(rows.values()), cancelled=False)
+                        figure_data=figure_data, rows=tuple(rows.values()), cancelled=False,
+                        animation=moving)
 
 
 def _output_directory(out_dir):
@@ -313,6 +325,7 @@ def report_markdown(params, grid, trajectory_config, rows, local):
         _figure_block(ReportFigure.ARM, 'The arm at a few poses in the workspace rectangle '
                       '(links 1, 4, 6 thick; the parallelogram links 2, 3, 5 thin; the '
                       'triangular links 3 and 6 shaded), the demo path and its points.'),
+        _animation_block(local.label),
         _figure_block(ReportFigure.CRITERION_GLOBAL, 'The torque bound J_obj at each '
                       'workspace point: nominal design and grid optimum, and the change '
                       "(like the report's Figures 13 and 15)."),
@@ -374,6 +387,13 @@ def _peak_table(rows, plan):
 
 def _figure_block(figure, caption):
     return f'![{caption}]({figure.file_name})\n\n*{caption}*'
+
+
+def _animation_block(label):
+    caption = (f'The arm following the demo path, nominal design (left) and {label} '
+               "(right), with the actuator torques traced in step (like the report's "
+               'Figure 8).')
+    return f'![{caption}]({ANIMATION_FILE_NAME})\n\n*{caption}*'
 
 
 def _parameter_text(params, grid, trajectory_config):
