@@ -21,7 +21,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml') + glob.glob('config/*.rviz')),
     ],
     install_requires=['numpy', 'scipy', 'PyYAML', 'matplotlib'],
     zip_safe=True,

@@ -1,6 +1,7 @@
 """The arm visible and drivable: JointTrajectory, markers, the planning service, the node's
 robot_description. Conversions without rclpy.init(), then the trajectory node in-process."""
 
+from pathlib import Path
 import threading
 import time
 
@@ -28,7 +29,7 @@ from manip_design.report.scene import arm_scene, criterion_colours, PENALISED_RG
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode
 from manip_design.ros.trajectory_node import TrajectoryNode
-from manip_design.ros.visualisation import LATCHED_QOS
+from manip_design.ros.visualisation import DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC
 from manip_design.srv import PlanTrajectory
 
 PREFIX = '/manip_design/'
@@ -353,3 +354,15 @@ def test_plan_trajectory_service(node, params):
     assert response.code == ResultCode.INVALID_DESIGN
     # And the node keeps serving.
     assert ros.plan(plan_request(points)).code == ResultCode.SUCCESS
+
+
+def test_the_rviz_view_shows_the_nodes_topics():
+    config = Path(__file__).resolve().parents[1] / 'config' / 'manip_design.rviz'
+    view = yaml.safe_load(config.read_text(encoding='utf-8'))['Visualization Manager']
+    assert view['Global Options']['Fixed Frame'] == conversions.MARKER_FRAME_ID
+    topics = {display['Class'].split('/')[-1]: display.get('Topic', display.get(
+        'Description Topic', {})) for display in view['Displays']}
+    for display, topic in (('RobotModel', DESCRIPTION_TOPIC), ('MarkerArray', MARKER_TOPIC)):
+        assert topics[display]['Value'] == PREFIX + topic
+        # The node latches both: a late RViz gets them only as a transient-local subscriber.
+        assert topics[display]['Durability Policy'] == 'Transient Local'
