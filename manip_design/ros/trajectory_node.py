@@ -6,6 +6,8 @@ Topics and services (in the node's namespace, /manip_design by default):
   end_effector        geometry_msgs/PointStamped              X of each joint state (frame base)
   optimised_design    manip_design/action/OptimiseDesign.Result   subscribed (transient local)
   restart_trajectory  std_srvs/Trigger                        the cycle again from its start
+  robot_description, markers, joint_trajectory, plan_trajectory: the streamed design made
+  visible and drivable (visualisation.ArmVisualisation)
 
 One cycle is the path of the trajectory file sampled at rate_hz by the core, computed before
 it is streamed; a loop on the steady clock publishes the next sample every 1 / rate_hz s,
