@@ -208,6 +208,11 @@ def test_checked_trajectory_names_the_failing_segment(params):
     # The samples really leave the limits there, and reach every point.
     samples = sample_trajectory(plan, params, 100.0)
     assert samples.angle_margin.min() < 0.0
+    # Between two reachable points, a segment through the hole around the base joint.
+    plan = plan_trajectory([[-0.5, 0.4], [-0.5, 0.0], [0.1, 0.0]], 0.25, 1.0)
+    with pytest.raises(SegmentUnreachableError, match='segment 2.* at X = ') as raised:
+        checked_trajectory(plan, params, 100.0)
+    assert raised.value.segment == 2
     # An unreachable stop is found although no sample time falls on it.
     plan = plan_trajectory([[-0.5, 0.4], [-0.5, 0.45], [-1.3, 0.45], [-0.5, 0.45]], 0.25, 1.0)
     with pytest.raises(SegmentUnreachableError) as raised:

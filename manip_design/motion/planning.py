@@ -39,8 +39,18 @@ def checked_trajectory(plan, params, rate_hz):
     ParameterError
         If `rate_hz` is not a positive finite number within the sampling limits.
     """
-    times = sample_times(plan, rate_hz)
     design = params.design
+    # The path's own points first: a point far out of reach is named as such, before its
+    # segments' durations are sampled.
+    reachable = igm(plan.points, design, Branch.REPORT).reachable
+    if not np.all(reachable):
+        point = int(np.flatnonzero(~reachable)[0])
+        segment = max(point - 1, 0)
+        raise SegmentUnreachableError(
+            f'{_segment_text(plan, segment)} leaves the reach of the design '
+            f'{design.xi.tolist()}: point {point + 1}, X = {_point_text(plan.points[point])} '
+            'm, is out of reach', segment + 1)
+    times = sample_times(plan, rate_hz)
     # The stops themselves, which the sampling grid may step over, belong to the segment
     # that arrives there (the first point to the first segment).
     check_times = np.concatenate([plan.stop_times_s, times])
