@@ -10,7 +10,6 @@ point). The BLAS thread settings of the environment are left as they are and rec
 """
 
 from dataclasses import asdict, dataclass
-import itertools
 import json
 import math
 import os
@@ -26,15 +25,12 @@ from manip_design.criteria.criterion import min_criterion, point_values
 from manip_design.model import chain_dynamics, dynamics
 from manip_design.model.kinematics import Branch, igm
 from manip_design.model.params import load_params
+from manip_design.optimise.settings import load_optimise_config
 
 # Section 5.2 of the report: Matlab, 5 ms per criterion evaluation; brute force over the
 # grid estimated at 54.9 min.
 REPORT_SECONDS_PER_EVALUATION = 5e-3
 REPORT_BRUTE_FORCE_SECONDS = 54.9 * 60
-# The report's design grid over [L1 L2 L3 alpha] (l fixed): 11 values a parameter.
-GRID_CENTRE = np.array([0.6, 0.5, 0.2, 0.0])
-GRID_STEP = 0.02
-GRID_VALUES_PER_PARAMETER = 11
 REPEATS = 7
 # Each repeat loops a call for about this long, far above the timer's resolution (s).
 REPEAT_SECONDS = 0.1
@@ -89,12 +85,13 @@ def median_seconds(function, repeats=REPEATS):
     return statistics.median(times)
 
 
-def design_grid(l_offset):
-    """Return the report's 11^4 = 14641 designs [L1 L2 L3 l alpha], shape (14641, 5)."""
-    offsets = GRID_STEP * (np.arange(GRID_VALUES_PER_PARAMETER)
-                           - (GRID_VALUES_PER_PARAMETER - 1) / 2)
-    grid = np.array(list(itertools.product(*(centre + offsets for centre in GRID_CENTRE))))
-    return np.insert(grid, 3, l_offset, axis=1)
+def design_grid(params):
+    """Return the designs of the configured grid (config/optimise.yaml), shape (N, 5).
+
+    The packaged grid is the report's: 11^4 = 14641 designs over [L1 L2 L3 alpha].
+    """
+    grid = load_optimise_config().grid.grid(params.design.xi)
+    return grid.designs(np.arange(grid.size))
 
 
 def criterion_measurements(params):
@@ -103,7 +100,7 @@ def criterion_measurements(params):
     xi = params.design.xi
     points = settings.workspace.points()
     point = points[len(points) // 2]
-    grid = design_grid(params.design.l)
+    grid = design_grid(params)
     return [
         Measurement('criterion, scalar (1 design, 1 point, point_values)',
                     median_seconds(lambda: point_values(point, xi, mass, settings)), 1),
@@ -124,24 +121,27 @@ def idm_measurements(params, rng):
     qd_many, qdd_many = rng.normal(size=(2,) + q_many.shape)
     q_one, qd_one, qdd_one = q_many[0], qd_many[0], qdd_many[0]
     q_point, qd_point, qdd_point = (tuple(v.tolist()) for v in (q_one, qd_one, qdd_one))
-    models = chain_dynamics.build_models(design, mass)
+    models = chain_dynamics.build_model(design, mass)
     data = chain_dynamics.create_data(models)
+    # Both dynamics follow one convention: a model built once per design, a data workspace.
+    arm = dynamics.build_model(design, mass)
+    arm_data = dynamics.create_data(arm)
     return [
         Measurement('IDM closed form, 1 configuration',
                     median_seconds(lambda: dynamics.inverse_dynamics(
-                        q_one, qd_one, qdd_one, design, mass)), 1),
+                        arm, arm_data, q_one, qd_one, qdd_one)), 1),
         Measurement('IDM closed form, 1 configuration in plain floats (the services)',
                     median_seconds(lambda: dynamics.inverse_dynamics_point(
-                        q_point, qd_point, qdd_point, design, mass)), 1),
+                        arm, arm_data, q_point, qd_point, qdd_point)), 1),
         Measurement(f'IDM closed form, {len(q_many)} configurations',
                     median_seconds(lambda: dynamics.inverse_dynamics(
-                        q_many, qd_many, qdd_many, design, mass)),
+                        arm, arm_data, q_many, qd_many, qdd_many)),
                     len(q_many)),
         Measurement('IDM Pinocchio (chain cutting), 1 configuration',
                     median_seconds(lambda: chain_dynamics.inverse_dynamics(
                         models, data, q_one, qd_one, qdd_one)), 1),
         Measurement('Pinocchio chain models, built once per design',
-                    median_seconds(lambda: chain_dynamics.build_models(design, mass)), 1),
+                    median_seconds(lambda: chain_dynamics.build_model(design, mass)), 1),
     ]
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from manip_design.model import dynamics
 from manip_design.model.params import Design, load_params
 
 
@@ -23,6 +24,12 @@ def random_designs(rng, count):
     nominal = Design().xi
     spread = np.array([0.15, 0.15, 0.1, 0.05, 0.3])
     return nominal + rng.uniform(-1.0, 1.0, size=(count, 5)) * spread
+
+
+def arm(design, mass_model):
+    """Return (model, data) of the closed-form dynamics, for f(*arm(design, mass), q, ...)."""
+    model = dynamics.build_model(design, mass_model)
+    return model, dynamics.create_data(model)
 
 
 def random_configurations(rng, count):

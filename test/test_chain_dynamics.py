@@ -1,6 +1,6 @@
 """The report's IDM through Pinocchio against the closed-form dynamics, both inertia readings."""
 
-from conftest import random_configurations, random_designs
+from conftest import arm, random_configurations, random_designs
 import numpy as np
 import pytest
 
@@ -26,7 +26,7 @@ def cases(rng, reading):
     mass_model = MassModel(inertia=reading)
     for xi in random_designs(rng, DESIGNS):
         design = Design.from_xi(xi)
-        models = chain_dynamics.build_models(design, mass_model)
+        models = chain_dynamics.build_model(design, mass_model)
         data = chain_dynamics.create_data(models)
         q_all = random_configurations(rng, CONFIGURATIONS)
         qd_all, qdd_all = rng.normal(0.0, 2.0, (2, CONFIGURATIONS, 2))
@@ -38,20 +38,20 @@ def cases(rng, reading):
 def test_pinocchio_chains_agree_with_the_closed_form(rng, reading):
     for design, mass_model, models, data, q, qd, qdd in cases(rng, reading):
         assert_relative(chain_dynamics.mass_matrix(models, data, q),
-                        dynamics.mass_matrix(q, design, mass_model))
+                        dynamics.mass_matrix(*arm(design, mass_model), q))
         assert_relative(chain_dynamics.velocity_torques(models, data, q, qd),
-                        dynamics.velocity_torques(q, qd, design, mass_model))
+                        dynamics.velocity_torques(*arm(design, mass_model), q, qd))
         assert_relative(chain_dynamics.gravity_torques(models, data, q),
-                        dynamics.gravity_torques(q, design, mass_model))
+                        dynamics.gravity_torques(*arm(design, mass_model), q))
         assert_relative(chain_dynamics.inverse_dynamics(models, data, q, qd, qdd),
-                        dynamics.inverse_dynamics(q, qd, qdd, design, mass_model))
+                        dynamics.inverse_dynamics(*arm(design, mass_model), q, qd, qdd))
 
 
 def test_the_two_readings_give_different_torques():
     q, qd, qdd = np.array([1.0, 1.2]), np.array([0.5, -0.3]), np.array([1.0, 2.0])
     torques = []
     for reading in InertiaReading:
-        models = chain_dynamics.build_models(Design(), MassModel(inertia=reading))
+        models = chain_dynamics.build_model(Design(), MassModel(inertia=reading))
         data = chain_dynamics.create_data(models)
         torques.append(chain_dynamics.inverse_dynamics(models, data, q, qd, qdd))
     assert np.linalg.norm(torques[0] - torques[1]) > 1.0
@@ -82,7 +82,7 @@ def test_mass_matrix_maps_accelerations_to_torques_beyond_the_bias(rng, reading)
 
 
 def test_virtual_work_of_the_chains_equals_the_actuators(rng):
-    models = chain_dynamics.build_models(Design(), MassModel())
+    models = chain_dynamics.build_model(Design(), MassModel())
     data = chain_dynamics.create_data(models)
     q, qd, qdd = rng.normal(size=(3, 2))
     tau_chains = chain_dynamics.chain_torques(models, data, q, qd, qdd)
@@ -94,7 +94,7 @@ def test_virtual_work_of_the_chains_equals_the_actuators(rng):
 
 def test_models_follow_the_design_and_gravity():
     mass_model = MassModel(gravity=3.0)
-    models = chain_dynamics.build_models(Design(), mass_model)
+    models = chain_dynamics.build_model(Design(), mass_model)
     assert models.chain1.nq == 3 and models.chain2.nq == 4
     np.testing.assert_array_equal(models.chain1.gravity.linear, [0.0, -3.0, 0.0])
     # The cut link of Chain 2 carries no mass.
@@ -106,7 +106,7 @@ def test_models_follow_the_design_and_gravity():
 
 
 def test_chain_dynamics_refuses_bad_input():
-    models = chain_dynamics.build_models(Design(), MassModel())
+    models = chain_dynamics.build_model(Design(), MassModel())
     data = chain_dynamics.create_data(models)
     with pytest.raises(InputError, match=r'q_active must have shape \(\.\.\., 2\)'):
         chain_dynamics.gravity_torques(models, data, [1.0, 2.0, 3.0])
@@ -115,4 +115,4 @@ def test_chain_dynamics_refuses_bad_input():
     with pytest.raises(InputError, match='finite'):
         chain_dynamics.forward_dynamics(models, data, [1.0, 1.0], [0.0, 0.0], [np.nan, 0.0])
     with pytest.raises(InputError, match='Design'):
-        chain_dynamics.build_models(Design().xi, MassModel())
+        chain_dynamics.build_model(Design().xi, MassModel())

@@ -6,7 +6,7 @@ from pathlib import Path
 import subprocess
 import sys
 
-from conftest import random_configurations
+from conftest import arm, random_configurations
 import numpy as np
 import pytest
 
@@ -94,13 +94,14 @@ def test_idm_matches_the_closed_form(capsys, rng, report_params):
         qd_active, qdd_active = rng.normal(size=(2, 2))
         answer = run_json(capsys, 'idm', '--q', *q_active, '--qd', *qd_active,
                           '--qdd', *qdd_active)
-        tau = dynamics.inverse_dynamics(q_active, qd_active, qdd_active, design, mass)
+        tau = dynamics.inverse_dynamics(*arm(design, mass), q_active, qd_active, qdd_active)
         np.testing.assert_allclose(answer['tau'], tau, rtol=SAME)
         B = np.array(answer['B'])
         np.testing.assert_array_equal(B, B.T)
         recomposed = B @ qdd_active + np.array(answer['C_qd']) + np.array(answer['G'])
         np.testing.assert_allclose(recomposed, tau, rtol=TIGHT)
-        np.testing.assert_allclose(answer['G'], dynamics.gravity_torques(q_active, design, mass),
+        np.testing.assert_allclose(answer['G'],
+                                   dynamics.gravity_torques(*arm(design, mass), q_active),
                                    rtol=SAME)
 
 
@@ -116,7 +117,7 @@ def test_idm_methods_agree(capsys, rng, report_params, inertia):
         scale = np.max(np.abs(closed_form[key]))
         np.testing.assert_allclose(chains[key], closed_form[key], rtol=0, atol=1e-9 * scale)
     mass = MassModel(inertia=InertiaReading(inertia))
-    models = chain_dynamics.build_models(report_params.design, mass)
+    models = chain_dynamics.build_model(report_params.design, mass)
     tau = chain_dynamics.inverse_dynamics(models, chain_dynamics.create_data(models),
                                           q_active, qd_active, qdd_active)
     np.testing.assert_allclose(chains['tau'], tau, rtol=SAME)
@@ -201,7 +202,7 @@ def test_summary_agrees_with_the_core(capsys, report_params):
     sample = answer['sample']
     assert sample['x'] == criterion['worst_point'] and sample['reachable'] is True
     qd_active, qdd_active = iik(sample['q'], sample['xd'], sample['xdd'], design)
-    tau = dynamics.inverse_dynamics(sample['q'], qd_active, qdd_active, design, mass)
+    tau = dynamics.inverse_dynamics(*arm(design, mass), sample['q'], qd_active, qdd_active)
     np.testing.assert_allclose(sample['tau'], tau, rtol=TIGHT)
     # J_obj bounds |tau| over every direction of the end-effector acceleration.
     assert sample['tau_norm'] <= sample['J_obj'] * (1.0 + TIGHT)

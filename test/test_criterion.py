@@ -1,6 +1,6 @@
 """The design criterion: the report's published values, computed, and its edge cases."""
 
-from conftest import random_designs
+from conftest import arm, random_designs
 import numpy as np
 import pytest
 
@@ -48,10 +48,10 @@ def test_torque_bound_matches_svd_of_b_times_inverse_jacobian(rng, report_params
     q_active = igm(points, xi).q_active
     assert np.all(np.isfinite(q_active))
     for mass_model in (MassModel(), MassModel(inertia=InertiaReading.PHYSICAL)):
-        product = mass_matrix(q_active, xi, mass_model) @ np.linalg.inv(
+        product = mass_matrix(*arm(xi, mass_model), q_active) @ np.linalg.inv(
             jacobian(q_active, xi))
         expected = (np.linalg.svd(product, compute_uv=False)[:, 0] * 2.5
-                    + np.linalg.norm(gravity_torques(q_active, xi, mass_model), axis=-1))
+                    + np.linalg.norm(gravity_torques(*arm(xi, mass_model), q_active), axis=-1))
         np.testing.assert_allclose(torque_bound(q_active, xi, mass_model, 2.5), expected,
                                    rtol=1e-12)
 
@@ -62,13 +62,13 @@ def test_torque_bound_bounds_the_torque_of_every_unit_acceleration(report_params
     angles = np.linspace(0.0, 2.0 * np.pi, 721)
     xdd_ee = np.column_stack([np.cos(angles), np.sin(angles)])
     qdd = np.linalg.solve(jacobian(q_active, design), xdd_ee.T).T
-    tau = qdd @ mass_matrix(q_active, design, mass_model).T + gravity_torques(
-        q_active, design, mass_model)
+    tau = (qdd @ mass_matrix(*arm(design, mass_model), q_active).T
+           + gravity_torques(*arm(design, mass_model), q_active))
     bound = torque_bound(q_active, design.xi, mass_model, 1.0)
     assert np.linalg.norm(tau, axis=1).max() <= bound
     # The triangle inequality of eq. (61) is tight to within the gravity term.
     assert np.linalg.norm(tau, axis=1).max() > bound - 2 * np.linalg.norm(
-        gravity_torques(q_active, design, mass_model))
+        gravity_torques(*arm(design, mass_model), q_active))
 
 
 def test_unreachable_points_get_zero(report_params):

@@ -1,6 +1,6 @@
 """Closed-form dynamics against a link-by-link Lagrangian built from the D-H chains."""
 
-from conftest import random_configurations, random_designs
+from conftest import arm, random_configurations, random_designs
 import numpy as np
 import pytest
 
@@ -68,7 +68,7 @@ def lagrangian_gravity(q_active, xi, mass_model):
 @pytest.mark.parametrize('mass_model', READINGS, ids=lambda m: m.inertia.value)
 def test_mass_matrix_matches_link_by_link_lagrangian(rng, mass_model):
     for xi, q_active in zip(random_designs(rng, 10), random_configurations(rng, 10)):
-        np.testing.assert_allclose(mass_matrix(q_active, xi, mass_model),
+        np.testing.assert_allclose(mass_matrix(*arm(xi, mass_model), q_active),
                                    lagrangian_mass_matrix(q_active, xi, mass_model),
                                    rtol=1e-7, atol=1e-7)
 
@@ -77,11 +77,11 @@ def test_mass_matrix_matches_link_by_link_lagrangian(rng, mass_model):
 def test_gravity_matches_the_potential_energy_gradient(rng, mass_model):
     for xi, q_active in zip(random_designs(rng, 10), random_configurations(rng, 10)):
         expected = lagrangian_gravity(q_active, xi, mass_model)
-        np.testing.assert_allclose(gravity_torques(q_active, xi, mass_model), expected,
+        np.testing.assert_allclose(gravity_torques(*arm(xi, mass_model), q_active), expected,
                                    rtol=1e-7, atol=1e-6)
         numeric = np.array([
-            (potential_energy(q_active + STEP * e, xi, mass_model)
-             - potential_energy(q_active - STEP * e, xi, mass_model)) / (2 * STEP)
+            (potential_energy(*arm(xi, mass_model), q_active + STEP * e)
+             - potential_energy(*arm(xi, mass_model), q_active - STEP * e)) / (2 * STEP)
             for e in np.eye(2)])
         np.testing.assert_allclose(numeric, expected, rtol=1e-7, atol=1e-6)
 
@@ -90,7 +90,7 @@ def test_mass_matrix_is_symmetric_positive_definite(rng):
     xi = random_designs(rng, 500)
     q_active = rng.uniform(-np.pi, np.pi, size=(500, 2))
     for mass_model in READINGS:
-        inertia = mass_matrix(q_active, xi, mass_model)
+        inertia = mass_matrix(*arm(xi, mass_model), q_active)
         np.testing.assert_array_equal(inertia, np.swapaxes(inertia, -1, -2))
         assert np.all(np.linalg.eigvalsh(inertia) > 0.0)
 
@@ -100,10 +100,10 @@ def test_velocity_torques_are_power_free(rng):
     xi = random_designs(rng, 100)
     q_active = random_configurations(rng, 100)
     qd_active = rng.normal(size=(100, 2))
-    b_dot = (mass_matrix(q_active + STEP * qd_active, xi, MassModel())
-             - mass_matrix(q_active - STEP * qd_active, xi, MassModel())) / (2 * STEP)
-    power = np.einsum('ni,ni->n', qd_active, velocity_torques(q_active, qd_active, xi,
-                                                              MassModel()))
+    b_dot = (mass_matrix(*arm(xi, MassModel()), q_active + STEP * qd_active)
+             - mass_matrix(*arm(xi, MassModel()), q_active - STEP * qd_active)) / (2 * STEP)
+    power = np.einsum('ni,ni->n', qd_active,
+                      velocity_torques(*arm(xi, MassModel()), q_active, qd_active))
     np.testing.assert_allclose(power, 0.5 * np.einsum('ni,nij,nj->n', qd_active, b_dot,
                                                       qd_active), rtol=1e-6, atol=1e-6)
 
@@ -116,11 +116,11 @@ def test_energy_balance_along_a_motion():
 
     def energy(t):
         q, qd = q0 + qd0 * t + 0.5 * qdd * t ** 2, qd0 + qdd * t
-        return (kinetic_energy(q, qd, design, mass_model)
-                + potential_energy(q, design, mass_model))
+        return (kinetic_energy(*arm(design, mass_model), q, qd)
+                + potential_energy(*arm(design, mass_model), q))
 
     power = (energy(h) - energy(-h)) / (2 * h)
-    tau = inverse_dynamics(q0, qd0, qdd, design, mass_model)
+    tau = inverse_dynamics(*arm(design, mass_model), q0, qd0, qdd)
     assert power == pytest.approx(qd0 @ tau, rel=1e-7)
 
 
@@ -129,19 +129,19 @@ def test_forward_dynamics_inverts_inverse_dynamics(rng):
     q_active = random_configurations(rng, 100)
     qd_active, tau = rng.normal(size=(100, 2)), rng.normal(scale=200.0, size=(100, 2))
     for mass_model in READINGS:
-        qdd = forward_dynamics(q_active, qd_active, tau, xi, mass_model)
+        qdd = forward_dynamics(*arm(xi, mass_model), q_active, qd_active, tau)
         np.testing.assert_allclose(
-            inverse_dynamics(q_active, qd_active, qdd, xi, mass_model), tau, atol=1e-9)
+            inverse_dynamics(*arm(xi, mass_model), q_active, qd_active, qdd), tau, atol=1e-9)
 
 
 def test_inertia_readings_differ():
     q_active = np.array([1.0, 1.5])
-    report = mass_matrix(q_active, Design(), READINGS[0])
-    physical = mass_matrix(q_active, Design(), READINGS[1])
+    report = mass_matrix(*arm(Design(), READINGS[0]), q_active)
+    physical = mass_matrix(*arm(Design(), READINGS[1]), q_active)
     assert not np.allclose(report, physical, rtol=1e-3)
     # Gravity does not depend on how inertias are read.
-    np.testing.assert_allclose(gravity_torques(q_active, Design(), READINGS[0]),
-                               gravity_torques(q_active, Design(), READINGS[1]))
+    np.testing.assert_allclose(gravity_torques(*arm(Design(), READINGS[0]), q_active),
+                               gravity_torques(*arm(Design(), READINGS[1]), q_active))
 
 
 @pytest.mark.parametrize('mass_model', READINGS, ids=lambda m: m.inertia.value)
@@ -149,14 +149,14 @@ def test_one_point_path_equals_the_vectorised_dynamics(rng, mass_model):
     for xi in random_designs(rng, 30):
         design = Design.from_xi(xi)
         q, qd, qdd = rng.normal(size=(3, 2))
-        tau_nm, terms = inverse_dynamics_point(tuple(q), tuple(qd), tuple(qdd), design,
-                                               mass_model)
-        np.testing.assert_allclose(tau_nm, inverse_dynamics(q, qd, qdd, xi, mass_model),
+        model, terms = arm(design, mass_model)
+        tau_nm = inverse_dynamics_point(model, terms, tuple(q), tuple(qd), tuple(qdd))
+        vectorised = arm(xi, mass_model)
+        np.testing.assert_allclose(tau_nm, inverse_dynamics(*vectorised, q, qd, qdd),
                                    rtol=1e-13, atol=1e-10)
-        np.testing.assert_allclose(terms.mass_matrix, mass_matrix(q, xi, mass_model),
-                                   rtol=1e-13)
-        np.testing.assert_allclose(terms.velocity_torques,
-                                   velocity_torques(q, qd, xi, mass_model), rtol=1e-13,
-                                   atol=1e-12)
-        np.testing.assert_allclose(terms.gravity_torques, gravity_torques(q, xi, mass_model),
+        np.testing.assert_allclose(terms.tau, tau_nm, rtol=0.0)
+        np.testing.assert_allclose(terms.mass_matrix, mass_matrix(*vectorised, q), rtol=1e-13)
+        np.testing.assert_allclose(terms.velocity_torques, velocity_torques(*vectorised, q, qd),
+                                   rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(terms.gravity_torques, gravity_torques(*vectorised, q),
                                    rtol=1e-13, atol=1e-10)

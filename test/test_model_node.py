@@ -2,6 +2,7 @@
 
 import math
 
+from conftest import arm
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -61,11 +62,11 @@ def test_idm_against_the_core(ros, inertia):
                         SolveIDM.Request(q=q, qd=qd, qdd=qdd, inertia=inertia))
     mass = MassModel(inertia=InertiaReading(inertia or 'report'))
     assert response.code == ResultCode.SUCCESS
-    np.testing.assert_allclose(response.tau, inverse_dynamics(q, qd, qdd, Design(), mass))
-    np.testing.assert_allclose(response.mass_matrix, mass_matrix(q, Design(), mass).ravel())
-    np.testing.assert_allclose(response.gravity, gravity_torques(q, Design(), mass))
+    np.testing.assert_allclose(response.tau, inverse_dynamics(*arm(Design(), mass), q, qd, qdd))
+    np.testing.assert_allclose(response.mass_matrix, mass_matrix(*arm(Design(), mass), q).ravel())
+    np.testing.assert_allclose(response.gravity, gravity_torques(*arm(Design(), mass), q))
     np.testing.assert_allclose(response.velocity_torques,
-                               velocity_torques(q, qd, Design(), mass))
+                               velocity_torques(*arm(Design(), mass), q, qd))
 
 
 def test_evaluate_design_reproduces_the_core(ros, report_params):

@@ -148,9 +148,9 @@ def test_ctrl_c_becomes_a_stop_request(monkeypatch, capsys):
 @pytest.mark.parametrize('argv, named', [
     (['--optimise', 'alpha', 'L1', '--center', '0.05', '0.6'], 'list the names in the order'),
     (['--optimise', 'L1', '--center', '0.02', '--step', '0.02', '--count', '3'],
-     'lengths must stay positive'),
+     'the grid of L1 spans [0, 0.04], beyond its domain [1e-06, 1000] m'),
     (['--optimise', 'alpha', '--center', '1.5', '--step', '0.1', '--count', '3'],
-     'beyond (-pi/2, pi/2)'),
+     'beyond its domain (-1.5708, 1.5708) rad'),
     (['--step', '0.0001', '--count', '101'], 'more than the'),
 ])
 def test_grids_that_make_no_sense_are_refused(capsys, argv, named):

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+from conftest import arm
 import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters
@@ -107,14 +108,14 @@ def test_every_service_against_the_core(client, model, rng):
         for reading, masses in (('', mass), ('physical', physical)):
             response = call(client, SolveIDM, 'solve_idm', q=q.tolist(), qd=qd.tolist(),
                             qdd=qdd.tolist(), inertia=reading)
-            np.testing.assert_allclose(response.tau, inverse_dynamics(q, qd, qdd, design,
-                                                                      masses), rtol=1e-12)
+            np.testing.assert_allclose(
+                response.tau, inverse_dynamics(*arm(design, masses), q, qd, qdd), rtol=1e-12)
             np.testing.assert_allclose(response.mass_matrix,
-                                       mass_matrix(q, design, masses).ravel(), rtol=1e-12)
-            np.testing.assert_allclose(response.gravity, gravity_torques(q, design, masses),
+                                       mass_matrix(*arm(design, masses), q).ravel(), rtol=1e-12)
+            np.testing.assert_allclose(response.gravity, gravity_torques(*arm(design, masses), q),
                                        rtol=1e-12)
             np.testing.assert_allclose(response.velocity_torques,
-                                       velocity_torques(q, qd, design, masses), atol=1e-12)
+                                       velocity_torques(*arm(design, masses), q, qd), atol=1e-12)
 
 
 @pytest.mark.parametrize('xi', [Design().xi, [0.62, 0.46, 0.28, 0.15, -0.1]])
@@ -152,7 +153,8 @@ def assert_states_follow_the_core(states, design, model):
         np.testing.assert_allclose(qd_active, samples.qd_active[k], rtol=0, atol=1e-12)
         np.testing.assert_allclose(state.position[2:], passive_joints(q_active, design),
                                    atol=1e-12)
-        tau = inverse_dynamics(q_active, qd_active, samples.qdd_active[k], design, model.mass)
+        tau = inverse_dynamics(*arm(design, model.mass), q_active, qd_active,
+                               samples.qdd_active[k])
         np.testing.assert_allclose(state.effort[:2], tau, rtol=1e-12, atol=1e-9)
         assert list(state.effort[2:]) == [0.0] * 5
         indices.append(k)
@@ -234,7 +236,7 @@ def test_bringup_serves_every_node_and_stops_on_ctrl_c(tmp_path, model):
         physical = MassModel.from_mu(model.mass.mu, gravity=model.mass.gravity,
                                      inertia=InertiaReading.PHYSICAL)
         np.testing.assert_allclose(
-            response.tau, inverse_dynamics(q, qd, qdd, model.design, physical), rtol=1e-12)
+            response.tau, inverse_dynamics(*arm(model.design, physical), q, qd, qdd), rtol=1e-12)
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=STOP_DEADLINE_S) == 0, (tmp_path / 'bringup.log').read_text()
     finally:

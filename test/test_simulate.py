@@ -1,6 +1,6 @@
 """Forward simulation: energy conservation; the DDM against Pinocchio's constrained dynamics."""
 
-from conftest import random_configurations, random_designs
+from conftest import arm, random_configurations, random_designs
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -28,7 +28,7 @@ PROXIMAL_ITERATIONS = 50
 
 
 def energy_swing(design, mass_model, trajectory):
-    potential = dynamics.potential_energy(trajectory.q_active, design, mass_model)
+    potential = dynamics.potential_energy(*arm(design, mass_model), trajectory.q_active)
     return potential.max() - potential.min()
 
 
@@ -60,7 +60,7 @@ def test_gravity_compensation_holds_the_arm_still():
     q0 = np.array([1.2, 1.4])
 
     def hold(t, q_active, qd_active):
-        return dynamics.gravity_torques(q_active, design, mass_model)
+        return dynamics.gravity_torques(*arm(design, mass_model), q_active)
 
     trajectory = simulate(design, mass_model, q0, [0.0, 0.0], 1.0, hold)
     np.testing.assert_allclose(trajectory.q_active, np.broadcast_to(q0, trajectory.q_active.shape),
@@ -200,7 +200,8 @@ def test_ddm_matches_pinocchio_constrained_dynamics(rng, reading):
         tau = np.concatenate([tau_active, np.zeros(4)])
         accelerations = pin.constraintDynamics(
             model, data, q, qd, tau, constraints, constraint_data, settings)
-        expected = dynamics.forward_dynamics(q_active, qd_active, tau_active, design, mass_model)
+        expected = dynamics.forward_dynamics(*arm(design, mass_model), q_active, qd_active,
+                                             tau_active)
         error = np.linalg.norm(accelerations[:2] - expected)
         assert error < ACCELERATION_TOLERANCE * np.linalg.norm(expected)
         # The passive joints follow with the constant J_PA of eq. (38).

@@ -3,6 +3,7 @@
 import csv
 import json
 
+from conftest import arm
 import numpy as np
 import pytest
 
@@ -134,8 +135,8 @@ def test_joint_motion_agrees_with_finite_differences(plan, report_params, rng, n
 def test_torques_are_the_inverse_dynamics_and_balance_the_power(plan, report_params, rng, name):
     params = designs(report_params)[name]
     samples = sample_trajectory(plan, params, 250.0)
-    expected = dynamics.inverse_dynamics(samples.q_active, samples.qd_active,
-                                         samples.qdd_active, params.design, params.mass)
+    expected = dynamics.inverse_dynamics(*arm(params.design, params.mass), samples.q_active,
+                                         samples.qd_active, samples.qdd_active)
     np.testing.assert_allclose(samples.tau_nm, expected, rtol=0, atol=1e-9)
     # Independently of the torque formula: the actuators' power is the rate of change of the
     # arm's energy, d/dt (T + V) = tau . qd.
@@ -143,8 +144,9 @@ def test_torques_are_the_inverse_dynamics_and_balance_the_power(plan, report_par
     now = trajectory_at(plan, times, params)
 
     def energy(run):
-        return (dynamics.kinetic_energy(run.q_active, run.qd_active, params.design, params.mass)
-                + dynamics.potential_energy(run.q_active, params.design, params.mass))
+        closed_form = arm(params.design, params.mass)
+        return (dynamics.kinetic_energy(*closed_form, run.q_active, run.qd_active)
+                + dynamics.potential_energy(*closed_form, run.q_active))
 
     rate = (energy(trajectory_at(plan, times + H_S, params))
             - energy(trajectory_at(plan, times - H_S, params))) / (2 * H_S)

@@ -4,6 +4,7 @@ import threading
 import time
 
 from builtin_interfaces.msg import Time
+from conftest import arm
 from geometry_msgs.msg import PointStamped
 import numpy as np
 import pytest
@@ -153,7 +154,7 @@ def check_against_core(msg, samples, index, design):
                                atol=MATCH_TOLERANCE)
     np.testing.assert_allclose(qd, samples.qd_active[index], atol=MATCH_TOLERANCE)
     np.testing.assert_allclose(msg.velocity[2:], PASSIVE_JACOBIAN @ qd, atol=MATCH_TOLERANCE)
-    tau = inverse_dynamics(q, qd, samples.qdd_active[index], design, MASS)
+    tau = inverse_dynamics(*arm(design, MASS), q, qd, samples.qdd_active[index])
     np.testing.assert_allclose(msg.effort[:2], tau, rtol=EFFORT_RTOL)
     assert list(msg.effort[2:]) == [0.0] * 5
 

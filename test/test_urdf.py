@@ -3,7 +3,7 @@
 import math
 from xml.etree import ElementTree
 
-from conftest import random_configurations, random_designs
+from conftest import arm, random_configurations, random_designs
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -121,7 +121,7 @@ def test_total_mass_and_inverse_dynamics_are_the_models(rng, reading):
         h_tree[order] = CHAIN_JACOBIAN
         tau_tree = pin.rnea(model, data, tree_configuration(model, q_chains),
                             h_tree @ qd_active, h_tree @ qdd_active)
-        expected = inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model)
+        expected = inverse_dynamics(*arm(design, mass_model), q_active, qd_active, qdd_active)
         np.testing.assert_allclose(h_tree.T @ tau_tree, expected,
                                    rtol=TORQUE_RELATIVE_TOLERANCE,
                                    atol=TORQUE_RELATIVE_TOLERANCE * np.abs(expected).max())

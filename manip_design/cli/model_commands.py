@@ -4,8 +4,8 @@ With --json each command prints one JSON object; without it, aligned tables with
 Angles in rad, lengths in m, torques in N m, everything in the base frame F0.
 """
 
-from dataclasses import dataclass
 import enum
+import importlib
 
 import numpy as np
 
@@ -14,7 +14,6 @@ from .common import (
     vector_text, yes_no)
 from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
-from ..model import dynamics
 from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
 from ..model.mass_properties import link_inertias, LINK_NAMES
 from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES
@@ -66,28 +65,6 @@ class BranchChoice(str, enum.Enum):
         if self is BranchChoice.BOTH:
             return (Branch.REPORT, Branch.OTHER)
         return (Branch(self.value),)
-
-
-@dataclass(frozen=True)
-class IdmTerms:
-    """The inverse dynamics at one configuration (eq. 44).
-
-    Attributes
-    ----------
-    tau : ndarray, shape (2,)
-        Actuator torques B qdd + C qd + G (N m).
-    B : ndarray, shape (2, 2)
-        Joint-space inertia matrix (kg m^2).
-    C_qd : ndarray, shape (2,)
-        Centrifugal and Coriolis torques (N m).
-    G : ndarray, shape (2,)
-        Gravity torques (N m).
-    """
-
-    tau: np.ndarray
-    B: np.ndarray
-    C_qd: np.ndarray
-    G: np.ndarray
 
 
 def register(subparsers):
@@ -196,10 +173,9 @@ def _run_idm(args):
     params = params_from_args(args)
     q_active = np.array(args.q)
     qd_active, qdd_active = _joint_motion(args, q_active, params.design)
-    compute = IDM_METHODS[IdmMethod(args.method)]
-    terms = compute(q_active, qd_active, qdd_active, params)
+    terms = idm_terms(IdmMethod(args.method), params, q_active, qd_active, qdd_active)
     payload = {'method': args.method, 'q': q_active, 'qd': qd_active, 'qdd': qdd_active,
-               'tau': terms.tau, 'B': terms.B, 'C_qd': terms.C_qd, 'G': terms.G}
+               **terms}
     emit(args, payload, _idm_text(args.method, q_active, qd_active, qdd_active, terms))
 
 
@@ -218,55 +194,41 @@ def _or_zero(values):
     return np.zeros(2) if values is None else np.array(values)
 
 
-def closed_form_terms(q_active, qd_active, qdd_active, params):
-    """Return the IdmTerms of the closed-form dynamics at one configuration.
+def idm_terms(method, params, q_active, qd_active, qdd_active):
+    """Return tau, B, C_qd and G at one state by `method`, as a mapping of arrays.
+
+    Both dynamics modules follow one calling convention (a model built once, a data
+    workspace, algorithms f(model, data, q, ...)), so either serves.
 
     Parameters
     ----------
+    method : IdmMethod
+    params : ModelParams
     q_active, qd_active, qdd_active : ndarray, shape (2,)
         Active joints (rad), rates (rad/s) and accelerations (rad/s^2).
-    params : ModelParams
     """
-    design, mass = params.design, params.mass
-    return IdmTerms(
-        tau=dynamics.inverse_dynamics(q_active, qd_active, qdd_active, design, mass),
-        B=dynamics.mass_matrix(q_active, design, mass),
-        C_qd=dynamics.velocity_torques(q_active, qd_active, design, mass),
-        G=dynamics.gravity_torques(q_active, design, mass),
-    )
+    # Pinocchio doubles the start-up time of the command line; only its method needs it.
+    module = importlib.import_module(IDM_MODULES[method], __package__)
+    model = module.build_model(params.design, params.mass)
+    data = module.create_data(model)
+    return {
+        'tau': module.inverse_dynamics(model, data, q_active, qd_active, qdd_active),
+        'B': module.mass_matrix(model, data, q_active),
+        'C_qd': module.velocity_torques(model, data, q_active, qd_active),
+        'G': module.gravity_torques(model, data, q_active),
+    }
 
 
-def pinocchio_terms(q_active, qd_active, qdd_active, params):
-    """Return the IdmTerms of the report's chain-cutting method at one configuration.
-
-    Parameters
-    ----------
-    q_active, qd_active, qdd_active : ndarray, shape (2,)
-        Active joints (rad), rates (rad/s) and accelerations (rad/s^2).
-    params : ModelParams
-    """
-    # Pinocchio doubles the start-up time of the command line; only this path needs it.
-    from ..model import chain_dynamics
-
-    models = chain_dynamics.build_models(params.design, params.mass)
-    data = chain_dynamics.create_data(models)
-    return IdmTerms(
-        tau=chain_dynamics.inverse_dynamics(models, data, q_active, qd_active, qdd_active),
-        B=chain_dynamics.mass_matrix(models, data, q_active),
-        C_qd=chain_dynamics.velocity_torques(models, data, q_active, qd_active),
-        G=chain_dynamics.gravity_torques(models, data, q_active),
-    )
-
-
-IDM_METHODS = {IdmMethod.CLOSED_FORM: closed_form_terms, IdmMethod.PINOCCHIO: pinocchio_terms}
+IDM_MODULES = {IdmMethod.CLOSED_FORM: '..model.dynamics',
+               IdmMethod.PINOCCHIO: '..model.chain_dynamics'}
 
 
 def _idm_text(method, q_active, qd_active, qdd_active, terms):
     header = ('joint', 'q (rad)', 'qd (rad/s)', 'qdd (rad/s^2)', 'tau (N m)', 'C qd (N m)',
               'G (N m)', 'B (kg m^2)')
     columns = (_numbers(q_active), _numbers(qd_active), _numbers(qdd_active),
-               _numbers(terms.tau, 2), _numbers(terms.C_qd, 2), _numbers(terms.G, 2))
-    rows = [(name, *(column[joint] for column in columns), vector_text(terms.B[joint]))
+               _numbers(terms['tau'], 2), _numbers(terms['C_qd'], 2), _numbers(terms['G'], 2))
+    rows = [(name, *(column[joint] for column in columns), vector_text(terms['B'][joint]))
             for joint, name in enumerate(ACTIVE_JOINT_NAMES)]
     return (f'IDM ({method}): tau = B qdd + C qd + G\n'
             + format_table(header, rows))
@@ -288,9 +250,10 @@ def _run_criterion(args):
 
 
 def _criterion_payload(evaluation):
-    return {'min_J': evaluation.min_J, 'tau_max': evaluation.tau_max,
-            'worst_point': evaluation.worst_point, 'feasible': evaluation.feasible,
-            'min_margin': evaluation.min_margin}
+    # The JSON order predates the summary record: worst_point sits inside it.
+    summary = evaluation.summary.as_dict()
+    return {'min_J': summary.pop('min_J'), 'tau_max': summary.pop('tau_max'),
+            'worst_point': evaluation.worst_point, **summary}
 
 
 def _criterion_grid(evaluation, shape):
@@ -367,9 +330,9 @@ def _sample(evaluation, params):
     except SingularityError:
         sample['singular'] = True
         return sample
-    terms = closed_form_terms(q_active, qd_active, qdd_active, params)
-    sample.update(qd=qd_active, qdd=qdd_active, tau=terms.tau, G=terms.G,
-                  tau_norm=np.linalg.norm(terms.tau),
+    terms = idm_terms(IdmMethod.CLOSED_FORM, params, q_active, qd_active, qdd_active)
+    sample.update(qd=qd_active, qdd=qdd_active, tau=terms['tau'], G=terms['G'],
+                  tau_norm=np.linalg.norm(terms['tau']),
                   J_obj=evaluation.values.J_obj[evaluation.worst_index])
     return sample
 

@@ -200,8 +200,7 @@ def _run_table(args):
 def _row_payload(row):
     reported = row.reported
     return {
-        'label': row.label, 'xi': row.xi, 'xi_full': row.xi_full, 'min_J': row.min_J,
-        'tau_max': row.tau_max, 'feasible': row.feasible, 'min_margin': row.min_margin,
+        'label': row.label, 'xi': row.xi, 'xi_full': row.xi_full, **row.summary.as_dict(),
         'evaluations': row.evaluations, 'seconds': row.seconds, 'cancelled': row.cancelled,
         'report': None if reported is None else {
             'xi': reported.xi, 'min_J': reported.min_J, 'tau_max': reported.tau_max,

@@ -12,15 +12,18 @@ effector, at rest, accelerates at a_nom in any direction. Everything broadcasts:
 xi of shape (N, 1, 5) against points of shape (M, 2) give values of shape (N, M).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+from typing import Any
 
 import numpy as np
 
-from ..model.dynamics import arm_coefficients, inertia_entries
-from ..model.kinematics import (
-    ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH, SINGULARITY_TOLERANCE)
-from ..model.params import Design
+from ..model import domain
+from ..model.dynamics import build_model, inertia_entries
+from ..model.kinematics import ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH
+from ..model.params import CriterionSettings, Design, MassModel
 from ..validation import as_vectors
 
 
@@ -54,15 +57,8 @@ class PointValues:
     q_active: np.ndarray
 
 
-def assemblable(xi):
-    """Return where designs xi of shape (..., 5) can be assembled, shape (...)."""
-    xi = np.asarray(xi, dtype=float)
-    L1, L2, L3, l, alpha = np.moveaxis(xi, -1, 0)  # noqa: E741
-    return ((L1 > 0) & (L2 > 0) & (L3 > 0) & (l > 0) & (np.abs(alpha) < np.pi / 2)
-            & (L3 - l * np.sin(alpha) > 0))
-
-
-def torque_bound(q_active, xi, mass_model, a_nom):
+def torque_bound(q_active: np.ndarray, xi: np.ndarray, mass_model: MassModel,
+                 a_nom: float) -> np.ndarray:
     """Return J_obj = sigma_max(B J_man^-1) a_nom + ||G|| of eq. (65), shape (...) (N m).
 
     Inf where J_man is singular. The 2 x 2 algebra is written out so that it
@@ -71,7 +67,7 @@ def torque_bound(q_active, xi, mass_model, a_nom):
     L1, L2 = xi[..., 0], xi[..., 1]
     q1, q2 = q_active[..., 0], q_active[..., 1]
     q12 = q1 + q2
-    coef = arm_coefficients(xi, mass_model)
+    coef = build_model(xi, mass_model)
     s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
     b11, b12, b22 = inertia_entries(q2, coef, ARRAY_MATH)
     # J_man^-1 = adj(J_man) / det, det = L1 L2 sin q2.
@@ -88,13 +84,14 @@ def torque_bound(q_active, xi, mass_model, a_nom):
         discriminant = np.sqrt(np.maximum(frobenius_sq ** 2 - 4.0 * det_a ** 2, 0.0))
         sigma_max = np.sqrt(0.5 * (frobenius_sq + discriminant))
     # The same test of singularity as the IIK's: there the bound is infinite.
-    sigma_max = np.where(np.abs(np.sin(q2)) < SINGULARITY_TOLERANCE, np.inf, sigma_max)
+    sigma_max = np.where(domain.singular(q2), np.inf, sigma_max)
     # G of dynamics.gravity_entries, from the cosines the Jacobian already needed.
     gravity_norm = np.hypot(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12)
     return sigma_max * a_nom + gravity_norm
 
 
-def angle_margins(q_active, xi, gamma_min):
+def angle_margins(q_active: np.ndarray, xi: np.ndarray,
+                  gamma_min: float) -> tuple[np.ndarray, np.ndarray]:
     """Return the margins of the two parallelogram angle limits (eq. 55), each shape (...).
 
     |sin(q1 - alpha)| - sin(gamma_min) for the base parallelogram and
@@ -104,17 +101,18 @@ def angle_margins(q_active, xi, gamma_min):
     return _margins(q_active[..., 0], q_active[..., 1], xi[..., 4], gamma_min, ARRAY_MATH)
 
 
-def angle_margin_point(q1, q2, design, gamma_min):
+def angle_margin_point(q1: float, q2: float, design: Design, gamma_min: float) -> float:
     """Return the smaller angle margin of one configuration, a float (see angle_margins)."""
     return min(_margins(q1, q2, design.alpha, gamma_min, SCALAR_MATH))
 
 
-def _margins(q1, q2, alpha, gamma_min, ops):
+def _margins(q1: Any, q2: Any, alpha: Any, gamma_min: float, ops: Any) -> tuple[Any, Any]:
     limit = ops.sin(gamma_min)
     return ops.abs(ops.sin(q1 - alpha)) - limit, ops.abs(ops.cos(q1 + q2 - alpha)) - limit
 
 
-def point_values(points, xi, mass_model, settings):
+def point_values(points: Any, xi: Any, mass_model: MassModel,
+                 settings: CriterionSettings) -> PointValues:
     """Evaluate the criterion at every (design, point) pair.
 
     Parameters
@@ -129,13 +127,14 @@ def point_values(points, xi, mass_model, settings):
     Returns
     -------
     PointValues
-        Designs that cannot be assembled get J = 0 everywhere.
+        Designs outside the physical domain (domain.design_in_domain) get J = 0
+        everywhere.
     """
     points = as_vectors('points', points, 2)
     xi = design_xi(xi)
     solution = igm(points, xi, Branch.REPORT)
     q_active = solution.q_active
-    reachable = solution.reachable & assemblable(xi)
+    reachable = solution.reachable & domain.design_in_domain(xi)
     with np.errstate(invalid='ignore'):
         margin2, margin3 = angle_margins(q_active, xi, settings.gamma_min)
         penalty = (settings.K2 * np.maximum(0.0, -margin2)
@@ -153,7 +152,8 @@ def point_values(points, xi, mass_model, settings):
     )
 
 
-def min_criterion(xi, mass_model, settings, points=None):
+def min_criterion(xi: Any, mass_model: MassModel, settings: CriterionSettings,
+                  points: Any = None) -> np.ndarray:
     """Return min over the workspace of J for designs xi of shape (N, 5), shape (N,).
 
     This is the objective of the max-min design problem (eq. 67).
@@ -168,6 +168,9 @@ def min_criterion(xi, mass_model, settings, points=None):
 class DesignSummary:
     """The criterion of one design over the workspace, in a few numbers.
 
+    Every result about a design (DesignEvaluation, OptimisationResult, a row of Table 3 or
+    of the report) holds one, and shows its fields through `Summarised`.
+
     Attributes
     ----------
     min_J : float
@@ -176,7 +179,7 @@ class DesignSummary:
         1 / min_J, the worst-case torque bound (N m); inf if some point fails.
     feasible : bool
         Every point reachable, regular (a finite torque bound) and within the angle limits
-        (J_pen = 0).
+        (J_pen = 0): domain.feasible.
     min_margin : float
         Smallest angle margin over the workspace (negative if a limit is violated, NaN if a
         point is unreachable).
@@ -187,22 +190,53 @@ class DesignSummary:
     feasible: bool
     min_margin: float
 
+    def as_dict(self) -> dict[str, Any]:
+        """Return the four numbers by name, in the order of the JSON outputs."""
+        return {'min_J': self.min_J, 'tau_max': self.tau_max, 'feasible': self.feasible,
+                'min_margin': self.min_margin}
 
-def summary_of(values):
+
+class Summarised:
+    """A result holding a DesignSummary `summary`; its numbers read as attributes."""
+
+    summary: DesignSummary
+
+    @property
+    def min_J(self) -> float:  # noqa: N802 (the report's name)
+        """Smallest J over the workspace (1/(N m)); see DesignSummary."""
+        return self.summary.min_J
+
+    @property
+    def tau_max(self) -> float:
+        """The worst-case torque bound 1 / min_J (N m); see DesignSummary."""
+        return self.summary.tau_max
+
+    @property
+    def feasible(self) -> bool:
+        """Whether the design is feasible over the workspace; see DesignSummary."""
+        return self.summary.feasible
+
+    @property
+    def min_margin(self) -> float:
+        """Smallest angle margin over the workspace; see DesignSummary."""
+        return self.summary.min_margin
+
+
+def summary_of(values: PointValues) -> DesignSummary:
     """Return the DesignSummary of one design's PointValues (arrays of shape (M,) or (1, M))."""
     min_j = float(np.min(values.J))
     all_reachable = bool(np.all(values.reachable))
     return DesignSummary(
         min_J=min_j,
         tau_max=1.0 / min_j if min_j > 0.0 else math.inf,
-        feasible=(all_reachable and bool(np.all(values.J_pen == 0.0))
-                  and bool(np.all(np.isfinite(values.J_obj)))),
+        feasible=bool(domain.feasible(values.reachable, values.J_pen, values.J_obj,
+                                      axis=None)),
         min_margin=float(np.min(values.margin)) if all_reachable else math.nan,
     )
 
 
 @dataclass(frozen=True)
-class DesignEvaluation:
+class DesignEvaluation(Summarised):
     """The criterion of one design over the workspace.
 
     Attributes
@@ -212,35 +246,26 @@ class DesignEvaluation:
         Workspace points (m, F0).
     values : PointValues
         Per-point values, arrays of shape (M,).
-    min_J : float
-        The smallest J over the workspace (1/(N m)).
-    tau_max : float
-        1 / min_J: the worst-case torque bound (N m); inf if some point fails.
+    summary : DesignSummary
+        min_J, tau_max, feasible, min_margin.
     worst_index : int
         Index of the point where J is smallest (the first of ties).
-    feasible : bool
-        Every point reachable, regular and within the angle limits (see DesignSummary).
-    min_margin : float
-        Smallest angle margin over the workspace; negative if a limit is violated, NaN
-        if a point is unreachable.
     """
 
     design: Design
     points: np.ndarray
     values: PointValues
-    min_J: float
-    tau_max: float
+    summary: DesignSummary
     worst_index: int
-    feasible: bool
-    min_margin: float
 
     @property
-    def worst_point(self):
+    def worst_point(self) -> np.ndarray:
         """Return the workspace point where J is smallest, shape (2,) (m)."""
         return self.points[self.worst_index]
 
 
-def evaluate_design(design, mass_model, settings):
+def evaluate_design(design: Design, mass_model: MassModel,
+                    settings: CriterionSettings) -> DesignEvaluation:
     """Evaluate the criterion of one design over its workspace grid.
 
     Parameters
@@ -255,14 +280,5 @@ def evaluate_design(design, mass_model, settings):
     """
     points = settings.workspace.points()
     values = point_values(points, design.xi, mass_model, settings)
-    summary = summary_of(values)
-    return DesignEvaluation(
-        design=design,
-        points=points,
-        values=values,
-        min_J=summary.min_J,
-        tau_max=summary.tau_max,
-        worst_index=int(np.argmin(values.J)),
-        feasible=summary.feasible,
-        min_margin=summary.min_margin,
-    )
+    return DesignEvaluation(design=design, points=points, values=values,
+                            summary=summary_of(values), worst_index=int(np.argmin(values.J)))

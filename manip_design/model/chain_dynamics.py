@@ -11,17 +11,22 @@ H qdd_active exactly. As in Pinocchio, a `ChainModels` is the constant model and
 Joints in rad, torques in N m, gravity along -y0 of the base frame F0.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
+from .domain import (
+    bounded_vectors, Interval, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
+    JOINT_TORQUE_NM)
 from .kinematics import CHAIN_JACOBIAN, passive_joints
 from .mass_properties import link_inertias
 from .params import Design, MassModel
 from ..errors import InputError
-from ..validation import as_vectors
 
 CHAIN1_LINKS = ('link1', 'link4', 'link6')
 # The cut link between joint q4b and F3 carries no mass.
@@ -58,7 +63,7 @@ class ChainData:
     chain2: pin.Data
 
 
-def build_models(design, mass_model):
+def build_model(design, mass_model):
     """Build the Pinocchio models of Chain 1 and Chain 2.
 
     Parameters
@@ -114,8 +119,8 @@ def create_data(models):
     return ChainData(chain1=models.chain1.createData(), chain2=models.chain2.createData())
 
 
-def _one_configuration(name, value):
-    array = as_vectors(name, value, ACTIVE_COUNT)
+def _one_configuration(name: str, value: Any, interval: Interval) -> np.ndarray:
+    array = bounded_vectors(name, value, ACTIVE_COUNT, interval)
     if array.ndim != 1:
         raise InputError(f'{name} must have shape (2,), got shape {array.shape}')
     return array
@@ -135,9 +140,9 @@ def chain_motion(models, q_active, qd_active, qdd_active):
     q_chains, qd_chains, qdd_chains : ndarray, shape (7,)
         [q1 q2 q3 | q1b q2b q3b q4b] and their rates and accelerations.
     """
-    q_active = _one_configuration('q_active', q_active)
-    qd_active = _one_configuration('qd_active', qd_active)
-    qdd_active = _one_configuration('qdd_active', qdd_active)
+    q_active = _one_configuration('q_active', q_active, JOINT_POSITION_RAD)
+    qd_active = _one_configuration('qd_active', qd_active, JOINT_RATE_RAD_S)
+    qdd_active = _one_configuration('qdd_active', qdd_active, JOINT_ACCELERATION_RAD_S2)
     q_chains = np.concatenate([q_active, passive_joints(q_active, models.design)])
     return q_chains, CHAIN_JACOBIAN @ qd_active, CHAIN_JACOBIAN @ qdd_active
 
@@ -217,7 +222,7 @@ def forward_dynamics(models, data, q_active, qd_active, tau):
     tau : array-like, shape (2,)
         Actuator torques (N m).
     """
-    tau = _one_configuration('tau', tau)
+    tau = _one_configuration('tau', tau, JOINT_TORQUE_NM)
     q_chains, qd_chains, rest = chain_motion(models, q_active, qd_active, np.zeros(ACTIVE_COUNT))
     bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, qd_chains, rest)
     return np.linalg.solve(_reduced_mass_matrix(models, data, q_chains), tau - bias)

@@ -13,54 +13,104 @@ in five lumped coefficients, the same form as a serial two-link arm:
     G1 = g1 cos q1 + g2 cos(q1 + q2),  G2 = g2 cos(q1 + q2).
 
 This is a derivation independent of the chain-cutting method of `chain_dynamics`; the two
-are cross-checked in the tests. Joint torques in N m, joints in rad.
+are cross-checked in the tests, and share its calling convention (Pinocchio's): an
+`ArmModel` is the constant model of a design (or of an array of designs) and its mass model,
+built once by `build_model`; an `ArmData` from `create_data` is the per-call workspace each
+algorithm writes its results into; the algorithms are free functions f(model, data, q, ...).
+Joint torques in N m, joints in rad.
 """
+
+from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
+from typing import Any, Sequence
 
 import numpy as np
 
-from .kinematics import ARRAY_MATH, design_xi, SCALAR_MATH
+from .domain import (
+    bounded_floats, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
+    JOINT_TORQUE_NM)
+from .kinematics import (
+    ARRAY_MATH, design_xi, joint_accelerations, joint_positions, joint_rates, SCALAR_MATH)
 from .mass_properties import link_inertias
-from .params import Design
+from .params import Design, MassModel
 from ..validation import as_vectors
 
 
 @dataclass(frozen=True)
-class ArmCoefficients:
-    """Lumped dynamic coefficients of the arm, each of shape (...) over designs.
+class ArmModel:
+    """The constant model of the closed-form dynamics: the lumped coefficients.
+
+    Each coefficient is a float for one Design, or an array of shape (...) for designs xi
+    of shape (..., 5).
 
     Attributes
     ----------
-    k0, k1, k2 : ndarray
+    xi : ndarray, shape (..., 5)
+        The design(s) [L1 L2 L3 l alpha] (m, rad).
+    mass_model : MassModel
+    k0, k1, k2 : float or ndarray
         Inertia coefficients (kg m^2).
-    g1, g2 : ndarray
+    g1, g2 : float or ndarray
         Gravity coefficients (N m).
     """
 
-    k0: np.ndarray
-    k1: np.ndarray
-    k2: np.ndarray
-    g1: np.ndarray
-    g2: np.ndarray
+    xi: np.ndarray
+    mass_model: MassModel
+    k0: Any
+    k1: Any
+    k2: Any
+    g1: Any
+    g2: Any
 
 
-def arm_coefficients(design, mass_model):
-    """Return the lumped coefficients for a Design or designs xi of shape (..., 5)."""
+@dataclass
+class ArmData:
+    """The per-call workspace: what the last algorithms computed, like pinocchio.Data.
+
+    Attributes
+    ----------
+    mass_matrix : ndarray, shape (..., 2, 2), or nested tuples
+        B(q) (kg m^2).
+    velocity_torques : ndarray, shape (..., 2), or a tuple
+        C(q, qd) qd (N m).
+    gravity_torques : ndarray, shape (..., 2), or a tuple
+        G(q) (N m).
+    tau : ndarray, shape (..., 2), or a tuple
+        Actuator torques of the last inverse dynamics (N m).
+    qdd : ndarray, shape (..., 2)
+        Joint accelerations of the last forward dynamics (rad/s^2).
+    """
+
+    mass_matrix: Any = None
+    velocity_torques: Any = None
+    gravity_torques: Any = None
+    tau: Any = None
+    qdd: Any = None
+
+
+def build_model(design: Design | Any, mass_model: MassModel) -> ArmModel:
+    """Return the ArmModel of a Design, or of designs xi of shape (..., 5)."""
     if isinstance(design, Design):
-        # One design is asked for again and again (services, trajectories): cache it.
-        return _cached_coefficients(design, mass_model)
-    return _coefficients(design_xi(design), mass_model)
+        # One design is asked for again and again (services, trajectories): build it once.
+        return _design_model(design, mass_model)
+    return _model(design_xi(design), mass_model)
+
+
+def create_data(model: ArmModel) -> ArmData:
+    """Return a fresh workspace for `model`."""
+    return ArmData()
 
 
 @functools.lru_cache(maxsize=64)
-def _cached_coefficients(design, mass_model):
-    coef = _coefficients(design.xi, mass_model)
-    return ArmCoefficients(**{name: float(value) for name, value in vars(coef).items()})
+def _design_model(design: Design, mass_model: MassModel) -> ArmModel:
+    model = _model(design.xi, mass_model)
+    return ArmModel(design.xi, mass_model,
+                    *(float(getattr(model, name)) for name in ('k0', 'k1', 'k2', 'g1', 'g2')))
 
 
-def _coefficients(xi, mass_model):
+def _model(xi: np.ndarray, mass_model: MassModel) -> ArmModel:
     L1, L2 = xi[..., 0], xi[..., 1]
     links = link_inertias(xi, mass_model)
     izz = {name: link.inertia_diag[..., 2] for name, link in links.items()}
@@ -75,7 +125,9 @@ def _coefficients(xi, mass_model):
     )
     k0 = izz['link1'] + izz['link2'] + izz['link4'] + izz['link5']
     k2 = izz['link4'] + izz['link5']
-    k1 = g1 = g2 = 0.0
+    k1: Any = 0.0
+    g1: Any = 0.0
+    g2: Any = 0.0
     for name, a, b in levers:
         mass = links[name].mass
         k0 = k0 + mass * (a ** 2 + b ** 2)
@@ -84,161 +136,169 @@ def _coefficients(xi, mass_model):
         g1 = g1 + mass * a
         g2 = g2 + mass * b
     gravity = mass_model.gravity
-    return ArmCoefficients(k0=k0, k1=k1, k2=k2, g1=gravity * g1, g2=gravity * g2)
+    return ArmModel(xi, mass_model, k0=k0, k1=k1, k2=k2, g1=gravity * g1, g2=gravity * g2)
 
 
-def mass_matrix(q_active, design, mass_model):
-    """Return the joint-space inertia matrix B(q), shape (..., 2, 2) (kg m^2)."""
-    q_active = as_vectors('q_active', q_active, 2)
-    return _mass_matrix(q_active, arm_coefficients(design, mass_model))
-
-
-def _mass_matrix(q_active, coef):
-    b11, b12, b22 = np.broadcast_arrays(*inertia_entries(q_active[..., 1], coef, ARRAY_MATH))
-    return np.stack([np.stack([b11, b12], axis=-1), np.stack([b12, b22], axis=-1)], axis=-2)
-
-
-def inertia_entries(q2, coef, ops):
-    """Return (B11, B12, B22) at elbow angles q2 for coefficients `coef` (kg m^2).
+def inertia_entries(q2: Any, model: ArmModel, ops: Any) -> tuple[Any, Any, Any]:
+    """Return (B11, B12, B22) at elbow angles q2 (kg m^2).
 
     `ops` is kinematics.ARRAY_MATH for arrays or SCALAR_MATH for plain floats.
     """
-    coupling = coef.k1 * ops.cos(q2)
-    return coef.k0 + 2.0 * coupling, coef.k2 + coupling, coef.k2
+    coupling = model.k1 * ops.cos(q2)
+    return model.k0 + 2.0 * coupling, model.k2 + coupling, model.k2
 
 
-def velocity_torques(q_active, qd_active, design, mass_model):
-    """Return the centrifugal and Coriolis torques C(q, qd) qd, shape (..., 2) (N m)."""
-    q_active = as_vectors('q_active', q_active, 2)
-    qd_active = as_vectors('qd_active', qd_active, 2)
-    return _velocity_torques(q_active, qd_active, arm_coefficients(design, mass_model))
-
-
-def _velocity_torques(q_active, qd_active, coef):
-    return np.stack(np.broadcast_arrays(*velocity_entries(
-        q_active[..., 1], qd_active[..., 0], qd_active[..., 1], coef, ARRAY_MATH)), axis=-1)
-
-
-def velocity_entries(q2, qd1, qd2, coef, ops):
+def velocity_entries(q2: Any, qd1: Any, qd2: Any, model: ArmModel,
+                     ops: Any) -> tuple[Any, Any]:
     """Return the two entries of C(q, qd) qd (N m); `ops` as for inertia_entries."""
-    h = coef.k1 * ops.sin(q2)
+    h = model.k1 * ops.sin(q2)
     return -h * (2.0 * qd1 * qd2 + qd2 ** 2), h * qd1 ** 2
 
 
-def gravity_torques(q_active, design, mass_model):
-    """Return the gravity torques G(q), shape (..., 2) (N m)."""
-    q_active = as_vectors('q_active', q_active, 2)
-    return _gravity_torques(q_active, arm_coefficients(design, mass_model))
-
-
-def _gravity_torques(q_active, coef):
-    return np.stack(np.broadcast_arrays(*gravity_entries(
-        q_active[..., 0], q_active[..., 1], coef, ARRAY_MATH)), axis=-1)
-
-
-def gravity_entries(q1, q2, coef, ops):
+def gravity_entries(q1: Any, q2: Any, model: ArmModel, ops: Any) -> tuple[Any, Any]:
     """Return the two entries of G(q) (N m); `ops` as for inertia_entries."""
     c12 = ops.cos(q1 + q2)
-    return coef.g1 * ops.cos(q1) + coef.g2 * c12, coef.g2 * c12
+    return model.g1 * ops.cos(q1) + model.g2 * c12, model.g2 * c12
 
 
-@dataclass(frozen=True)
-class MotionTerms:
-    """The terms of eq. (44) at one state, each of shape (...).
-
-    Attributes
-    ----------
-    mass_matrix : ndarray, shape (..., 2, 2)
-        B(q) (kg m^2).
-    velocity_torques : ndarray, shape (..., 2)
-        C(q, qd) qd (N m).
-    gravity_torques : ndarray, shape (..., 2)
-        G(q) (N m).
-    """
-
-    mass_matrix: np.ndarray
-    velocity_torques: np.ndarray
-    gravity_torques: np.ndarray
-
-    def torques(self, qdd_active):
-        """Return tau = B qdd + C qd + G for accelerations of shape (..., 2) (N m)."""
-        return (np.einsum('...ij,...j->...i', self.mass_matrix, qdd_active)
-                + self.velocity_torques + self.gravity_torques)
+def _mass_matrix(model: ArmModel, q_active: np.ndarray) -> np.ndarray:
+    b11, b12, b22 = np.broadcast_arrays(*inertia_entries(q_active[..., 1], model, ARRAY_MATH))
+    return np.stack([np.stack([b11, b12], axis=-1), np.stack([b12, b22], axis=-1)], axis=-2)
 
 
-def motion_terms(q_active, qd_active, design, mass_model):
-    """Return B, C qd and G at the state (q_active, qd_active) as MotionTerms."""
-    q_active = as_vectors('q_active', q_active, 2)
-    qd_active = as_vectors('qd_active', qd_active, 2)
-    coef = arm_coefficients(design, mass_model)
-    return MotionTerms(_mass_matrix(q_active, coef), _velocity_torques(q_active, qd_active, coef),
-                       _gravity_torques(q_active, coef))
+def _velocity_torques(model: ArmModel, q_active: np.ndarray,
+                      qd_active: np.ndarray) -> np.ndarray:
+    return np.stack(np.broadcast_arrays(*velocity_entries(
+        q_active[..., 1], qd_active[..., 0], qd_active[..., 1], model, ARRAY_MATH)), axis=-1)
 
 
-def inverse_dynamics_point(q, qd, qdd, design, mass_model):
-    """Return tau and the MotionTerms at one state given as plain floats (the services' path).
+def _gravity_torques(model: ArmModel, q_active: np.ndarray) -> np.ndarray:
+    return np.stack(np.broadcast_arrays(*gravity_entries(
+        q_active[..., 0], q_active[..., 1], model, ARRAY_MATH)), axis=-1)
+
+
+def mass_matrix(model: ArmModel, data: ArmData, q_active: Any) -> np.ndarray:
+    """Return the joint-space inertia matrix B(q), shape (..., 2, 2) (kg m^2)."""
+    data.mass_matrix = _mass_matrix(model, joint_positions('q_active', q_active))
+    return data.mass_matrix
+
+
+def velocity_torques(model: ArmModel, data: ArmData, q_active: Any,
+                     qd_active: Any) -> np.ndarray:
+    """Return the centrifugal and Coriolis torques C(q, qd) qd, shape (..., 2) (N m)."""
+    data.velocity_torques = _velocity_torques(model, joint_positions('q_active', q_active),
+                                              joint_rates('qd_active', qd_active))
+    return data.velocity_torques
+
+
+def gravity_torques(model: ArmModel, data: ArmData, q_active: Any) -> np.ndarray:
+    """Return the gravity torques G(q), shape (..., 2) (N m)."""
+    data.gravity_torques = _gravity_torques(model, joint_positions('q_active', q_active))
+    return data.gravity_torques
+
+
+def inverse_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any,
+                     qdd_active: Any) -> np.ndarray:
+    """Return the actuator torques tau = B qdd + C qd + G, shape (..., 2) (N m).
+
+    B, C qd and G are left in `data` beside tau.
 
     Parameters
     ----------
+    model : ArmModel
+    data : ArmData
+    q_active, qd_active, qdd_active : array-like, shape (..., 2)
+        Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2), inside
+        the domain (`domain`).
+    """
+    q_active = joint_positions('q_active', q_active)
+    qd_active = joint_rates('qd_active', qd_active)
+    qdd_active = joint_accelerations('qdd_active', qdd_active)
+    data.mass_matrix = _mass_matrix(model, q_active)
+    data.velocity_torques = _velocity_torques(model, q_active, qd_active)
+    data.gravity_torques = _gravity_torques(model, q_active)
+    data.tau = (np.einsum('...ij,...j->...i', data.mass_matrix, qdd_active)
+                + data.velocity_torques + data.gravity_torques)
+    return data.tau
+
+
+def inverse_dynamics_point(model: ArmModel, data: ArmData, q: Sequence[float],
+                           qd: Sequence[float], qdd: Sequence[float]) -> tuple[float, float]:
+    """Return tau at one state given as plain floats (the services' path).
+
+    B, C qd and G are left in `data` as nested tuples of floats.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The model of one Design.
+    data : ArmData
     q, qd, qdd : sequence of 2 floats
-        Active joint positions (rad), rates (rad/s), accelerations (rad/s^2), finite.
-    design : Design
-    mass_model : MassModel
+        Active joint positions (rad), rates (rad/s), accelerations (rad/s^2).
 
     Returns
     -------
     tau_nm : tuple of 2 floats
         Actuator torques (N m).
-    terms : MotionTerms
-        B, C qd and G as nested tuples of floats.
+
+    Raises
+    ------
+    InputError
+        If a value is not a finite number inside the domain.
     """
-    coef = arm_coefficients(design, mass_model)
-    b11, b12, b22 = inertia_entries(q[1], coef, SCALAR_MATH)
-    velocity = velocity_entries(q[1], qd[0], qd[1], coef, SCALAR_MATH)
-    gravity = gravity_entries(q[0], q[1], coef, SCALAR_MATH)
+    q, qd, qdd = _point_motion(q, qd, qdd)
+    b11, b12, b22 = inertia_entries(q[1], model, SCALAR_MATH)
+    velocity = velocity_entries(q[1], qd[0], qd[1], model, SCALAR_MATH)
+    gravity = gravity_entries(q[0], q[1], model, SCALAR_MATH)
     tau_nm = (b11 * qdd[0] + b12 * qdd[1] + velocity[0] + gravity[0],
               b12 * qdd[0] + b22 * qdd[1] + velocity[1] + gravity[1])
-    return tau_nm, MotionTerms(((b11, b12), (b12, b22)), velocity, gravity)
+    data.mass_matrix = ((b11, b12), (b12, b22))
+    data.velocity_torques, data.gravity_torques, data.tau = velocity, gravity, tau_nm
+    return tau_nm
 
 
-def inverse_dynamics(q_active, qd_active, qdd_active, design, mass_model):
-    """Return the actuator torques tau = B qdd + C qd + G, shape (..., 2) (N m).
-
-    Parameters
-    ----------
-    q_active, qd_active, qdd_active : array-like, shape (..., 2)
-        Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2).
-    design : Design or array-like, shape (..., 5)
-    mass_model : MassModel
-    """
-    qdd_active = as_vectors('qdd_active', qdd_active, 2)
-    return motion_terms(q_active, qd_active, design, mass_model).torques(qdd_active)
+_POINT_INTERVALS = (('q', JOINT_POSITION_RAD), ('qd', JOINT_RATE_RAD_S),
+                    ('qdd', JOINT_ACCELERATION_RAD_S2))
 
 
-def forward_dynamics(q_active, qd_active, tau, design, mass_model):
+def _point_motion(*vectors: Sequence[float]) -> tuple[Sequence[float], ...]:
+    # The common case costs a few comparisons; anything else gets the full check, which
+    # converts what it can and names what it cannot.
+    try:
+        if all(len(values) == 2 and interval.contains(values[0])
+               and interval.contains(values[1])
+               for values, (_, interval) in zip(vectors, _POINT_INTERVALS)):
+            return vectors
+    except TypeError:
+        pass
+    return tuple(bounded_floats(name, values, 2, interval)
+                 for values, (name, interval) in zip(vectors, _POINT_INTERVALS))
+
+
+def forward_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any,
+                     tau: Any) -> np.ndarray:
     """Return the joint accelerations qdd = B^-1 (tau - C qd - G), shape (..., 2) (rad/s^2)."""
-    q_active = as_vectors('q_active', q_active, 2)
-    qd_active = as_vectors('qd_active', qd_active, 2)
-    tau = as_vectors('tau', tau, 2)
-    coef = arm_coefficients(design, mass_model)
-    bias = _velocity_torques(q_active, qd_active, coef) + _gravity_torques(q_active, coef)
-    return np.linalg.solve(_mass_matrix(q_active, coef), (tau - bias)[..., None])[..., 0]
+    q_active = joint_positions('q_active', q_active)
+    qd_active = joint_rates('qd_active', qd_active)
+    tau = JOINT_TORQUE_NM.check_array('tau', as_vectors('tau', tau, 2))
+    bias = _velocity_torques(model, q_active, qd_active) + _gravity_torques(model, q_active)
+    data.qdd = np.linalg.solve(_mass_matrix(model, q_active), (tau - bias)[..., None])[..., 0]
+    return data.qdd
 
 
-def kinetic_energy(q_active, qd_active, design, mass_model):
+def kinetic_energy(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any) -> Any:
     """Return the kinetic energy 0.5 qd^T B qd, shape (...) (J)."""
-    qd_active = as_vectors('qd_active', qd_active, 2)
-    inertia = mass_matrix(q_active, design, mass_model)
+    qd_active = joint_rates('qd_active', qd_active)
+    inertia = mass_matrix(model, data, q_active)
     return 0.5 * np.einsum('...i,...ij,...j->...', qd_active, inertia, qd_active)
 
 
-def potential_energy(q_active, design, mass_model):
+def potential_energy(model: ArmModel, data: ArmData, q_active: Any) -> Any:
     """Return the gravitational potential energy, zero with every link at y = 0 (J).
 
     Constant offsets (the base offset of Chain 2, the CoMs of the translating links)
     are left out: only differences of potential energy have meaning.
     """
-    q_active = as_vectors('q_active', q_active, 2)
-    coef = arm_coefficients(design, mass_model)
-    return (coef.g1 * np.sin(q_active[..., 0])
-            + coef.g2 * np.sin(q_active[..., 0] + q_active[..., 1]))
+    q_active = joint_positions('q_active', q_active)
+    return (model.g1 * np.sin(q_active[..., 0])
+            + model.g2 * np.sin(q_active[..., 0] + q_active[..., 1]))

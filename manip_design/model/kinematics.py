@@ -5,15 +5,22 @@ frame F0 (m); passive joints [q3 q1bar q2bar q3bar q4bar] (rad). Every function
 broadcasts over leading axes of its arrays and of the design xi, shape (..., 5).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import enum
 import math
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
+from .domain import (
+    ACCELERATION_M_S2, bounded_vectors, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD,
+    JOINT_RATE_RAD_S, POSITION_M, reachable as wrist_reachable, singular, VELOCITY_M_S,
+    wrist_reach)
 from .params import cut_link_angle, Design
-from ..errors import SingularityError
+from ..errors import InputError, SingularityError
 from ..validation import as_vectors
 
 PASSIVE_JOINT_NAMES = ('q3', 'q1b', 'q2b', 'q3b', 'q4b')
@@ -27,9 +34,6 @@ PASSIVE_JACOBIAN = np.array([
 ])
 # H = dQ_chains / dQ_active of eq. (50), rows [q1 q2 q3 | q1b q2b q3b q4b].
 CHAIN_JACOBIAN = np.vstack([np.eye(2), PASSIVE_JACOBIAN])
-# A configuration counts as singular when |det J_man| < this fraction of L1 L2, i.e.
-# when |sin q2| is below it.
-SINGULARITY_TOLERANCE = 1e-9
 # The formulas below are written once for arrays and for plain floats: one point, as a
 # service asks for, costs far less in Python's math than in numpy.
 ARRAY_MATH = SimpleNamespace(sqrt=np.sqrt, atan2=np.arctan2, sin=np.sin, cos=np.cos,
@@ -65,37 +69,52 @@ class IgmSolution:
     reachable: np.ndarray
 
 
-def design_xi(design):
+def design_xi(design: Design | Any) -> np.ndarray:
     """Return xi of shape (..., 5) from a Design or an array of designs."""
     if isinstance(design, Design):
         return design.xi
     return as_vectors('xi', design, 5)
 
 
-def passive_joints(q_active, design):
+def joint_positions(name: str, value: Any) -> np.ndarray:
+    """Return joint positions, shape (..., 2), checked against the domain (rad)."""
+    return bounded_vectors(name, value, 2, JOINT_POSITION_RAD)
+
+
+def joint_rates(name: str, value: Any) -> np.ndarray:
+    """Return joint rates, shape (..., 2), checked against the domain (rad/s)."""
+    return bounded_vectors(name, value, 2, JOINT_RATE_RAD_S)
+
+
+def joint_accelerations(name: str, value: Any) -> np.ndarray:
+    """Return joint accelerations, shape (..., 2), checked against the domain (rad/s^2)."""
+    return bounded_vectors(name, value, 2, JOINT_ACCELERATION_RAD_S2)
+
+
+def passive_joints(q_active: Any, design: Design | Any) -> np.ndarray:
     """Return the passive joints [q3 q1b q2b q3b q4b] of eq. (20), shape (..., 5) (rad)."""
-    q_active = as_vectors('q_active', q_active, 2)
+    q_active = joint_positions('q_active', q_active)
     xi = design_xi(design)
     beta = design.beta if isinstance(design, Design) else cut_link_angle(xi)
     return np.stack(np.broadcast_arrays(
         *_passive_formula(q_active[..., 0], q_active[..., 1], xi[..., 4], beta)), axis=-1)
 
 
-def passive_joints_point(q1, q2, design):
+def passive_joints_point(q1: float, q2: float, design: Design) -> tuple[float, ...]:
     """Return the passive joints of one configuration as a tuple of 5 floats (rad)."""
     return _passive_formula(q1, q2, design.alpha, design.beta)
 
 
-def _passive_formula(q1, q2, alpha, beta):
+def _passive_formula(q1: Any, q2: Any, alpha: Any, beta: Any) -> tuple[Any, ...]:
     # Eq. (20): link 6 horizontal, link 2 parallel to link 1, link 3 translating, link 5
     # parallel to link 4.
     return (np.pi - q1 - q2, q1 + 0.0 * q2, 0.75 * np.pi + alpha - q1,
             q1 + q2 - 0.75 * np.pi - alpha, np.pi + beta - q1 - q2)
 
 
-def dgm(q_active, design):
+def dgm(q_active: Any, design: Design | Any) -> np.ndarray:
     """Return the end-effector point X = O3 = [x y] (m, F0) of eq. (21), shape (..., 2)."""
-    q_active = as_vectors('q_active', q_active, 2)
+    q_active = joint_positions('q_active', q_active)
     xi = design_xi(design)
     L1, L2, L3 = xi[..., 0], xi[..., 1], xi[..., 2]
     q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
@@ -105,7 +124,7 @@ def dgm(q_active, design):
     ), axis=-1)
 
 
-def igm(x_ee, design, branch=Branch.REPORT):
+def igm(x_ee: Any, design: Design | Any, branch: Branch | str = Branch.REPORT) -> IgmSolution:
     """Solve the inverse geometric model of eq. (22).
 
     Parameters
@@ -121,13 +140,12 @@ def igm(x_ee, design, branch=Branch.REPORT):
     -------
     IgmSolution
     """
-    x_ee = as_vectors('x_ee', x_ee, 2)
+    x_ee = bounded_vectors('x_ee', x_ee, 2, POSITION_M)
     xi = design_xi(design)
     L1, L2, L3 = xi[..., 0], xi[..., 1], xi[..., 2]
-    # Link 6 stays horizontal, so the wrist O2 sits L3 to the right of X.
     wrist_x, wrist_y = x_ee[..., 0] + L3, x_ee[..., 1]
-    reach_sq, c2 = _elbow_cosine(wrist_x, wrist_y, L1, L2)
-    reachable = _reachable(reach_sq, c2)
+    reach_sq, c2 = wrist_reach(x_ee[..., 0], wrist_y, L1, L2, L3)
+    reachable = wrist_reachable(reach_sq, c2)
     with np.errstate(invalid='ignore', divide='ignore'):
         q1, q2 = _two_link_angles(wrist_x, wrist_y, reach_sq, c2, L1, L2, Branch(branch),
                                   ARRAY_MATH)
@@ -135,7 +153,8 @@ def igm(x_ee, design, branch=Branch.REPORT):
     return IgmSolution(q_active=q_active, reachable=reachable)
 
 
-def igm_point(x, y, design, branch=Branch.REPORT):
+def igm_point(x: float, y: float, design: Design,
+              branch: Branch | str = Branch.REPORT) -> tuple[float, float] | None:
     """Solve the IGM for one point in plain floats (the services' path).
 
     Parameters
@@ -149,26 +168,22 @@ def igm_point(x, y, design, branch=Branch.REPORT):
     -------
     tuple of float or None
         (q1, q2) (rad), or None if X is out of reach.
+
+    Raises
+    ------
+    InputError
+        If x or y is not a finite number within the domain (domain.POSITION_M).
     """
-    wrist_x, wrist_y = x + design.L3, y
-    reach_sq, c2 = _elbow_cosine(wrist_x, wrist_y, design.L1, design.L2)
-    if not _reachable(reach_sq, c2):
+    x, y = (POSITION_M.check(name, value, InputError) for name, value in (('x', x), ('y', y)))
+    reach_sq, c2 = wrist_reach(x, y, design.L1, design.L2, design.L3)
+    if not wrist_reachable(reach_sq, c2):
         return None
-    return _two_link_angles(wrist_x, wrist_y, reach_sq, c2, design.L1, design.L2,
+    return _two_link_angles(x + design.L3, y, reach_sq, c2, design.L1, design.L2,
                             Branch(branch), SCALAR_MATH)
 
 
-def _elbow_cosine(wrist_x, wrist_y, L1, L2):  # noqa: N803 (the report's names)
-    reach_sq = wrist_x ** 2 + wrist_y ** 2
-    return reach_sq, (reach_sq - L1 ** 2 - L2 ** 2) / (2.0 * L1 * L2)
-
-
-def _reachable(reach_sq, c2):
-    # A wrist exactly on the base axis (possible only for L1 = L2) leaves q1 undefined.
-    return (abs(c2) <= 1.0) & (reach_sq > 0.0)
-
-
-def _two_link_angles(wrist_x, wrist_y, reach_sq, c2, L1, L2, branch, ops):  # noqa: N803
+def _two_link_angles(wrist_x: Any, wrist_y: Any, reach_sq: Any, c2: Any, L1: Any,  # noqa: N803
+                     L2: Any, branch: Branch, ops: SimpleNamespace) -> tuple[Any, Any]:
     # Eq. (22): the two-link arm of links 1 and 4 reaching the wrist.
     sign = 1.0 if branch is Branch.REPORT else -1.0
     s2 = sign * ops.sqrt(ops.nonnegative(1.0 - c2 ** 2))
@@ -177,21 +192,25 @@ def _two_link_angles(wrist_x, wrist_y, reach_sq, c2, L1, L2, branch, ops):  # no
     return ops.atan2(s1, c1), ops.atan2(s2, c2)
 
 
-def jacobian(q_active, design):
+def jacobian(q_active: Any, design: Design | Any) -> np.ndarray:
     """Return J_man = dX / dq_active of eq. (39), shape (..., 2, 2) (m/rad)."""
-    q_active = as_vectors('q_active', q_active, 2)
-    xi = design_xi(design)
+    return _jacobian(joint_positions('q_active', q_active), design_xi(design))
+
+
+def _jacobian(q_active: np.ndarray, xi: np.ndarray) -> np.ndarray:
     L1, L2 = xi[..., 0], xi[..., 1]
     q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
     s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
     return _matrix(-L1 * s1 - L2 * s12, -L2 * s12, L1 * c1 + L2 * c12, L2 * c12)
 
 
-def jacobian_dot(q_active, qd_active, design):
+def jacobian_dot(q_active: Any, qd_active: Any, design: Design | Any) -> np.ndarray:
     """Return dJ_man/dt for joint rates qd_active (rad/s), shape (..., 2, 2) (m/s)."""
-    q_active = as_vectors('q_active', q_active, 2)
-    qd_active = as_vectors('qd_active', qd_active, 2)
-    xi = design_xi(design)
+    return _jacobian_dot(joint_positions('q_active', q_active),
+                         joint_rates('qd_active', qd_active), design_xi(design))
+
+
+def _jacobian_dot(q_active: np.ndarray, qd_active: np.ndarray, xi: np.ndarray) -> np.ndarray:
     L1, L2 = xi[..., 0], xi[..., 1]
     q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
     w1, w12 = qd_active[..., 0], qd_active[..., 0] + qd_active[..., 1]
@@ -201,12 +220,13 @@ def jacobian_dot(q_active, qd_active, design):
         -L1 * s1 * w1 - L2 * s12 * w12, -L2 * s12 * w12)
 
 
-def _matrix(a11, a12, a21, a22):
+def _matrix(a11: Any, a12: Any, a21: Any, a22: Any) -> np.ndarray:
     a11, a12, a21, a22 = np.broadcast_arrays(a11, a12, a21, a22)
     return np.stack([np.stack([a11, a12], axis=-1), np.stack([a21, a22], axis=-1)], axis=-2)
 
 
-def dik(q_active, qd_active, qdd_active, design):
+def dik(q_active: Any, qd_active: Any, qdd_active: Any,
+        design: Design | Any) -> tuple[np.ndarray, np.ndarray]:
     """Direct kinematics of velocities and accelerations, eqs. (39, 40).
 
     Parameters
@@ -220,17 +240,20 @@ def dik(q_active, qd_active, qdd_active, design):
     xd_ee, xdd_ee : ndarray, shape (..., 2)
         End-effector velocity (m/s) and acceleration (m/s^2) in F0.
     """
-    qdd_active = as_vectors('qdd_active', qdd_active, 2)
-    jac = jacobian(q_active, design)
-    jac_dot = jacobian_dot(q_active, qd_active, design)
-    qd_active = as_vectors('qd_active', qd_active, 2)
+    q_active = joint_positions('q_active', q_active)
+    qd_active = joint_rates('qd_active', qd_active)
+    qdd_active = joint_accelerations('qdd_active', qdd_active)
+    xi = design_xi(design)
+    jac = _jacobian(q_active, xi)
+    jac_dot = _jacobian_dot(q_active, qd_active, xi)
     xd_ee = np.einsum('...ij,...j->...i', jac, qd_active)
     xdd_ee = np.einsum('...ij,...j->...i', jac_dot, qd_active) + np.einsum(
         '...ij,...j->...i', jac, qdd_active)
     return xd_ee, xdd_ee
 
 
-def iik(q_active, xd_ee, xdd_ee, design):
+def iik(q_active: Any, xd_ee: Any, xdd_ee: Any,
+        design: Design | Any) -> tuple[np.ndarray, np.ndarray]:
     """Inverse kinematics of velocities and accelerations, eq. (41).
 
     Parameters
@@ -251,21 +274,23 @@ def iik(q_active, xd_ee, xdd_ee, design):
     SingularityError
         If J_man is singular (links 1 and 4 aligned) at any of the configurations.
     """
-    xd_ee = as_vectors('xd_ee', xd_ee, 2)
-    xdd_ee = as_vectors('xdd_ee', xdd_ee, 2)
-    jac = jacobian(q_active, design)
-    require_regular(q_active, design)
+    q_active = joint_positions('q_active', q_active)
+    xd_ee = bounded_vectors('xd_ee', xd_ee, 2, VELOCITY_M_S)
+    xdd_ee = bounded_vectors('xdd_ee', xdd_ee, 2, ACCELERATION_M_S2)
+    xi = design_xi(design)
+    jac = _jacobian(q_active, xi)
+    require_regular(q_active)
     qd_active = np.linalg.solve(jac, xd_ee[..., None])[..., 0]
-    jac_dot = jacobian_dot(q_active, qd_active, design)
+    jac_dot = _jacobian_dot(q_active, qd_active, xi)
     rhs = xdd_ee - np.einsum('...ij,...j->...i', jac_dot, qd_active)
     qdd_active = np.linalg.solve(jac, rhs[..., None])[..., 0]
     return qd_active, qdd_active
 
 
-def require_regular(q_active, design):
+def require_regular(q_active: Any) -> None:
     """Raise SingularityError where |det J_man| = L1 L2 |sin q2| is too small to invert."""
-    q_active = as_vectors('q_active', q_active, 2)
-    if np.any(np.abs(np.sin(q_active[..., 1])) < SINGULARITY_TOLERANCE):
+    q_active = joint_positions('q_active', q_active)
+    if np.any(singular(q_active[..., 1])):
         raise SingularityError(
             'J_man is singular: links 1 and 4 are aligned (sin q2 = 0), the end effector '
             'cannot move along them')

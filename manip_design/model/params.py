@@ -1,19 +1,26 @@
 """Model parameters: the design xi, the mass model mu and the criterion's settings.
 
-Every parameter set is a frozen dataclass validated on construction, so an object that
-exists is a mechanism that can be assembled. Lengths in m, angles in rad, masses in kg.
+Every parameter set is a frozen dataclass validated on construction against the physical
+domain (`domain`), so an object that exists is a mechanism that can be assembled and
+computed with. Lengths in m, angles in rad, masses in kg. The defaults of every field are
+those of the packaged config/model.yaml, read once.
 """
+
+from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 import enum
 import functools
 import math
+import os
+from typing import Any
 
 import numpy as np
 
-from ..config_files import load_layered
-from ..errors import AssemblyError, ParameterError
-from ..validation import finite_number, non_negative_number, parse_choice, positive_number
+from .domain import ACCELERATION_M_S2, Interval, POSITION_M, require_design, require_mass_model
+from ..config_files import load_layered, packaged_defaults
+from ..errors import ParameterError
+from ..validation import non_negative_number, parse_choice, positive_number
 
 DESIGN_NAMES = ('L1', 'L2', 'L3', 'l', 'alpha')
 MASS_NAMES = ('r1', 'r2', 'rho', 'M', 'Mmot')
@@ -22,6 +29,11 @@ CONFIG_FILE_NAME = 'model.yaml'
 MAX_WORKSPACE_POINTS = 10_000
 # Grid points within this fraction of a step of the far corner still count (rounding).
 GRID_ROUNDING = 1e-9
+# a_nom is an end-effector acceleration of the domain, and a magnitude.
+A_NOM_M_S2 = Interval(0.0, ACCELERATION_M_S2.upper, ACCELERATION_M_S2.unit)
+_DEFAULTS = packaged_defaults(CONFIG_FILE_NAME)
+_CRITERION_DEFAULTS = _DEFAULTS['criterion']
+_WORKSPACE_DEFAULTS = _CRITERION_DEFAULTS['workspace']
 
 
 class InertiaReading(str, enum.Enum):
@@ -49,34 +61,26 @@ class Design:
         Orientation of the parallelogram offset at the base (rad).
     """
 
-    L1: float = 0.6
-    L2: float = 0.5
-    L3: float = 0.2
-    l: float = 0.15  # noqa: E741 (the report's name)
-    alpha: float = 0.0
+    L1: float = _DEFAULTS['design']['L1']
+    L2: float = _DEFAULTS['design']['L2']
+    L3: float = _DEFAULTS['design']['L3']
+    l: float = _DEFAULTS['design']['l']  # noqa: E741 (the report's name)
+    alpha: float = _DEFAULTS['design']['alpha']
 
-    def __post_init__(self):
-        for name in ('L1', 'L2', 'L3', 'l'):
-            object.__setattr__(self, name, positive_number(name, getattr(self, name)))
-        alpha = finite_number('alpha', self.alpha)
-        if abs(alpha) >= math.pi / 2:
-            raise AssemblyError(f'alpha must lie in (-pi/2, pi/2), got {alpha}')
-        object.__setattr__(self, 'alpha', alpha)
-        # Link 6 closes the loop only if the cut link points the way eq. (4) assumes.
-        if self.L3 - self.l * math.sin(alpha) <= 0.0:
-            raise AssemblyError(
-                f'L3 - l sin(alpha) must be positive for link 6 to close the loop, '
-                f'got L3={self.L3}, l={self.l}, alpha={alpha}')
+    def __post_init__(self) -> None:
+        values = require_design([getattr(self, name) for name in DESIGN_NAMES])
+        for name, value in zip(DESIGN_NAMES, values):
+            object.__setattr__(self, name, value)
 
     @functools.cached_property
-    def xi(self):
+    def xi(self) -> np.ndarray:
         """Return xi = [L1 L2 L3 l alpha] as a read-only array of shape (5,)."""
         xi = np.array([self.L1, self.L2, self.L3, self.l, self.alpha])
         xi.setflags(write=False)
         return xi
 
     @classmethod
-    def from_xi(cls, xi):
+    def from_xi(cls, xi: Any) -> Design:
         """Build a design from xi = [L1 L2 L3 l alpha], shape (5,)."""
         values = _float_array('xi', xi)
         if values.shape != (5,):
@@ -85,17 +89,17 @@ class Design:
         return cls(*values.tolist())
 
     @functools.cached_property
-    def L_cut(self):  # noqa: N802 (the report's name)
+    def L_cut(self) -> float:  # noqa: N802 (the report's name)
         """Length L of the massless cut link closing Chain 2 (m)."""
         return cut_link_length(self.xi)
 
     @functools.cached_property
-    def beta(self):
+    def beta(self) -> float:
         """End correction angle beta of Chain 2, eq. (4) (rad)."""
         return cut_link_angle(self.xi)
 
 
-def cut_link_length(xi):
+def cut_link_length(xi: Any) -> Any:
     """Length L of the cut link, L^2 = L3^2 + l^2 - 2 L3 l cos(pi/2 - alpha).
 
     Parameters
@@ -113,7 +117,7 @@ def cut_link_length(xi):
     return np.sqrt(L3 ** 2 + l ** 2 - 2.0 * L3 * l * np.sin(alpha))
 
 
-def cut_link_angle(xi):
+def cut_link_angle(xi: Any) -> Any:
     """End correction angle beta = asin(l sin(pi/2 - alpha) / L) of eq. (4), shape (...)."""
     xi = np.asarray(xi, dtype=float)
     return np.arcsin(xi[..., 3] * np.cos(xi[..., 4]) / cut_link_length(xi))
@@ -140,28 +144,28 @@ class MassModel:
         How eq. (12) is read.
     """
 
-    r1: float = 0.05
-    r2: float = 0.03
-    rho: float = 2800.0
-    M: float = 50.0
-    Mmot: float = 30.0
-    gravity: float = 9.81
-    inertia: InertiaReading = InertiaReading.REPORT
+    r1: float = _DEFAULTS['mass']['r1']
+    r2: float = _DEFAULTS['mass']['r2']
+    rho: float = _DEFAULTS['mass']['rho']
+    M: float = _DEFAULTS['mass']['M']
+    Mmot: float = _DEFAULTS['mass']['Mmot']
+    gravity: float = _DEFAULTS['mass']['gravity']
+    inertia: InertiaReading = InertiaReading(_DEFAULTS['mass']['inertia'])
 
-    def __post_init__(self):
-        for name in ('r1', 'r2', 'rho'):
-            object.__setattr__(self, name, positive_number(name, getattr(self, name)))
-        for name in ('M', 'Mmot', 'gravity'):
-            object.__setattr__(self, name, non_negative_number(name, getattr(self, name)))
+    def __post_init__(self) -> None:
+        numbers = require_mass_model({name: getattr(self, name)
+                                      for name in MASS_NAMES + ('gravity',)})
+        for name, value in numbers.items():
+            object.__setattr__(self, name, value)
         object.__setattr__(self, 'inertia', parse_inertia_reading(self.inertia))
 
     @property
-    def mu(self):
+    def mu(self) -> np.ndarray:
         """Return mu = [r1 r2 rho M Mmot] as an array of shape (5,)."""
         return np.array([self.r1, self.r2, self.rho, self.M, self.Mmot])
 
     @classmethod
-    def from_mu(cls, mu, **kwargs):
+    def from_mu(cls, mu: Any, **kwargs: Any) -> MassModel:
         """Build a mass model from mu = [r1 r2 rho M Mmot], shape (5,)."""
         values = _float_array('mu', mu)
         if values.shape != (5,):
@@ -170,14 +174,14 @@ class MassModel:
         return cls(*values.tolist(), **kwargs)
 
 
-def _float_array(name, value):
+def _float_array(name: str, value: Any) -> np.ndarray:
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ParameterError(f'{name} must hold numbers, got {value!r}') from None
 
 
-def parse_inertia_reading(value):
+def parse_inertia_reading(value: Any) -> InertiaReading:
     """Return the InertiaReading named by `value` ('report' or 'physical')."""
     return parse_choice('inertia', value, InertiaReading)
 
@@ -194,11 +198,11 @@ class Workspace:
         Grid steps (dx, dy) (m).
     """
 
-    lower_left: tuple = (-0.97, 0.2)
-    upper_right: tuple = (-0.12, 0.7)
-    step: tuple = (0.10625, 0.125)
+    lower_left: tuple[float, float] = tuple(_WORKSPACE_DEFAULTS['lower_left'])
+    upper_right: tuple[float, float] = tuple(_WORKSPACE_DEFAULTS['upper_right'])
+    step: tuple[float, float] = tuple(_WORKSPACE_DEFAULTS['step'])
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         lower = _pair('lower_left', self.lower_left)
         upper = _pair('upper_right', self.upper_right)
         step = tuple(positive_number(f'step[{i}]', value) for i, value in enumerate(
@@ -217,14 +221,14 @@ class Workspace:
                                  f'{MAX_WORKSPACE_POINTS}: choose larger steps')
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         """Grid size (M1, M2) along x and y."""
-        return tuple(
+        return tuple(  # type: ignore[return-value]
             int(math.floor((self.upper_right[i] - self.lower_left[i]) / self.step[i]
                            + GRID_ROUNDING)) + 1
             for i in range(2))
 
-    def points(self):
+    def points(self) -> np.ndarray:
         """Return the grid points, x-major, as an array of shape (M1 * M2, 2) (m, frame F0)."""
         xs, ys = (self.lower_left[i] + self.step[i] * np.arange(self.shape[i])
                   for i in range(2))
@@ -232,11 +236,13 @@ class Workspace:
         return np.column_stack([grid_x.ravel(), grid_y.ravel()])
 
 
-def _pair(name, value):
+def _pair(name: str, value: Any) -> tuple[float, float]:
     values = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else (value,)
     if len(values) != 2:
         raise ParameterError(f'{name} must hold 2 numbers, got {len(values)}')
-    return tuple(finite_number(f'{name}[{i}]', v) for i, v in enumerate(values))
+    first, second = (POSITION_M.check(f'{name}[{i}]', v, ParameterError)
+                     for i, v in enumerate(values))
+    return first, second
 
 
 @dataclass(frozen=True)
@@ -256,18 +262,19 @@ class CriterionSettings:
     """
 
     workspace: Workspace = field(default_factory=Workspace)
-    gamma_min: float = math.radians(15.0)
-    K2: float = 1e8
-    K3: float = 1e8
-    a_nom: float = 1.0
+    gamma_min: float = _CRITERION_DEFAULTS['gamma_min']
+    K2: float = _CRITERION_DEFAULTS['K2']
+    K3: float = _CRITERION_DEFAULTS['K3']
+    a_nom: float = _CRITERION_DEFAULTS['a_nom']
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         gamma_min = non_negative_number('gamma_min', self.gamma_min)
         if gamma_min >= math.pi / 2:
             raise ParameterError(f'gamma_min must lie in [0, pi/2), got {gamma_min}')
         object.__setattr__(self, 'gamma_min', gamma_min)
-        for name in ('K2', 'K3', 'a_nom'):
+        for name in ('K2', 'K3'):
             object.__setattr__(self, name, non_negative_number(name, getattr(self, name)))
+        object.__setattr__(self, 'a_nom', A_NOM_M_S2.check('a_nom', self.a_nom))
 
 
 @dataclass(frozen=True)
@@ -278,12 +285,12 @@ class ModelParams:
     mass: MassModel = field(default_factory=MassModel)
     criterion: CriterionSettings = field(default_factory=CriterionSettings)
 
-    def with_design(self, design):
+    def with_design(self, design: Design) -> ModelParams:
         """Return a copy with another design."""
         return replace(self, design=design)
 
 
-def load_params(path=None):
+def load_params(path: str | os.PathLike[str] | None = None) -> ModelParams:
     """Load and validate model parameters from a YAML file.
 
     Parameters
@@ -304,7 +311,7 @@ def load_params(path=None):
     return params_from_dict(load_layered(CONFIG_FILE_NAME, path))
 
 
-def params_from_dict(data):
+def params_from_dict(data: dict[str, Any]) -> ModelParams:
     """Build ModelParams from a nested mapping like config/model.yaml."""
     unknown = set(data) - {'design', 'mass', 'criterion'}
     if unknown:
@@ -320,7 +327,7 @@ def params_from_dict(data):
     )
 
 
-def _only_fields(cls, mapping, section):
+def _only_fields(cls: type, mapping: Any, section: str) -> dict[str, Any]:
     if not isinstance(mapping, dict):
         raise ParameterError(f'section {section} must be a mapping')
     names = {f.name for f in fields(cls)}

@@ -12,9 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import DOP853
 
-from . import chain_dynamics
+from . import chain_dynamics, dynamics
 from .chains import ACTIVE_COUNT
-from .dynamics import kinetic_energy, potential_energy
 from ..errors import ConvergenceError, InputError
 from ..validation import as_vectors, positive_number
 
@@ -119,7 +118,7 @@ def simulate(design, mass_model, q0, qd0, duration, torque=None, t_eval=None,
     start = np.concatenate([_vector('q0', q0), _vector('qd0', qd0)])
     samples = None if t_eval is None else _check_samples(t_eval, duration)
     tau = torque_function(torque)
-    models = chain_dynamics.build_models(design, mass_model)
+    models = chain_dynamics.build_model(design, mass_model)
     data = chain_dynamics.create_data(models)
 
     def rate(t, state):
@@ -146,7 +145,12 @@ def _run(solver, samples, on_progress, should_stop):
     record = _StepRecorder(solver, samples)
     cancelled = False
     while solver.status == 'running':
-        message = solver.step()
+        try:
+            message = solver.step()
+        except InputError as error:
+            # A state beyond the domain of joint motion (domain.py): the motion ran away.
+            raise ConvergenceError(f'integration failed at t = {solver.t:.6g} s: the state '
+                                   f'left the domain, {error}') from None
         if solver.status == 'failed':
             raise ConvergenceError(f'integration failed at t = {solver.t:.6g} s: {message}')
         record.step()
@@ -199,5 +203,7 @@ def total_energy(design, mass_model, q_active, qd_active):
     that `simulate` integrates. The potential's zero is arbitrary (see
     `dynamics.potential_energy`); only changes of the total mean anything.
     """
-    return (kinetic_energy(q_active, qd_active, design, mass_model)
-            + potential_energy(q_active, design, mass_model))
+    model = dynamics.build_model(design, mass_model)
+    data = dynamics.create_data(model)
+    return (dynamics.kinetic_energy(model, data, q_active, qd_active)
+            + dynamics.potential_energy(model, data, q_active))

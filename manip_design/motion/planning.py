@@ -10,7 +10,8 @@ import numpy as np
 
 from .trajectory import path_state, sample_times, trajectory_at
 from ..errors import AngleLimitError, SegmentUnreachableError
-from ..model.kinematics import Branch, igm, SINGULARITY_TOLERANCE
+from ..model import domain
+from ..model.kinematics import Branch, igm
 
 
 def checked_trajectory(plan, params, rate_hz):
@@ -59,7 +60,7 @@ def checked_trajectory(plan, params, rate_hz):
     segment_index[:len(plan.points)] = stop_segments
     solution = igm(x_ee, design, Branch.REPORT)
     with np.errstate(invalid='ignore'):
-        singular = np.abs(np.sin(solution.q_active[:, 1])) < SINGULARITY_TOLERANCE
+        singular = domain.singular(solution.q_active[:, 1])
     failing = ~solution.reachable | singular
     if np.any(failing):
         # The first failure in time: where the path leaves the reach.

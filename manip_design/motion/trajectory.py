@@ -19,7 +19,7 @@ import numpy as np
 from ..config_files import load_layered
 from ..criteria.criterion import angle_margins
 from ..errors import InputError, ParameterError, UnreachableError
-from ..model.dynamics import inverse_dynamics
+from ..model import dynamics
 from ..model.kinematics import Branch, igm, iik, passive_joints
 from ..validation import as_vectors, positive_number
 
@@ -426,10 +426,16 @@ def trajectory_at(plan, t_s, params):
         x_ee=x_ee, xd_ee=xd_ee, xdd_ee=xdd_ee,
         q_active=q_active, qd_active=qd_active, qdd_active=qdd_active,
         q_passive=passive_joints(q_active, design),
-        tau_nm=inverse_dynamics(q_active, qd_active, qdd_active, design, params.mass),
+        tau_nm=_torques(params, q_active, qd_active, qdd_active),
         angle_margin=np.minimum(*angle_margins(q_active, design.xi,
                                                params.criterion.gamma_min)),
     )
+
+
+def _torques(params, q_active, qd_active, qdd_active):
+    model = dynamics.build_model(params.design, params.mass)
+    return dynamics.inverse_dynamics(model, dynamics.create_data(model), q_active, qd_active,
+                                     qdd_active)
 
 
 def sample_trajectory(plan, params, rate_hz):

@@ -13,12 +13,14 @@ import math
 import numpy as np
 
 from ..errors import ParameterError
+from ..model.domain import DESIGN_INTERVALS
 from ..model.params import DESIGN_NAMES
 from ..validation import finite_number, positive_number, whole_number
 
 # A search keeps a few bytes per design (culling: its running minimum and status): this
-# bounds its memory to a few hundred MB.
-MAX_GRID_DESIGNS = 20_000_000
+# bounds the memory of any search of the core to a few hundred MB. Callers that must keep
+# a process responsive (the ROS optimiser node) set a lower limit of their own.
+MAX_SEARCH_GRID_DESIGNS = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -66,19 +68,17 @@ class DesignGrid:
         if len(base) != len(DESIGN_NAMES):
             raise ParameterError(f'base_xi must hold {len(DESIGN_NAMES)} numbers, got {len(base)}')
         object.__setattr__(self, 'base_xi', base)
-        if self.size > MAX_GRID_DESIGNS:
-            raise ParameterError(f'the grid holds {self.size} designs, more than the '
-                                 f'{MAX_GRID_DESIGNS} a search keeps in memory')
+        require_grid_size(self.shape)
         self._require_physical_box()
 
     def _require_physical_box(self):
+        # Designs inside the box may still fail to close their loop (they get J = 0), but
+        # every parameter value must exist.
         for name, low, high in zip(self.names, self.lower, self.upper):
-            if name == 'alpha' and max(abs(low), abs(high)) >= math.pi / 2:
-                raise ParameterError(f'the grid of alpha spans [{low:g}, {high:g}] rad, '
-                                     'beyond (-pi/2, pi/2)')
-            if name != 'alpha' and low <= 0.0:
-                raise ParameterError(f'the grid of {name} reaches {low:g} m: lengths must '
-                                     'stay positive')
+            interval = DESIGN_INTERVALS[name]
+            if not (interval.contains(low) and interval.contains(high)):
+                raise ParameterError(f'the grid of {name} spans [{low:g}, {high:g}], beyond '
+                                     f'its domain {interval}')
 
     @property
     def indices(self):
@@ -144,6 +144,18 @@ class DesignGrid:
     def optimised_part(self, xi_full):
         """Return the optimised parameters of full designs, shape (..., m)."""
         return np.asarray(xi_full, dtype=float)[..., list(self.indices)]
+
+
+def require_grid_size(shape):
+    """Raise ParameterError if a grid of `shape` (values per parameter) is too large to search.
+
+    The limit is MAX_SEARCH_GRID_DESIGNS; the size is computed without building the grid.
+    """
+    size = math.prod(shape)
+    if size > MAX_SEARCH_GRID_DESIGNS:
+        raise ParameterError(f'the grid holds {size:.4g} designs ({" x ".join(map(str, shape))}), '
+                             f'more than the {MAX_SEARCH_GRID_DESIGNS} a search keeps in memory')
+    return size
 
 
 def make_grid(names, base_xi, center=None, step=None, n_min=None, n_max=None, count=None):

@@ -12,8 +12,9 @@ optimises:
   mechanism assemblable. Smooth constraints replace the non-smooth minimum and the penalty.
 
 Both keep the best of the designs they step to (the start included; not the perturbed
-designs of a finite difference), feasible designs first (J_pen = 0 at every point), and
-return it: a run never ends worse than its start, and ends feasible whenever the start is.
+designs of a finite difference), feasible designs first (domain.feasible: every point
+reachable, regular and within the angle limits), and return it: a run never ends worse
+than its start, and ends feasible whenever the start is.
 """
 
 import math
@@ -27,14 +28,16 @@ from .results import (ignore_progress, make_result, Method, never_stop, Phase, P
 from .settings import Bounds
 from ..criteria.criterion import angle_margins, point_values
 from ..errors import InputError
+from ..model import domain
 from ..model.params import DESIGN_NAMES
 from ..validation import as_vectors
 
-# Physical limits when the box of the grid does not bound the search: links of at least a
-# millimetre, and alpha kept this far from +-pi/2 where the parallelogram degenerates.
+# Bounds when the box of the grid does not bound the search, inside the physical domain
+# (domain.DESIGN_INTERVALS): links of at least a millimetre, and alpha kept this far from
+# +-pi/2 where the parallelogram degenerates.
 MIN_LENGTH_M = 1e-3
 ALPHA_CLEARANCE_RAD = 1e-3
-# Link 6 closes the loop only while L3 - l sin(alpha) > 0 (m).
+# The loop closes only while domain.assembly_margin > 0: the search keeps this clearance (m).
 ASSEMBLY_CLEARANCE_M = 1e-4
 # Stand-ins where a trial design misses a point, so that SLSQP sees finite, clearly
 # violated constraints: a torque this many times the start's, a margin below any real one.
@@ -97,8 +100,7 @@ class _Tracker:
         return values, xi
 
     def _update_best(self, values, xi):
-        all_reachable = np.all(values.reachable, axis=1)
-        feasible = all_reachable & np.all(values.J_pen == 0.0, axis=1)
+        feasible = domain.feasible(values.reachable, values.J_pen, values.J_obj, axis=1)
         min_j = values.J.min(axis=1)
         for k in range(len(xi)):
             # Feasible designs first, then the larger min_J; the earlier wins a tie.
@@ -263,13 +265,12 @@ class _Epigraph:
         margins = np.concatenate(
             angle_margins(values.q_active, xi[:, None, :], self.gamma_min), axis=1)
         margins = np.where(np.isnan(margins), UNREACHABLE_MARGIN, margins)
-        L1, L2, L3, l, alpha = (xi[:, k, None] for k in range(5))  # noqa: E741
-        reach_sq = (self.points[:, 0] + L3) ** 2 + self.points[:, 1] ** 2
+        L1, L2, L3 = (xi[:, k, None] for k in range(3))
+        reach_sq, _ = domain.wrist_reach(self.points[:, 0], self.points[:, 1], L1, L2, L3)
         others = np.concatenate([
             margins - self.settings.margin_buffer,
-            (L1 + L2) ** 2 - reach_sq,
-            reach_sq - (L1 - L2) ** 2,
-            L3 - l * np.sin(alpha) - ASSEMBLY_CLEARANCE_M,
+            *domain.reach_margins(reach_sq, L1, L2),
+            domain.assembly_margin(xi)[:, None] - ASSEMBLY_CLEARANCE_M,
         ], axis=1)
         return torque, others
 

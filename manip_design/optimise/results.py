@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..criteria.criterion import point_values, summary_of
+from ..criteria.criterion import DesignSummary, point_values, Summarised, summary_of
 
 
 class Method(str, enum.Enum):
@@ -83,7 +83,7 @@ def summarise_design(xi_full, params):
 
 
 @dataclass(frozen=True)
-class OptimisationResult:
+class OptimisationResult(Summarised):
     """The outcome of an optimiser.
 
     Attributes
@@ -95,14 +95,8 @@ class OptimisationResult:
         Their values in the design found (m, rad).
     xi_full : tuple of float
         The full design [L1 L2 L3 l alpha].
-    min_J : float
-        Smallest J over the workspace (1/(N m)).
-    tau_max : float
-        1 / min_J, the worst-case torque bound (N m).
-    feasible : bool
-        Every point reachable and J_pen = 0 at every point.
-    min_margin : float
-        Smallest angle margin over the workspace.
+    summary : DesignSummary
+        The design's min_J, tau_max, feasible and min_margin (also read as attributes).
     evaluations : int
         Criterion evaluations J(X, xi) made, one per (design, point) pair.
     seconds : float
@@ -119,10 +113,7 @@ class OptimisationResult:
     names: tuple
     xi: tuple
     xi_full: tuple
-    min_J: float
-    tau_max: float
-    feasible: bool
-    min_margin: float
+    summary: DesignSummary
     evaluations: int
     seconds: float
     cancelled: bool
@@ -136,10 +127,7 @@ class OptimisationResult:
             'names': list(self.names),
             'xi': list(self.xi),
             'xi_full': list(self.xi_full),
-            'min_J': self.min_J,
-            'tau_max': self.tau_max,
-            'feasible': self.feasible,
-            'min_margin': self.min_margin,
+            **self.summary.as_dict(),
             'evaluations': self.evaluations,
             'seconds': self.seconds,
             'cancelled': self.cancelled,
@@ -156,16 +144,12 @@ def make_result(method, grid, xi_full, params, evaluations, seconds, cancelled, 
     `evaluations`: it repeats values the optimiser has already computed.
     """
     xi_full = np.asarray(xi_full, dtype=float)
-    summary = summarise_design(xi_full, params)
     return OptimisationResult(
         method=Method(method),
         names=grid.names,
         xi=tuple(grid.optimised_part(xi_full).tolist()),
         xi_full=tuple(xi_full.tolist()),
-        min_J=summary.min_J,
-        tau_max=summary.tau_max,
-        feasible=summary.feasible,
-        min_margin=summary.min_margin,
+        summary=summarise_design(xi_full, params),
         evaluations=int(evaluations),
         seconds=float(seconds),
         cancelled=bool(cancelled),

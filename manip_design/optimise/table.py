@@ -10,8 +10,9 @@ import time
 from .brute import optimise_brute_force
 from .culling import optimise_culling
 from .local import refine_epigraph, refine_nelder_mead
-from .results import summarise_design
+from .results import OptimisationResult, summarise_design
 from .settings import Bounds
+from ..criteria.criterion import DesignSummary, Summarised
 from ..model.params import InertiaReading
 
 
@@ -54,7 +55,7 @@ REPORTED = {
 
 
 @dataclass(frozen=True)
-class TableRow:
+class TableRow(Summarised):
     """One row of the recomputed Table 3.
 
     Attributes
@@ -66,10 +67,8 @@ class TableRow:
         The optimised parameters (m, rad).
     xi_full : tuple of float
         [L1 L2 L3 l alpha].
-    min_J, tau_max : float
-        1/(N m) and N m.
-    feasible : bool
-    min_margin : float
+    summary : DesignSummary
+        min_J, tau_max, feasible, min_margin (also read as attributes).
     evaluations : int
     seconds : float
     cancelled : bool
@@ -80,10 +79,7 @@ class TableRow:
     key: str
     xi: tuple
     xi_full: tuple
-    min_J: float
-    tau_max: float
-    feasible: bool
-    min_margin: float
+    summary: DesignSummary
     evaluations: int
     seconds: float
     cancelled: bool = False
@@ -141,13 +137,11 @@ def _nominal_row(grid, params, key):
     return TableRow(
         label='nominal (grid centre)', key=key,
         xi=tuple(grid.optimised_part(xi_full).tolist()), xi_full=tuple(xi_full.tolist()),
-        min_J=summary.min_J, tau_max=summary.tau_max, feasible=summary.feasible,
-        min_margin=summary.min_margin, evaluations=len(params.criterion.workspace.points()),
+        summary=summary, evaluations=len(params.criterion.workspace.points()),
         seconds=time.perf_counter() - started)
 
 
-def _row(label, key, result):
+def _row(label: str, key: str, result: OptimisationResult) -> TableRow:
     return TableRow(
-        label=label, key=key, xi=result.xi, xi_full=result.xi_full, min_J=result.min_J,
-        tau_max=result.tau_max, feasible=result.feasible, min_margin=result.min_margin,
+        label=label, key=key, xi=result.xi, xi_full=result.xi_full, summary=result.summary,
         evaluations=result.evaluations, seconds=result.seconds, cancelled=result.cancelled)

@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 from . import animation, figures
-from ..criteria.criterion import evaluate_design
+from ..criteria.criterion import DesignSummary, evaluate_design, Summarised
 from ..errors import ParameterError
 from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES
-from ..motion.trajectory import sample_trajectory
+from ..motion.trajectory import sample_trajectory, TrajectorySamples
 from ..optimise.pipeline import optimise
 from ..optimise.results import ignore_progress, Method, never_stop
 from ..optimise.table import REPORTED
@@ -89,7 +89,7 @@ class ReportProgress:
 
 
 @dataclass(frozen=True)
-class DesignRow:
+class DesignRow(Summarised):
     """One design of the report: a row of Table 3 and its run of the demo trajectory.
 
     Attributes
@@ -100,14 +100,8 @@ class DesignRow:
         How it was found ('nominal' for the starting design).
     xi_full : ndarray, shape (5,)
         [L1 L2 L3 l alpha] (m, rad).
-    min_J : float
-        Smallest J over the workspace (1/(N m)).
-    tau_max : float
-        1 / min_J, the worst-case torque bound (N m).
-    feasible : bool
-        J_pen = 0 and every point reachable.
-    min_margin : float
-        Smallest angle margin over the workspace.
+    summary : DesignSummary
+        min_J, tau_max, feasible, min_margin (also read as attributes).
     evaluations : int
         Criterion evaluations the method made (the workspace grid, for the nominal design).
     seconds : float
@@ -119,13 +113,10 @@ class DesignRow:
     label: str
     method: str
     xi_full: np.ndarray
-    min_J: float
-    tau_max: float
-    feasible: bool
-    min_margin: float
+    summary: DesignSummary
     evaluations: int
     seconds: float
-    samples: object
+    samples: TrajectorySamples
 
     @property
     def peak_tau_nm(self):
@@ -245,9 +236,8 @@ def _nominal_row(params, plan, rate_hz):
     seconds = time.perf_counter() - started
     samples = sample_trajectory(plan, params, rate_hz)
     return DesignRow(
-        label='nominal', method='nominal', xi_full=params.design.xi, min_J=evaluation.min_J,
-        tau_max=evaluation.tau_max, feasible=evaluation.feasible,
-        min_margin=evaluation.min_margin, evaluations=len(evaluation.points), seconds=seconds,
+        label='nominal', method='nominal', xi_full=params.design.xi,
+        summary=evaluation.summary, evaluations=len(evaluation.points), seconds=seconds,
         samples=samples)
 
 
@@ -256,8 +246,7 @@ def _optimised_row(step, result, params, plan, rate_hz):
     samples = sample_trajectory(plan, params.with_design(design), rate_hz)
     return DesignRow(
         label=STEP_LABELS[step], method=result.method.value, xi_full=design.xi,
-        min_J=result.min_J, tau_max=result.tau_max, feasible=result.feasible,
-        min_margin=result.min_margin, evaluations=result.evaluations, seconds=result.seconds,
+        summary=result.summary, evaluations=result.evaluations, seconds=result.seconds,
         samples=samples)
 
 

@@ -16,7 +16,7 @@ from .parameters import declare_model
 from .runtime import run_nodes
 from ..criteria.criterion import angle_margin_point, evaluate_design
 from ..errors import ManipDesignError
-from ..model.dynamics import inverse_dynamics_point
+from ..model import dynamics
 from ..model.kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
 
 NODE_NAME = 'model'
@@ -97,8 +97,10 @@ def solve_dgm(request, response, params):
 def solve_idm(request, response, params):
     """Answer a SolveIDM request with the model `params` (closed form, in plain floats)."""
     query = conversions.idm_request(request, params.design, params.mass)
-    tau_nm, terms = inverse_dynamics_point(query.q_active, query.qd_active, query.qdd_active,
-                                           query.design, query.mass)
+    model = dynamics.build_model(query.design, query.mass)
+    terms = dynamics.create_data(model)
+    tau_nm = dynamics.inverse_dynamics_point(model, terms, query.q_active, query.qd_active,
+                                             query.qdd_active)
     return conversions.fill_idm_response(response, tau_nm, terms)
 
 
