@@ -15,7 +15,9 @@ grid:
   n_min: 5
   n_max: 5
 search:
-  # Criterion evaluations per vectorised call of brute force and of a culling row sweep.
+  # Criterion evaluations per vectorised call of brute force and of a culling row sweep:
+  # large enough to amortise numpy's per-call overhead, small enough to stay in cache
+  # (about 20 float arrays of this length). Bounds the memory of a search.
   chunk_evaluations: 32768
 nelder_mead:
   # Matlab fminsearch's defaults (TolX, TolFun, MaxFunEvals = 200 per parameter), the

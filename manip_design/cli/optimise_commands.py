@@ -73,13 +73,13 @@ def _add_common_options(parser):
                 'optimised keep the design (--xi)')
     grid.add_argument('--optimise', nargs='+', choices=DESIGN_NAMES, metavar='NAME',
                       help='the optimised parameters, from L1 L2 L3 l alpha '
-                           '(default: L1 L2 L3 alpha)')
+                           '(default: from the config)')
     grid.add_argument('--center', nargs='+', type=finite_float, metavar='V',
                       help='grid centre xi_C (m, rad; default: from the config)')
     grid.add_argument('--step', nargs='+', type=finite_float, metavar='V',
-                      help='grid step (m, rad; default 0.02)')
+                      help='grid step (m, rad; default: from the config)')
     grid.add_argument('--count', nargs='+', type=int, metavar='N',
-                      help='number of values, odd, centred on xi_C (default 11)')
+                      help='number of values, odd, centred on xi_C (default: from the config)')
     grid.add_argument('--n-min', nargs='+', type=int, metavar='N',
                       help='values below the centre (instead of --count)')
     grid.add_argument('--n-max', nargs='+', type=int, metavar='N',

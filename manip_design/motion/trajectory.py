@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from ..config_files import load_layered
+from ..config_files import load_layered, packaged_defaults
 from ..criteria.criterion import angle_margins
 from ..errors import InputError, ParameterError, UnreachableError
 from ..model import dynamics
@@ -38,6 +38,7 @@ MAX_SPEED_MPS = 10.0
 MAX_ACCELERATION_MPS2 = 100.0
 MAX_RATE_HZ = 100_000.0
 MAX_SAMPLES = 2_000_000
+_DEFAULTS = packaged_defaults(CONFIG_FILE_NAME)
 
 
 @dataclass(frozen=True)
@@ -189,9 +190,9 @@ class TrajectoryConfig:
     """
 
     points: np.ndarray
-    v_max_mps: float = 0.25
-    a_max_mps2: float = 1.0
-    rate_hz: float = 100.0
+    v_max_mps: float = _DEFAULTS['v_max']
+    a_max_mps2: float = _DEFAULTS['a_max']
+    rate_hz: float = _DEFAULTS['rate']
 
     def __post_init__(self):
         object.__setattr__(self, 'rate_hz', positive_number('rate', self.rate_hz))

@@ -8,10 +8,10 @@ import numpy as np
 from .matrix import CriterionMatrix
 from .results import (GridSearch, ignore_progress, make_result, Method, never_stop, Phase,
                       Progress)
+from .settings import SearchSettings
 
-# Criterion evaluations computed in one vectorised call: large enough to amortise numpy's
-# per-call overhead, small enough to stay in cache (about 20 float arrays of this length).
-DEFAULT_CHUNK_EVALUATIONS = 32768
+# Criterion evaluations computed in one vectorised call (config/optimise.yaml).
+DEFAULT_CHUNK_EVALUATIONS = SearchSettings().chunk_evaluations
 
 
 def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress=None,

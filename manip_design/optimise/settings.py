@@ -1,18 +1,26 @@
-"""Settings of the optimisers, loaded and validated from config/optimise.yaml."""
+"""Settings of the optimisers, loaded and validated from config/optimise.yaml.
+
+The defaults of every field are those of the packaged config/optimise.yaml, read once.
+"""
+
+from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 import enum
+import os
 from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
-from .grid import make_grid
+from .grid import DesignGrid, make_grid, require_grid_size
 from .results import LOCAL_METHODS, Method
-from ..config_files import load_layered
+from ..config_files import load_layered, packaged_defaults
 from ..errors import ParameterError
 from ..model.params import DESIGN_NAMES
-from ..validation import parse_choice, positive_number, whole_number
+from ..validation import finite_number, parse_choice, positive_number, whole_number
 
 CONFIG_FILE_NAME = 'optimise.yaml'
 SECTIONS = ('grid', 'search', 'nelder_mead', 'epigraph', 'pipeline')
+_DEFAULTS = packaged_defaults(CONFIG_FILE_NAME)
 
 
 class Bounds(str, enum.Enum):
@@ -22,7 +30,7 @@ class Bounds(str, enum.Enum):
     NONE = 'none'
 
 
-def parse_bounds(value):
+def parse_bounds(value: Any) -> Bounds:
     """Return the Bounds named by `value` ('grid' or 'none')."""
     return parse_choice('bounds', value, Bounds)
 
@@ -44,21 +52,33 @@ class GridSpec:
         Values below and above the centre, by parameter name.
     """
 
-    optimise: tuple = ('L1', 'L2', 'L3', 'alpha')
-    center: dict = field(default_factory=dict)
-    step: dict = field(default_factory=lambda: dict.fromkeys(DESIGN_NAMES, 0.02))
-    n_min: dict = field(default_factory=lambda: dict.fromkeys(DESIGN_NAMES, 5))
-    n_max: dict = field(default_factory=lambda: dict.fromkeys(DESIGN_NAMES, 5))
+    optimise: tuple[str, ...] = tuple(_DEFAULTS['grid']['optimise'])
+    center: Mapping[str, float] = field(default_factory=lambda: _DEFAULTS['grid']['center'])
+    step: Mapping[str, float] = field(default_factory=lambda: _DEFAULTS['grid']['step'])
+    n_min: Mapping[str, int] = field(default_factory=lambda: _DEFAULTS['grid']['n_min'])
+    n_max: Mapping[str, int] = field(default_factory=lambda: _DEFAULTS['grid']['n_max'])
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.optimise, str) or not hasattr(self.optimise, '__iter__'):
-            raise ParameterError(f'grid.optimise must be a list of names, got {self.optimise!r}')
-        object.__setattr__(self, 'optimise', tuple(self.optimise))
-        for name in ('center', 'step', 'n_min', 'n_max'):
-            object.__setattr__(self, name, _by_name(f'grid.{name}', getattr(self, name)))
+            raise ParameterError(
+                f'grid.optimise must be a list of names, got {str(self.optimise):.60}')
+        names = tuple(self.optimise)
+        unknown = [str(name) for name in names if name not in DESIGN_NAMES]
+        if unknown:
+            raise ParameterError(f'grid.optimise names unknown parameter(s) '
+                                 f'{", ".join(unknown)}; choose from {" ".join(DESIGN_NAMES)}')
+        object.__setattr__(self, 'optimise', names)
+        checks = {'center': finite_number, 'step': positive_number, 'n_min': whole_number,
+                  'n_max': whole_number}
+        for name, check in checks.items():
+            object.__setattr__(self, name, _by_name(f'grid.{name}', getattr(self, name), check))
+        # The configured grid must be one a search can hold, whatever the base design.
+        sides = [(self.n_min.get(name), self.n_max.get(name)) for name in names]
+        if all(low is not None and high is not None for low, high in sides):
+            require_grid_size([low + high + 1 for low, high in sides])
 
-    def grid(self, base_xi, optimise=None, center=None, step=None, n_min=None, n_max=None,
-             count=None):
+    def grid(self, base_xi: Any, optimise: Any = None, center: Any = None, step: Any = None,
+             n_min: Any = None, n_max: Any = None, count: Any = None) -> DesignGrid:
         """Return the DesignGrid, with optional overrides.
 
         Parameters
@@ -90,22 +110,25 @@ class GridSpec:
                          count=count)
 
 
-def _require_configured(names, values, label):
+def _require_configured(names: Any, values: Any, label: str) -> None:
     missing = [name for name, value in zip(names, values) if value is None]
     if missing:
         raise ParameterError(f'no {label} configured for {", ".join(missing)}')
 
 
-def _by_name(label, value):
+def _by_name(label: str, value: Any,
+             check: Callable[[str, Any], Any]) -> MappingProxyType[str, Any]:
     if isinstance(value, (dict, MappingProxyType)):
-        unknown = sorted(set(value) - set(DESIGN_NAMES))
+        unknown = sorted(str(name) for name in set(value) - set(DESIGN_NAMES))
         if unknown:
             raise ParameterError(
-                f'{label} has unknown parameter(s) {", ".join(map(str, unknown))}; '
+                f'{label} has unknown parameter(s) {", ".join(unknown)}; '
                 f'choose from {" ".join(DESIGN_NAMES)}')
-        return MappingProxyType(dict(value))
+        return MappingProxyType({name: check(f'{label}.{name}', item)
+                                 for name, item in value.items()})
     # One value for every parameter.
-    return MappingProxyType(dict.fromkeys(DESIGN_NAMES, value))
+    number = check(label, value)
+    return MappingProxyType(dict.fromkeys(DESIGN_NAMES, number))
 
 
 @dataclass(frozen=True)
@@ -118,9 +141,9 @@ class SearchSettings:
         Criterion evaluations per vectorised call; bounds the memory of a search.
     """
 
-    chunk_evaluations: int = 32768
+    chunk_evaluations: int = _DEFAULTS['search']['chunk_evaluations']
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, 'chunk_evaluations',
                            positive_integer('search.chunk_evaluations', self.chunk_evaluations))
 
@@ -141,12 +164,13 @@ class NelderMeadSettings:
         NONE lets the simplex leave the grid box, as the report's did.
     """
 
-    xatol: float = 1e-4
-    fatol: float = 1e-4
-    max_evaluations_per_parameter: int = 200
-    bounds: Bounds = Bounds.NONE
+    xatol: float = _DEFAULTS['nelder_mead']['xatol']
+    fatol: float = _DEFAULTS['nelder_mead']['fatol']
+    max_evaluations_per_parameter: int = _DEFAULTS['nelder_mead'][
+        'max_evaluations_per_parameter']
+    bounds: Bounds = Bounds(_DEFAULTS['nelder_mead']['bounds'])
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ('xatol', 'fatol'):
             value = positive_number(f'nelder_mead.{name}', getattr(self, name))
             object.__setattr__(self, name, value)
@@ -174,13 +198,13 @@ class EpigraphSettings:
         within SLSQP's constraint tolerance still has J_pen = 0.
     """
 
-    bounds: Bounds = Bounds.NONE
-    ftol: float = 1e-12
-    max_iterations: int = 300
-    fd_step: float = 1e-6
-    margin_buffer: float = 1e-8
+    bounds: Bounds = Bounds(_DEFAULTS['epigraph']['bounds'])
+    ftol: float = _DEFAULTS['epigraph']['ftol']
+    max_iterations: int = _DEFAULTS['epigraph']['max_iterations']
+    fd_step: float = _DEFAULTS['epigraph']['fd_step']
+    margin_buffer: float = _DEFAULTS['epigraph']['margin_buffer']
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, 'bounds', parse_bounds(self.bounds))
         for name in ('ftol', 'fd_step', 'margin_buffer'):
             value = positive_number(f'epigraph.{name}', getattr(self, name))
@@ -207,21 +231,21 @@ class OptimiseConfig:
     search: SearchSettings = field(default_factory=SearchSettings)
     nelder_mead: NelderMeadSettings = field(default_factory=NelderMeadSettings)
     epigraph: EpigraphSettings = field(default_factory=EpigraphSettings)
-    pipeline_local: Method = Method.EPIGRAPH
+    pipeline_local: Method = Method(_DEFAULTS['pipeline']['local'])
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         try:
-            method = Method(self.pipeline_local)
-        except ValueError:
+            method: Method | None = Method(self.pipeline_local)
+        except (ValueError, TypeError):
             method = None
         if method not in LOCAL_METHODS:
             names = ', '.join(m.value for m in LOCAL_METHODS)
             raise ParameterError(
-                f'pipeline.local must be one of {names}, got {self.pipeline_local!r}')
+                f'pipeline.local must be one of {names}, got {str(self.pipeline_local):.60}')
         object.__setattr__(self, 'pipeline_local', method)
 
 
-def load_optimise_config(path=None):
+def load_optimise_config(path: str | os.PathLike[str] | None = None) -> OptimiseConfig:
     """Load and validate the optimisers' settings.
 
     Parameters
@@ -242,7 +266,7 @@ def load_optimise_config(path=None):
     return optimise_config_from_dict(load_layered(CONFIG_FILE_NAME, path))
 
 
-def optimise_config_from_dict(data):
+def optimise_config_from_dict(data: dict[str, Any]) -> OptimiseConfig:
     """Build an OptimiseConfig from a mapping like config/optimise.yaml."""
     unknown = sorted(set(data) - set(SECTIONS))
     if unknown:
@@ -258,11 +282,11 @@ def optimise_config_from_dict(data):
     )
 
 
-def _names(cls):
+def _names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls))
 
 
-def _section(data, name, allowed):
+def _section(data: dict[str, Any], name: str, allowed: tuple[str, ...]) -> dict[str, Any]:
     section = data.get(name) or {}
     if not isinstance(section, dict):
         raise ParameterError(f'section {name} must be a mapping')
@@ -272,6 +296,6 @@ def _section(data, name, allowed):
     return section
 
 
-def positive_integer(label, value):
+def positive_integer(label: str, value: Any) -> int:
     """Return `value` as an int; raise ParameterError unless a whole number >= 1."""
     return whole_number(label, value, minimum=1)
