@@ -1,31 +1,50 @@
 """What every command shares: design options, number parsing, output and errors."""
 
+from __future__ import annotations
+
 import argparse
 import json
 import math
+import re
+from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.params import Design, load_params, MassModel, parse_inertia_reading
+from ..model.params import Design, load_params, MassModel, ModelParams, parse_inertia_reading
 
 
 # Shown where a table has no value.
 NO_VALUE = '-'
 
 
-class CliParser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
+# Every spelling of a negative number: argparse's own pattern misses the exponent form
+# (-1e-3) and the non-finite ones, and would take them for options. No option of this
+# command line looks like a number, so such an argument is always a value (and -inf and
+# -nan reach the number check, which refuses them).
+NEGATIVE_NUMBER = re.compile(
+    r'^-(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|inf|infinity|nan)$', re.IGNORECASE)
 
-    def error(self, message):
+
+class CliParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr and exit code 2.
+
+    Negative numbers in any form are values, never options.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
         self.exit(2, f'{self.prog}: error: {one_line(message)}\n')
 
 
-def one_line(message):
+def one_line(message: Any) -> str:
     """Return `message` with its line breaks and runs of spaces folded into single spaces."""
     return ' '.join(str(message).split())
 
 
-def finite_float(text):
+def finite_float(text: str) -> float:
     """Parse a finite float (argparse type); NaN and inf are refused."""
     try:
         value = float(text)
@@ -36,7 +55,7 @@ def finite_float(text):
     return value
 
 
-def add_design_options(parser):
+def add_design_options(parser: argparse.ArgumentParser) -> None:
     """Add --xi, --mu, --params and --inertia to a command's parser."""
     group = parser.add_argument_group('design')
     group.add_argument('--params', metavar='FILE.yaml',
@@ -51,7 +70,7 @@ def add_design_options(parser):
                        help='reading of the link inertias (default: from the parameters)')
 
 
-def params_from_args(args):
+def params_from_args(args: argparse.Namespace) -> ModelParams:
     """Return the ModelParams that a command's design options select."""
     params = load_params(args.params)
     design, mass = params.design, params.mass
@@ -65,7 +84,7 @@ def params_from_args(args):
     return type(params)(design=design, mass=mass, criterion=params.criterion)
 
 
-def jsonable(value):
+def jsonable(value: Any) -> Any:
     """Convert numpy arrays and scalars to JSON types; NaN and inf become null."""
     if isinstance(value, dict):
         return {str(key): jsonable(item) for key, item in value.items()}
@@ -84,7 +103,7 @@ def jsonable(value):
     return value
 
 
-def emit(args, payload, text):
+def emit(args: argparse.Namespace, payload: Any, text: str) -> None:
     """Print `payload` as one JSON object with --json, otherwise the readable `text`."""
     if getattr(args, 'json', False):
         print(json.dumps(jsonable(payload)))
@@ -92,7 +111,8 @@ def emit(args, payload, text):
         print(text)
 
 
-def format_table(header, rows, align=None, indent='  '):
+def format_table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str | None = None,
+                 indent: str = '  ') -> str:
     """Return rows of cells as aligned text columns under `header`.
 
     Parameters
@@ -118,11 +138,11 @@ def format_table(header, rows, align=None, indent='  '):
     return '\n'.join(lines)
 
 
-def vector_text(values, decimals=4):
+def vector_text(values: Any, decimals: int = 4) -> str:
     """Return numbers as '[a b c]' with `decimals` decimals."""
     return '[' + ' '.join(f'{value:.{decimals}f}' for value in np.ravel(values)) + ']'
 
 
-def yes_no(flag):
+def yes_no(flag: Any) -> str:
     """Return 'yes' or 'no'."""
     return 'yes' if flag else 'no'

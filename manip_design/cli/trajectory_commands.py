@@ -46,7 +46,8 @@ def register(subparsers):
                    'and report.md')
     parser = subparsers.add_parser('report', help=description, description=description)
     parser.add_argument('--out', required=True, metavar='DIR',
-                        help='directory for report.md and the figures (created if missing)')
+                        help='directory for report.md and the figures (created if missing; '
+                             'its parent must exist)')
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object: the files written and the table')
     add_design_options(parser)

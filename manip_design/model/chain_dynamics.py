@@ -22,7 +22,7 @@ import pinocchio as pin
 from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
 from .domain import (
     bounded_vectors, Interval, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
-    JOINT_TORQUE_NM)
+    JOINT_TORQUE_NM, solve_regular)
 from .kinematics import CHAIN_JACOBIAN, passive_joints
 from .mass_properties import link_inertias
 from .params import Design, MassModel
@@ -225,4 +225,5 @@ def forward_dynamics(models, data, q_active, qd_active, tau):
     tau = _one_configuration('tau', tau, JOINT_TORQUE_NM)
     q_chains, qd_chains, rest = chain_motion(models, q_active, qd_active, np.zeros(ACTIVE_COUNT))
     bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, qd_chains, rest)
-    return np.linalg.solve(_reduced_mass_matrix(models, data, q_chains), tau - bias)
+    return solve_regular(_reduced_mass_matrix(models, data, q_chains), tau - bias,
+                         'the mass matrix B(q)')

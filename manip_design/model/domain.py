@@ -30,7 +30,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import AssemblyError, InputError, ManipDesignError, ParameterError
+from ..errors import AssemblyError, InputError, ManipDesignError, ParameterError, SingularityError
 from ..validation import as_vectors, finite_number, numeric_vectors
 
 # A configuration counts as singular when |det J_man| < this fraction of L1 L2, i.e. when
@@ -251,6 +251,27 @@ def reach_margins(reach_sq: Any, L1: Any, L2: Any) -> tuple[Any, Any]:  # noqa: 
 def singular(q2: Any) -> Any:
     """Return where J_man is singular: |sin q2| < SINGULARITY_TOLERANCE (floats or arrays)."""
     return np.abs(np.sin(q2)) < SINGULARITY_TOLERANCE
+
+
+def solve_regular(matrix: np.ndarray, rhs: np.ndarray, name: str) -> np.ndarray:
+    """Return matrix^-1 rhs for matrices of shape (..., n, n) and rhs of shape (..., n[, k]).
+
+    Raises
+    ------
+    SingularityError
+        If a matrix is singular in floating point (for a mass matrix B(q): masses in the
+        domain that differ by more orders of magnitude than a double holds), so that no
+        finite solution exists.
+    """
+    try:
+        with np.errstate(all='ignore'):
+            solution = np.linalg.solve(matrix, rhs)
+    except np.linalg.LinAlgError:
+        solution = None
+    if solution is None or not np.all(np.isfinite(solution)):
+        raise SingularityError(f'{name} is singular in floating point: its entries differ by '
+                               'more orders of magnitude than a double holds')
+    return solution
 
 
 def feasible(reachable_points: Any, penalty: Any, torque_bound: Any,

@@ -30,7 +30,7 @@ import numpy as np
 
 from .domain import (
     bounded_floats, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
-    JOINT_TORQUE_NM)
+    JOINT_TORQUE_NM, solve_regular)
 from .kinematics import (
     ARRAY_MATH, design_xi, joint_accelerations, joint_positions, joint_rates, SCALAR_MATH)
 from .mass_properties import link_inertias
@@ -277,12 +277,19 @@ def _point_motion(*vectors: Sequence[float]) -> tuple[Sequence[float], ...]:
 
 def forward_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any,
                      tau: Any) -> np.ndarray:
-    """Return the joint accelerations qdd = B^-1 (tau - C qd - G), shape (..., 2) (rad/s^2)."""
+    """Return the joint accelerations qdd = B^-1 (tau - C qd - G), shape (..., 2) (rad/s^2).
+
+    Raises
+    ------
+    SingularityError
+        If B(q) is singular in floating point (see domain.solve_regular).
+    """
     q_active = joint_positions('q_active', q_active)
     qd_active = joint_rates('qd_active', qd_active)
     tau = JOINT_TORQUE_NM.check_array('tau', as_vectors('tau', tau, 2))
     bias = _velocity_torques(model, q_active, qd_active) + _gravity_torques(model, q_active)
-    data.qdd = np.linalg.solve(_mass_matrix(model, q_active), (tau - bias)[..., None])[..., 0]
+    data.qdd = solve_regular(_mass_matrix(model, q_active), (tau - bias)[..., None],
+                             'the mass matrix B(q)')[..., 0]
     return data.qdd
 
 

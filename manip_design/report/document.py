@@ -164,7 +164,7 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
     Parameters
     ----------
     out_dir : str or Path
-        Directory to write into; created if missing.
+        Directory to write into; created if missing, but only if its parent exists.
     params : ModelParams
         The model; its design is the nominal one, where the procedure starts.
     optimise_config : optimise.settings.OptimiseConfig
@@ -221,9 +221,13 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
 
 
 def _output_directory(out_dir):
+    # Create at most the last level: a mistyped parent must not grow a tree of folders.
     path = Path(out_dir)
+    if not path.is_dir() and not path.parent.is_dir():
+        raise ParameterError(f'cannot create the output directory {path}: its parent '
+                             f'{path.parent} is not an existing directory')
     try:
-        path.mkdir(parents=True, exist_ok=True)
+        path.mkdir(exist_ok=True)
     except OSError as error:
         raise ParameterError(f'cannot create the output directory {path}: '
                              f'{error.strerror}') from None
