@@ -313,25 +313,27 @@ def load_params(path: str | os.PathLike[str] | None = None) -> ModelParams:
 
 def params_from_dict(data: dict[str, Any]) -> ModelParams:
     """Build ModelParams from a nested mapping like config/model.yaml."""
-    unknown = set(data) - {'design', 'mass', 'criterion'}
+    unknown = set(map(str, data)) - {'design', 'mass', 'criterion'}
     if unknown:
         raise ParameterError(f'unknown section(s): {", ".join(sorted(unknown))}')
-    criterion = dict(data.get('criterion', {}))
-    workspace = Workspace(**_only_fields(Workspace, criterion.pop('workspace', {}), 'workspace'))
+    criterion = _only_fields(CriterionSettings, data.get('criterion'), 'criterion')
+    workspace = Workspace(**_only_fields(Workspace, criterion.pop('workspace', None),
+                                         'workspace'))
     return ModelParams(
-        design=Design(**_only_fields(Design, data.get('design', {}), 'design')),
-        mass=MassModel(**_only_fields(MassModel, data.get('mass', {}), 'mass')),
-        criterion=CriterionSettings(
-            workspace=workspace,
-            **_only_fields(CriterionSettings, criterion, 'criterion')),
+        design=Design(**_only_fields(Design, data.get('design'), 'design')),
+        mass=MassModel(**_only_fields(MassModel, data.get('mass'), 'mass')),
+        criterion=CriterionSettings(workspace=workspace, **criterion),
     )
 
 
 def _only_fields(cls: type, mapping: Any, section: str) -> dict[str, Any]:
+    """Return a copy of a section's mapping (None: empty), checked for unknown keys."""
+    if mapping is None:
+        return {}
     if not isinstance(mapping, dict):
         raise ParameterError(f'section {section} must be a mapping')
     names = {f.name for f in fields(cls)}
-    unknown = set(mapping) - names
+    unknown = set(map(str, mapping)) - names
     if unknown:
         raise ParameterError(f'unknown key(s) in {section}: {", ".join(sorted(unknown))}')
-    return mapping
+    return dict(mapping)
