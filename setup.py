@@ -23,13 +23,14 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml') + glob.glob('config/*.rviz')),
     ],
-    install_requires=['numpy', 'scipy', 'PyYAML', 'matplotlib'],
+    install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib'],
     zip_safe=True,
     maintainer='manip_design maintainers',
     maintainer_email='maintainers@manip-design.org',
     description='Kinematics, dynamics and design optimisation of a planar parallelogram arm.',
     license='Apache-2.0',
-    python_requires='>=3.10',
+    # The ROS 2 Jazzy wheels are built for CPython 3.11 only.
+    python_requires='>=3.11',
     entry_points={
         'console_scripts': [
             'manip-design = manip_design.cli:main',

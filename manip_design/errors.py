@@ -38,7 +38,7 @@ class PathSegmentError(ManipDesignError):
         The segment, counted from 1 (segment k runs from point k to point k + 1).
     """
 
-    def __init__(self, message, segment):
+    def __init__(self, message: str, segment: int) -> None:
         super().__init__(message)
         self.segment = int(segment)
 

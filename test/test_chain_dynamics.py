@@ -12,8 +12,9 @@ from manip_design.model.params import Design, InertiaReading, MassModel
 
 DESIGNS = 12
 CONFIGURATIONS = 8
-# Both derivations are exact; what is left is floating-point rounding.
-RELATIVE_TOLERANCE = 1e-9
+# Both derivations are exact; what is left is floating-point rounding (~4e-14 measured; the
+# README's claim: within 1e-12).
+RELATIVE_TOLERANCE = 1e-12
 
 
 def assert_relative(actual, desired, tolerance=RELATIVE_TOLERANCE):

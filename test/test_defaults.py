@@ -10,6 +10,7 @@ import yaml
 from manip_design.errors import ParameterError
 from manip_design.model.params import (
     CriterionSettings, Design, DESIGN_NAMES, MassModel, Workspace)
+from manip_design.model.urdf import ActuatorLimits, load_actuator_limits
 from manip_design.motion.trajectory import load_trajectory_config, TrajectoryConfig
 from manip_design.optimise import brute
 from manip_design.optimise.settings import (
@@ -97,3 +98,11 @@ def test_configured_grid_values_are_checked_when_loaded(tmp_path, text, named):
     path.write_text(text, encoding='utf-8')
     with pytest.raises(ParameterError, match=re.escape(named)):
         load_optimise_config(path)
+
+
+def test_actuator_defaults_are_those_of_urdf_yaml():
+    urdf = config('urdf.yaml')
+    limits = ActuatorLimits()
+    assert (list(limits.effort_nm), list(limits.velocity_radps)) == (
+        urdf['effort'], urdf['velocity'])
+    assert limits == load_actuator_limits()

@@ -38,6 +38,9 @@ COMPARISONS = {
     ReportFigure.TORQUES_LOCAL: (1, 3), ReportFigure.PARAMETERS_LOCAL: (1, 3),
 }
 
+# The report run draws every figure: slow, skipped by scripts/test.sh --fast.
+pytestmark = pytest.mark.slow
+
 
 def png_size(path):
     """Return (width, height) from a PNG's IHDR chunk."""

@@ -35,7 +35,8 @@ STOP_DEADLINE_S = 10.0
 # it.
 LONG_GOAL = '{method: brute, n_min: [20], n_max: [20], step: [0.001]}'
 # Nodes and clients talk over loopback, in a ROS domain of the module's own.
-pytestmark = pytest.mark.usefixtures('private_ros_domain')
+# Nodes as real processes: slow, skipped by scripts/test.sh --fast.
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures('private_ros_domain')]
 CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
 
 

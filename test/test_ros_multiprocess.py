@@ -45,7 +45,8 @@ STATES_PER_CHECK = 25
 GRID = {'names': ('L1', 'L2', 'L3', 'alpha'), 'step': 0.02, 'n_min': 1, 'n_max': 1}
 CASES = 8
 # Nodes and clients talk over loopback, in a ROS domain of the module's own.
-pytestmark = pytest.mark.usefixtures('private_ros_domain')
+# Nodes as real processes: slow, skipped by scripts/test.sh --fast.
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures('private_ros_domain')]
 CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
 
 

@@ -14,12 +14,13 @@ from manip_design.model.simulate import simulate, total_energy
 
 FALL_DURATION = 2.0  # s, about two swings of the unactuated arm
 # With rtol = 1e-11 per step over a few hundred steps the integrator's energy error is
-# ~1e-11 of the swing of potential energy; 1e-8 leaves margin yet catches any model error
-# (a wrong Coriolis sign or a mass missing from B breaks conservation at the 1e-3 level).
-ENERGY_TOLERANCE = 1e-8
+# ~4e-11 of the swing of potential energy (the README's claim: within 1e-10); any model
+# error (a wrong Coriolis sign, a mass missing from B) breaks conservation at the 1e-3 level.
+ENERGY_TOLERANCE = 1e-10
 GAMMA_MIN = np.radians(15.0)
-# The constrained solver and the closed form differ by rounding only.
-ACCELERATION_TOLERANCE = 1e-9
+# The constrained solver and the closed form differ by rounding only (~3e-13 measured; the
+# README's claim: within 1e-12).
+ACCELERATION_TOLERANCE = 1e-12
 PROXIMAL_ACCURACY = 1e-13
 # Regularisation of the proximal solver; it makes the Delassus matrix invertible although
 # the z rows of the planar point constraints are redundant.

@@ -4,9 +4,12 @@ Each command group lives in a module of this package with a `register(subparsers
 function; `main` builds the parser from them and maps the core's errors to exit code 2.
 """
 
+from __future__ import annotations
+
 import importlib
 import os
 import sys
+from typing import Sequence
 
 from .common import CliParser, one_line
 from ..errors import ManipDesignError
@@ -35,7 +38,7 @@ def _command_modules(command=None):
                                     __name__) for name in names]
 
 
-def build_parser(command=None):
+def build_parser(command: str | None = None) -> CliParser:
     """Return the argument parser with `command`'s module registered (default: all)."""
     parser = CliParser(prog=PROG, description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True,
@@ -45,7 +48,7 @@ def build_parser(command=None):
     return parser
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the process exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv[0] if argv else None).parse_args(argv)

@@ -4,8 +4,11 @@ With --json each command prints one JSON object; without it, aligned tables with
 Angles in rad, lengths in m, torques in N m, everything in the base frame F0.
 """
 
+from __future__ import annotations
+
 import enum
 import importlib
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +19,7 @@ from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
 from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
 from ..model.mass_properties import link_inertias, LINK_NAMES
-from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES
+from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')
 DESIGN_UNITS = ('m', 'm', 'm', 'm', 'rad')
@@ -60,14 +63,14 @@ class BranchChoice(str, enum.Enum):
     BOTH = 'both'
 
     @property
-    def branches(self):
+    def branches(self) -> tuple[Branch, ...]:
         """Return the kinematics.Branch values this choice asks for."""
         if self is BranchChoice.BOTH:
             return (Branch.REPORT, Branch.OTHER)
         return (Branch(self.value),)
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add this module's commands to the manip-design parser."""
     parser = _add_command(subparsers, 'dgm', _run_dgm,
                           'direct geometric model: end-effector point and passive joints',
@@ -194,7 +197,8 @@ def _or_zero(values):
     return np.zeros(2) if values is None else np.array(values)
 
 
-def idm_terms(method, params, q_active, qd_active, qdd_active):
+def idm_terms(method: IdmMethod, params: ModelParams, q_active: np.ndarray,
+              qd_active: np.ndarray, qdd_active: np.ndarray) -> dict[str, np.ndarray]:
     """Return tau, B, C_qd and G at one state by `method`, as a mapping of arrays.
 
     Both dynamics modules follow one calling convention (a model built once, a data
@@ -261,9 +265,8 @@ def _criterion_grid(evaluation, shape):
     values = evaluation.values
     x_values = evaluation.points[::shape[1], 0]
     y_values = evaluation.points[:shape[1], 1]
-    cells = [_grid_cell(index, values, evaluation.worst_index)
-             for index in range(len(evaluation.points))]
-    cells = np.array(cells, dtype=object).reshape(shape)
+    cells = np.array([_grid_cell(index, values, evaluation.worst_index)
+                      for index in range(len(evaluation.points))], dtype=object).reshape(shape)
     header = ('y \\ x (m)',) + tuple(f'{x:.3f}' for x in x_values)
     rows = [(f'{y_values[row]:.3f}', *cells[:, row]) for row in reversed(range(shape[1]))]
     return ('Criterion J = 1 / (J_obj + J_pen) on the workspace grid; cells: J_obj (N m)\n'

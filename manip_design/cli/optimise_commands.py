@@ -4,12 +4,15 @@ With --json each command prints one JSON object; without it, aligned tables with
 Lengths in m, angles in rad, torques in N m.
 """
 
+from __future__ import annotations
+
 import contextlib
 from dataclasses import replace
 import signal
 import sys
 import threading
 import time
+from typing import Any
 
 from .common import (
     add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
@@ -25,7 +28,7 @@ PROGRESS_INTERVAL_S = 0.5
 INTERRUPTED_EXIT_CODE = 130
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add this module's commands to the manip-design parser."""
     parser = subparsers.add_parser(
         'optimise', help='optimise the design: grid search, local refinement or both',

@@ -3,14 +3,21 @@
 Positions in m in the base frame F0, times in s, joints in rad, torques in N m.
 """
 
+from __future__ import annotations
+
+import argparse
 import csv
+import os
 import sys
+from typing import Any
 
 import numpy as np
 
 from .common import add_design_options, emit, finite_float, format_table, params_from_args
 from ..errors import InputError
-from ..motion.trajectory import load_trajectory_config, sample_trajectory, TrajectoryConfig
+from ..motion.trajectory import (
+    load_trajectory_config, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
+    TrajectorySamples)
 from ..optimise.settings import load_optimise_config
 from ..report.document import write_report
 
@@ -20,7 +27,7 @@ CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2'
 CSV_FORMAT = '{:.17g}'
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add this module's commands to the manip-design parser."""
     description = ('the demo trajectory: straight segments through points with a trapezoidal '
                    'speed profile, the joint motion by IGM and IIK, the torques by the IDM')
@@ -54,7 +61,7 @@ def register(subparsers):
     parser.set_defaults(handler=_run_report)
 
 
-def trajectory_config_from_args(args):
+def trajectory_config_from_args(args: argparse.Namespace) -> TrajectoryConfig:
     """Return the TrajectoryConfig of the packaged defaults overridden by the options."""
     defaults = load_trajectory_config()
     points = defaults.points if args.points is None else _pairs(args.points)
@@ -95,7 +102,7 @@ def _run_trajectory(args):
     emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
 
 
-def write_csv(path, samples):
+def write_csv(path: str | os.PathLike[str], samples: TrajectorySamples) -> None:
     """Write one row per sample with the columns CSV_COLUMNS (SI units, rad)."""
     columns = np.column_stack([samples.t_s, samples.x_ee, samples.xd_ee, samples.xdd_ee,
                                samples.q_active, samples.qd_active, samples.qdd_active,
@@ -109,7 +116,8 @@ def write_csv(path, samples):
         raise InputError(f'cannot write {path}: {error.strerror}') from None
 
 
-def trajectory_text(plan, samples, rate_hz, csv_path=None):
+def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: float,
+                    csv_path: str | None = None) -> str:
     """Return the readable summary: the segments' timing and the peak torques."""
     rows = []
     for number, segment in enumerate(plan.segments, start=1):
@@ -151,9 +159,11 @@ def _run_report(args):
             for row in result.rows]
     payload = {'report': str(result.markdown),
                'figures': {figure.value: str(path) for figure, path in result.figures.items()},
-               'animation': result.animation.path, 'rows': rows}
+               'animation': None if result.animation is None else result.animation.path,
+               'rows': rows}
     lines = [f'wrote {result.markdown}'] + [f'wrote {path}' for path in result.figures.values()]
-    lines.append(f'wrote {result.animation.path}')
+    if result.animation is not None:
+        lines.append(f'wrote {result.animation.path}')
     lines += [f'  {row.label:<20} tau_max = {row.tau_max:7.2f} N m   peak |tau| on the path = '
               f'{row.peak_tau_norm_nm:7.2f} N m' for row in result.rows]
     emit(args, payload, '\n'.join(lines))

@@ -1,12 +1,15 @@
 """The urdf command: the robot description of one design, printed or written to a file."""
 
+from __future__ import annotations
+
 from pathlib import Path
+from typing import Any
 
 from .common import add_design_options, params_from_args
 from ..model.urdf import load_actuator_limits, robot_description
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add the urdf command to the manip-design parser."""
     description = ('the URDF of the design: every link with its mass, centre of mass and '
                    'inertia, cylinders of the rod radii, the two loops cut into a tree whose '

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
@@ -63,7 +64,7 @@ class ChainData:
     chain2: pin.Data
 
 
-def build_model(design, mass_model):
+def build_model(design: Design, mass_model: MassModel) -> ChainModels:
     """Build the Pinocchio models of Chain 1 and Chain 2.
 
     Parameters
@@ -88,7 +89,7 @@ def build_model(design, mass_model):
         chain1=_chain_model(chain_1(design), CHAIN1_JOINT_NAMES,
                             [links[name] for name in CHAIN1_LINKS], gravity),
         chain2=_chain_model(chain_2(design), CHAIN2_JOINT_NAMES,
-                            [links.get(name) for name in CHAIN2_LINKS], gravity))
+                            [links[name] if name else None for name in CHAIN2_LINKS], gravity))
 
 
 def _chain_model(chain, joint_names, bodies, gravity):
@@ -114,7 +115,7 @@ def _body_inertia(body):
                        np.diag(body.inertia_diag))
 
 
-def create_data(models):
+def create_data(models: ChainModels) -> ChainData:
     """Return a fresh ChainData workspace for `models`."""
     return ChainData(chain1=models.chain1.createData(), chain2=models.chain2.createData())
 
@@ -126,7 +127,8 @@ def _one_configuration(name: str, value: Any, interval: Interval) -> np.ndarray:
     return array
 
 
-def chain_motion(models, q_active, qd_active, qdd_active):
+def chain_motion(models: ChainModels, q_active: npt.ArrayLike, qd_active: npt.ArrayLike,
+                 qdd_active: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Expand the active motion to both chains' joints (eqs. 20, 37, 38).
 
     Parameters
@@ -165,7 +167,8 @@ def _reduced_mass_matrix(models, data, q_chains):
     return h_1.T @ inertia_1 @ h_1 + h_2.T @ inertia_2 @ h_2
 
 
-def chain_torques(models, data, q_active, qd_active, qdd_active):
+def chain_torques(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
+                  qd_active: npt.ArrayLike, qdd_active: npt.ArrayLike) -> np.ndarray:
     """Return the torques of every joint of the cut chains, tau_chains, shape (7,) (N m).
 
     Recursive Newton-Euler on each chain, gravity included.
@@ -173,7 +176,8 @@ def chain_torques(models, data, q_active, qd_active, qdd_active):
     return _split_rnea(models, data, *chain_motion(models, q_active, qd_active, qdd_active))
 
 
-def inverse_dynamics(models, data, q_active, qd_active, qdd_active):
+def inverse_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
+                     qd_active: npt.ArrayLike, qdd_active: npt.ArrayLike) -> np.ndarray:
     """Return the actuator torques tau = H^T tau_chains of eq. (47), shape (2,) (N m).
 
     Parameters
@@ -186,20 +190,21 @@ def inverse_dynamics(models, data, q_active, qd_active, qdd_active):
     return CHAIN_JACOBIAN.T @ chain_torques(models, data, q_active, qd_active, qdd_active)
 
 
-def gravity_torques(models, data, q_active):
+def gravity_torques(models: ChainModels, data: ChainData, q_active: npt.ArrayLike) -> np.ndarray:
     """Return G(q_active) of eq. (44), the IDM at rest, shape (2,) (N m)."""
     zero = np.zeros(ACTIVE_COUNT)
     return inverse_dynamics(models, data, q_active, zero, zero)
 
 
-def velocity_torques(models, data, q_active, qd_active):
+def velocity_torques(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
+                     qd_active: npt.ArrayLike) -> np.ndarray:
     """Return C(q_active, qd_active) qd_active of eq. (44), shape (2,) (N m)."""
     zero = np.zeros(ACTIVE_COUNT)
     return (inverse_dynamics(models, data, q_active, qd_active, zero)
             - gravity_torques(models, data, q_active))
 
 
-def mass_matrix(models, data, q_active):
+def mass_matrix(models: ChainModels, data: ChainData, q_active: npt.ArrayLike) -> np.ndarray:
     """Return B(q_active) = H^T diag(M_chain1, M_chain2) H, shape (2, 2) (kg m^2).
 
     M_chain are the chains' joint-space inertia matrices from the composite rigid body
@@ -210,7 +215,8 @@ def mass_matrix(models, data, q_active):
     return _reduced_mass_matrix(models, data, q_chains)
 
 
-def forward_dynamics(models, data, q_active, qd_active, tau):
+def forward_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
+                     qd_active: npt.ArrayLike, tau: npt.ArrayLike) -> np.ndarray:
     """Return the DDM of eq. (43): qdd_active = B^-1 (tau - C qd - G), shape (2,) (rad/s^2).
 
     Parameters

@@ -16,12 +16,15 @@ is numeric and general: it does not use the closed form of eq. (20), which the t
 check it against. Lengths in m, angles in rad, frames as named in the report.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from .kinematics import design_xi
-from .params import cut_link_angle, cut_link_length
+from .params import cut_link_angle, cut_link_length, Design
 from ..errors import ConvergenceError
 from ..validation import as_vectors
 
@@ -64,12 +67,13 @@ class SerialChain:
     end: np.ndarray
 
     @property
-    def joint_count(self):
+    def joint_count(self) -> int:
         """Number n of joints."""
         return self.a.shape[-1]
 
 
-def dh_transform(theta, a, d=0.0, alpha=0.0):
+def dh_transform(theta: npt.ArrayLike, a: npt.ArrayLike, d: npt.ArrayLike = 0.0,
+                 alpha: npt.ArrayLike = 0.0) -> np.ndarray:
     """Return T_i^{i-1} = Rot(z, theta) Trans(z, d) Trans(x, a) Rot(x, alpha) of eq. (6).
 
     Parameters
@@ -95,7 +99,8 @@ def dh_transform(theta, a, d=0.0, alpha=0.0):
     return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
-def planar_transform(angle=0.0, x=0.0, y=0.0):
+def planar_transform(angle: npt.ArrayLike = 0.0, x: npt.ArrayLike = 0.0,
+                     y: npt.ArrayLike = 0.0) -> np.ndarray:
     """Return Trans(x, y) Rot(z, angle) as a homogeneous transform, shape (..., 4, 4)."""
     transform = dh_transform(angle, 0.0)
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
@@ -105,7 +110,7 @@ def planar_transform(angle=0.0, x=0.0, y=0.0):
     return transform
 
 
-def chain_1(design):
+def chain_1(design: Design | npt.ArrayLike) -> SerialChain:
     """Return Chain 1 of Table 1 for a Design or designs xi of shape (..., 5)."""
     xi = design_xi(design)
     lengths = xi[..., :3]
@@ -114,7 +119,7 @@ def chain_1(design):
                        alpha=np.zeros_like(lengths), end=identity)
 
 
-def chain_2(design):
+def chain_2(design: Design | npt.ArrayLike) -> SerialChain:
     """Return Chain 2 of Table 2 with its base offset and end correction, eqs. (3, 4)."""
     xi = design_xi(design)
     L1, L2, l, alpha = xi[..., 0], xi[..., 1], xi[..., 3], xi[..., 4]  # noqa: E741
@@ -125,13 +130,13 @@ def chain_2(design):
         end=planar_transform(-cut_link_angle(xi)))
 
 
-def loop2_vertex(design):
+def loop2_vertex(design: Design | npt.ArrayLike) -> np.ndarray:
     """Return T_1pos^2bar = Rot(z, 3 pi/4) Trans(x, l): link 3's vertex in F2bar, (..., 4, 4)."""
     xi = design_xi(design)
     return dh_transform(VERTEX_ANGLE, xi[..., 3])
 
 
-def chain_frames(chain, q_chain):
+def chain_frames(chain: SerialChain, q_chain: npt.ArrayLike) -> np.ndarray:
     """Return the D-H frames of a chain in F0.
 
     Parameters
@@ -156,12 +161,12 @@ def chain_frames(chain, q_chain):
     return np.stack(frames, axis=-3)
 
 
-def end_frame(chain, q_chain):
+def end_frame(chain: SerialChain, q_chain: npt.ArrayLike) -> np.ndarray:
     """Return the chain's end frame T_3^0 in F0, shape (..., 4, 4)."""
     return chain_frames(chain, q_chain)[..., -1, :, :] @ chain.end
 
 
-def point_jacobian(frames, point, joint_count):
+def point_jacobian(frames: np.ndarray, point: np.ndarray, joint_count: int) -> np.ndarray:
     """Return the geometric Jacobian of a point moving with frame `joint_count`.
 
     Parameters
@@ -186,7 +191,8 @@ def point_jacobian(frames, point, joint_count):
     return np.swapaxes(np.concatenate([linear, angular], axis=-1), -1, -2)
 
 
-def point_jacobian_dot(frames, point, joint_count, qd_chain):
+def point_jacobian_dot(frames: np.ndarray, point: np.ndarray, joint_count: int,
+                       qd_chain: np.ndarray) -> np.ndarray:
     """Return the time derivative of `point_jacobian` for joint rates qd_chain (..., n).
 
     With z_j and o_j the axis and origin of joint j + 1, omega_j and od_j the angular
@@ -214,7 +220,7 @@ def point_jacobian_dot(frames, point, joint_count, qd_chain):
     return np.swapaxes(np.concatenate([linear, angular], axis=-1), -1, -2)
 
 
-def chain_coordinates(q_active, q_passive):
+def chain_coordinates(q_active: npt.ArrayLike, q_passive: npt.ArrayLike) -> np.ndarray:
     """Return q_chains = [q1 q2 q3 q1b q2b q3b q4b] from [q1 q2] and the passive joints.
 
     Parameters
@@ -264,7 +270,7 @@ class LoopGeometry:
     vertex: np.ndarray
 
 
-def loop_geometry(q_chains, design):
+def loop_geometry(q_chains: np.ndarray, design: Design | npt.ArrayLike) -> LoopGeometry:
     """Return the LoopGeometry of both chains for q_chains of shape (..., 7)."""
     q_chains = as_vectors('q_chains', q_chains, CHAIN1_JOINTS + CHAIN2_JOINTS)
     first, second = chain_1(design), chain_2(design)
@@ -277,7 +283,8 @@ def loop_geometry(q_chains, design):
         elbow=frames_1[..., ELBOW_FRAME, :3, 3], vertex=vertex[..., :3, 3])
 
 
-def loop_residuals(q_active, q_passive, design):
+def loop_residuals(q_active: npt.ArrayLike, q_passive: npt.ArrayLike,
+                   design: Design | npt.ArrayLike) -> np.ndarray:
     """Return the loop-closure residuals f1..f5 of eqs. (17, 19), shape (..., 5).
 
     f1, f2: x and y of O3 through Chain 1 minus through Chain 2 (m); f3: the angle of F3
@@ -312,7 +319,8 @@ def _constraint_blocks(geometry, qd_chains=None):
     return np.concatenate([loop_1, loop_2], axis=-2)
 
 
-def constraint_jacobian(q_active, q_passive, design):
+def constraint_jacobian(q_active: npt.ArrayLike, q_passive: npt.ArrayLike,
+                        design: Design | npt.ArrayLike) -> np.ndarray:
     """Return Phi = d(f1..f5)/d q_chains, the velocity constraint matrix of eqs. (29, 31).
 
     The closed mechanism moves with Phi qd_chains = 0. Shape (..., 5, 7), columns
@@ -322,7 +330,9 @@ def constraint_jacobian(q_active, q_passive, design):
     return _constraint_blocks(loop_geometry(q_chains, design))
 
 
-def constraint_jacobian_dot(q_active, q_passive, qd_active, qd_passive, design):
+def constraint_jacobian_dot(q_active: npt.ArrayLike, q_passive: npt.ArrayLike,
+                            qd_active: npt.ArrayLike, qd_passive: npt.ArrayLike,
+                            design: Design | npt.ArrayLike) -> np.ndarray:
     """Return dPhi/dt for chain rates [qd_active qd_passive], shape (..., 5, 7)."""
     q_chains = chain_coordinates(q_active, q_passive)
     qd_chains = chain_coordinates(qd_active, qd_passive)
@@ -334,8 +344,9 @@ def _split(phi):
     return phi[..., PASSIVE_COLUMNS], -phi[..., ACTIVE_COLUMNS]
 
 
-def solve_passive_joints(q_active, design, q_passive_guess, tolerance=CLOSURE_TOLERANCE,
-                         max_iterations=MAX_NEWTON_ITERATIONS):
+def solve_passive_joints(q_active: npt.ArrayLike, design: Design | npt.ArrayLike,
+                         q_passive_guess: npt.ArrayLike, tolerance: float = CLOSURE_TOLERANCE,
+                         max_iterations: int = MAX_NEWTON_ITERATIONS) -> np.ndarray:
     """Solve the loop-closure equations (17, 19) for the passive joints by Newton's method.
 
     Parameters
@@ -401,13 +412,16 @@ def _damped_step(q_active, q_passive, residual, step, design):
     return trial, trial_residual
 
 
-def passive_jacobian(q_active, q_passive, design):
+def passive_jacobian(q_active: npt.ArrayLike, q_passive: npt.ArrayLike,
+                     design: Design | npt.ArrayLike) -> np.ndarray:
     """Return J_PA = A^-1 b of eq. (32): qd_passive = J_PA qd_active, shape (..., 5, 2)."""
     a_matrix, b_matrix = _split(constraint_jacobian(q_active, q_passive, design))
     return np.linalg.solve(a_matrix, b_matrix)
 
 
-def passive_acceleration_bias(q_active, q_passive, qd_active, design):
+def passive_acceleration_bias(q_active: npt.ArrayLike, q_passive: npt.ArrayLike,
+                              qd_active: npt.ArrayLike,
+                              design: Design | npt.ArrayLike) -> np.ndarray:
     """Return dJ_PA/dt qd_active of eq. (36), shape (..., 5) (rad/s^2).
 
     From d/dt (Phi qd_chains) = 0: A qdd_passive = b qdd_active + c with
@@ -422,7 +436,9 @@ def passive_acceleration_bias(q_active, q_passive, qd_active, design):
     return np.linalg.solve(a_matrix, c_vector[..., None])[..., 0]
 
 
-def passive_motion(q_active, q_passive, qd_active, qdd_active, design):
+def passive_motion(q_active: npt.ArrayLike, q_passive: npt.ArrayLike, qd_active: npt.ArrayLike,
+                   qdd_active: npt.ArrayLike,
+                   design: Design | npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Return the passive joints' rates and accelerations, eqs. (25, 26).
 
     Parameters

@@ -5,11 +5,14 @@ link 1 in F1, link 2 in F1bar, link 3 in F2bar, link 4 in F2, link 5 in F3bar an
 link 6 in F3. Every quantity broadcasts over designs xi of shape (..., 5).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
-from .params import InertiaReading
+from .params import InertiaReading, MassModel
 
 LINK_NAMES = ('link1', 'link2', 'link3', 'link4', 'link5', 'link6')
 
@@ -34,7 +37,7 @@ class LinkInertia:
     inertia_diag: np.ndarray
 
 
-def link_inertias(xi, mass_model):
+def link_inertias(xi: npt.ArrayLike, mass_model: MassModel) -> dict[str, LinkInertia]:
     """Return the inertial properties of the six links.
 
     Parameters

@@ -7,19 +7,25 @@ solve_ivp runs, stepped here one accepted step at a time so that progress is rep
 and a stop request honoured between steps. Time in s, joints in rad, torques in N m.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
+import numpy.typing as npt
 from scipy.integrate import DOP853
 
 from . import chain_dynamics, dynamics
 from .chains import ACTIVE_COUNT
+from .params import Design, MassModel
 from ..errors import ConvergenceError, InputError
 from ..validation import as_vectors, positive_number
 
 # Tight enough that the integration error stays far below any physical effect of
 # interest (energy drift ~1e-11 of the energy swing over seconds), yet a 2 s fall takes
 # only a few hundred steps.
+TorqueFunction = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 RELATIVE_TOLERANCE = 1e-11
 ABSOLUTE_TOLERANCE = 1e-12
 
@@ -47,7 +53,7 @@ class Trajectory:
     cancelled: bool
 
 
-def torque_function(torque):
+def torque_function(torque: npt.ArrayLike | TorqueFunction | None) -> TorqueFunction:
     """Return tau(t, q_active, qd_active) -> (2,) for a torque specification.
 
     Parameters
@@ -76,9 +82,12 @@ def _check_samples(t_eval, duration):
     return samples
 
 
-def simulate(design, mass_model, q0, qd0, duration, torque=None, t_eval=None,
-             rtol=RELATIVE_TOLERANCE, atol=ABSOLUTE_TOLERANCE, on_progress=None,
-             should_stop=None):
+def simulate(design: Design, mass_model: MassModel, q0: npt.ArrayLike, qd0: npt.ArrayLike,
+             duration: float, torque: npt.ArrayLike | TorqueFunction | None = None,
+             t_eval: npt.ArrayLike | None = None, rtol: float = RELATIVE_TOLERANCE,
+             atol: float = ABSOLUTE_TOLERANCE,
+             on_progress: Callable[[float, float], Any] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> Trajectory:
     """Integrate the closed-loop motion from a start state under given torques.
 
     Parameters
@@ -187,7 +196,8 @@ class _StepRecorder:
             self.pending = self.pending[reached.size:]
 
 
-def total_energy(design, mass_model, q_active, qd_active):
+def total_energy(design: Design | npt.ArrayLike, mass_model: MassModel,
+                 q_active: npt.ArrayLike, qd_active: npt.ArrayLike) -> np.ndarray:
     """Return the total mechanical energy, kinetic plus potential, shape (...) (J).
 
     Parameters

@@ -33,17 +33,22 @@ The generator writes plain XML with the standard library: every number follows f
 core's formulas, which a xacro file would have to repeat in its own expression language.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+import os
+from typing import Any
 from xml.etree import ElementTree
 
 import numpy as np
+import numpy.typing as npt
 
 from .chains import chain_1, chain_2
 from .kinematics import PASSIVE_JACOBIAN
 from .mass_properties import link_inertias
 from .params import CriterionSettings, Design, MassModel
-from ..config_files import load_layered
+from ..config_files import load_layered, packaged_defaults
 from ..errors import InputError, ParameterError
 from ..validation import as_vectors, non_negative_number
 
@@ -69,6 +74,7 @@ BASE_LINK_FROM_F0 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]
 VERTEX_ANGLE = 0.25 * math.pi
 # A cylinder's axis is its z axis: Rot(y, pi/2) lays it along the link's x axis.
 ALONG_X_PITCH = 0.5 * math.pi
+_DEFAULTS = packaged_defaults(CONFIG_FILE_NAME)
 MATERIALS = {
     'rod': (0.20, 0.35, 0.75, 1.0),       # links 1 and 4, actuated
     'parallel': (0.85, 0.55, 0.15, 1.0),  # links 2 and 5 of the parallelogram
@@ -91,10 +97,10 @@ class ActuatorLimits:
         nothing drives them.
     """
 
-    effort_nm: tuple = (1000.0, 1000.0)
-    velocity_radps: tuple = (1.0, 1.0)
+    effort_nm: tuple[float, ...] = tuple(_DEFAULTS['effort'])
+    velocity_radps: tuple[float, ...] = tuple(_DEFAULTS['velocity'])
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ('effort_nm', 'velocity_radps'):
             values = getattr(self, name)
             if not isinstance(values, (list, tuple)) or len(values) != len(ACTIVE_JOINTS):
@@ -102,12 +108,12 @@ class ActuatorLimits:
             object.__setattr__(self, name, tuple(
                 non_negative_number(f'{name}[{i}]', v) for i, v in enumerate(values)))
 
-    def passive_velocity_radps(self):
+    def passive_velocity_radps(self) -> np.ndarray:
         """Return the rate limits of [q3 q1b q2b q3b q4b] implied by the actuators', (5,)."""
         return np.abs(PASSIVE_JACOBIAN) @ np.array(self.velocity_radps)
 
 
-def load_actuator_limits(path=None):
+def load_actuator_limits(path: str | os.PathLike[str] | None = None) -> ActuatorLimits:
     """Load ActuatorLimits from config/urdf.yaml, keys `effort` and `velocity` overridable."""
     data = load_layered(CONFIG_FILE_NAME, path)
     unknown = set(data) - {'effort', 'velocity'}
@@ -116,7 +122,7 @@ def load_actuator_limits(path=None):
     return ActuatorLimits(effort_nm=data['effort'], velocity_radps=data['velocity'])
 
 
-def joint_limits(design, gamma_min):
+def joint_limits(design: Design, gamma_min: float) -> dict[str, tuple[float, float]]:
     """Return the position limits of the seven joints in the workspace's working mode.
 
     The angle limits of the criterion read |sin(q1 - alpha)| >= sin(gamma_min) (P2) and
@@ -152,7 +158,7 @@ def joint_limits(design, gamma_min):
     }
 
 
-def base_link_points(points_f0):
+def base_link_points(points_f0: npt.ArrayLike) -> np.ndarray:
     """Return points of F0 (shape (..., 2) or (..., 3), m) in base_link, shape (..., 3)."""
     points = np.asarray(points_f0, dtype=float)
     if points.ndim == 0 or points.shape[-1] not in (2, 3):
@@ -169,11 +175,11 @@ class _Link:
     joint: str
     name: str
     parent: str
-    origin: tuple
+    origin: tuple[float, float]
     length_m: float
-    edges: tuple
+    edges: tuple[tuple[tuple[Any, Any], tuple[Any, Any]], ...]
     radius_m: float
-    material: str
+    material: str | None
 
 
 def _links(design, mass_model):
@@ -194,16 +200,18 @@ def _links(design, mass_model):
     for chain, joints, shapes in ((first, CHAIN1, chain1_shapes),
                                   (second, CHAIN2, chain2_shapes)):
         parent, origin = BASE_FRAME, (float(chain.base[0, 3]), float(chain.base[1, 3]))
-        for (joint, name), a_m, (edges, radius, material) in zip(joints, chain.a, shapes):
+        for (joint, name), a_m, (shape, radius, material) in zip(joints, chain.a, shapes):
             a_m = float(a_m)
-            if edges is None:
-                edges = (((0.0, 0.0), (a_m, 0.0)),)
+            # A rod without a shape of its own is drawn along its D-H length.
+            edges = (((0.0, 0.0), (a_m, 0.0)),) if shape is None else shape
             links.append(_Link(joint, name, parent, origin, a_m, edges, radius, material))
             parent, origin = name, (a_m, 0.0)
     return links, vertex
 
 
-def robot_description(design, mass_model, criterion=None, actuators=None, name=ROBOT_NAME):
+def robot_description(design: Design, mass_model: MassModel,
+                      criterion: CriterionSettings | None = None,
+                      actuators: ActuatorLimits | None = None, name: str = ROBOT_NAME) -> str:
     """Return the URDF of one design as text.
 
     Parameters

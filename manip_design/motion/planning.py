@@ -6,15 +6,20 @@ service that plans trajectories for given points answers with it. Positions in m
 base frame F0, times in s.
 """
 
+from __future__ import annotations
+
 import numpy as np
 
-from .trajectory import path_state, sample_times, trajectory_at
+from .trajectory import (path_state, sample_times, trajectory_at, TrajectoryPlan,
+                         TrajectorySamples)
 from ..errors import AngleLimitError, SegmentUnreachableError
 from ..model import domain
 from ..model.kinematics import Branch, igm
+from ..model.params import ModelParams
 
 
-def checked_trajectory(plan, params, rate_hz):
+def checked_trajectory(plan: TrajectoryPlan, params: ModelParams,
+                       rate_hz: float) -> TrajectorySamples:
     """Sample a plan at `rate_hz` and check that the arm can follow it within its limits.
 
     Parameters

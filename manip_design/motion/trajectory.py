@@ -11,16 +11,22 @@ Times in s, positions in m, speeds in m/s, accelerations in m/s^2, joints in rad
 in N m.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+import os
 
 import numpy as np
+import numpy.typing as npt
 
 from ..config_files import load_layered, packaged_defaults
 from ..criteria.criterion import angle_margins
 from ..errors import InputError, ParameterError, UnreachableError
 from ..model import dynamics
+from ..model.domain import bounded_vectors, POSITION_M
 from ..model.kinematics import Branch, igm, iik, passive_joints
+from ..model.params import Design, ModelParams
 from ..validation import as_vectors, positive_number
 
 CONFIG_FILE_NAME = 'trajectory.yaml'
@@ -73,22 +79,22 @@ class SegmentProfile:
     a_mps2: float
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """Time from rest at `start` to rest at `end` (s)."""
         return 2.0 * self.t_accel_s + self.t_cruise_s
 
     @property
-    def t_end_s(self):
+    def t_end_s(self) -> float:
         """Time at which the segment ends (s)."""
         return self.t_start_s + self.duration_s
 
     @property
-    def triangular(self):
+    def triangular(self) -> bool:
         """Whether the segment is too short to reach v_max."""
         return self.t_cruise_s == 0.0
 
     @property
-    def direction(self):
+    def direction(self) -> np.ndarray:
         """Unit vector from `start` to `end`, shape (2,)."""
         return (self.end - self.start) / self.length_m
 
@@ -112,20 +118,20 @@ class TrajectoryPlan:
     points: np.ndarray
     v_max_mps: float
     a_max_mps2: float
-    segments: tuple
+    segments: tuple[SegmentProfile, ...]
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """Total time from rest at the first point to rest at the last (s)."""
         return self.segments[-1].t_end_s
 
     @property
-    def segment_durations_s(self):
+    def segment_durations_s(self) -> np.ndarray:
         """Durations of the segments, shape (N - 1,) (s)."""
         return np.array([segment.duration_s for segment in self.segments])
 
     @property
-    def stop_times_s(self):
+    def stop_times_s(self) -> np.ndarray:
         """Times at which the end effector is at rest on each point, shape (N,) (s)."""
         return np.array([0.0] + [segment.t_end_s for segment in self.segments])
 
@@ -165,12 +171,12 @@ class TrajectorySamples:
     angle_margin: np.ndarray
 
     @property
-    def peak_tau_nm(self):
+    def peak_tau_nm(self) -> np.ndarray:
         """Return [max |tau1|, max |tau2|] over the samples, shape (2,) (N m)."""
         return np.max(np.abs(self.tau_nm), axis=0)
 
     @property
-    def peak_tau_norm_nm(self):
+    def peak_tau_norm_nm(self) -> float:
         """Return the largest Euclidean norm of [tau1 tau2] over the samples (N m)."""
         return float(np.max(np.linalg.norm(self.tau_nm, axis=1)))
 
@@ -202,26 +208,27 @@ class TrajectoryConfig:
         object.__setattr__(self, 'v_max_mps', plan.v_max_mps)
         object.__setattr__(self, 'a_max_mps2', plan.a_max_mps2)
 
-    def plan(self):
+    def plan(self) -> TrajectoryPlan:
         """Return the TrajectoryPlan of these settings."""
         return plan_trajectory(self.points, self.v_max_mps, self.a_max_mps2)
 
 
-def motion_limits(v_max_mps, a_max_mps2):
+def motion_limits(v_max_mps: float, a_max_mps2: float) -> tuple[float, float]:
     """Return (v_max, a_max) checked: positive, finite and within the sensible limits."""
     return (at_most('v_max', positive_number('v_max', v_max_mps), MAX_SPEED_MPS, 'm/s'),
             at_most('a_max', positive_number('a_max', a_max_mps2), MAX_ACCELERATION_MPS2,
                     'm/s^2'))
 
 
-def at_most(name, value, upper, unit):
+def at_most(name: str, value: float, upper: float, unit: str) -> float:
     """Return `value`; raise ParameterError naming it if it exceeds `upper`."""
     if value > upper:
         raise ParameterError(f'{name} = {value:g} {unit} exceeds the limit of {upper:g} {unit}')
     return value
 
 
-def segment_profile(start, end, v_max_mps, a_max_mps2, t_start_s=0.0):
+def segment_profile(start: npt.ArrayLike, end: npt.ArrayLike, v_max_mps: float,
+                    a_max_mps2: float, t_start_s: float = 0.0) -> SegmentProfile:
     """Return the fastest rest-to-rest profile along the segment from `start` to `end`.
 
     Parameters
@@ -253,7 +260,8 @@ def segment_profile(start, end, v_max_mps, a_max_mps2, t_start_s=0.0):
         t_accel_s=v_peak / a_max, t_cruise_s=t_cruise, v_peak_mps=v_peak, a_mps2=a_max)
 
 
-def plan_trajectory(points, v_max_mps, a_max_mps2):
+def plan_trajectory(points: npt.ArrayLike, v_max_mps: float,
+                    a_max_mps2: float) -> TrajectoryPlan:
     """Plan straight segments through `points`, stopping at each one.
 
     Parameters
@@ -274,7 +282,7 @@ def plan_trajectory(points, v_max_mps, a_max_mps2):
     ParameterError
         If a limit is not a positive finite number.
     """
-    points = as_vectors('points', points, 2)
+    points = bounded_vectors('points', points, 2, POSITION_M)
     if points.ndim != 2:
         raise InputError(f'points must have shape (N, 2), got shape {points.shape}')
     if points.shape[0] < MIN_POINTS:
@@ -296,7 +304,7 @@ def plan_trajectory(points, v_max_mps, a_max_mps2):
                           segments=tuple(segments))
 
 
-def sample_times(plan, rate_hz):
+def sample_times(plan: TrajectoryPlan, rate_hz: float) -> np.ndarray:
     """Return the times k / rate_hz within the plan, ending exactly at its end, shape (K,) (s).
 
     Raises
@@ -316,7 +324,8 @@ def sample_times(plan, rate_hz):
     return times
 
 
-def path_state(plan, t_s):
+def path_state(plan: TrajectoryPlan,
+               t_s: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return the end effector's position, velocity and acceleration at times `t_s`.
 
     Each segment's phases are closed on the left: at the instant one segment ends and the
@@ -353,7 +362,7 @@ def path_state(plan, t_s):
             a_mps2[:, None] * direction)
 
 
-def as_times(t_s):
+def as_times(t_s: npt.ArrayLike) -> np.ndarray:
     """Return `t_s` (a number or shape (K,)) as a finite float array of shape (K,) (s)."""
     times = as_vectors('t_s', np.atleast_1d(t_s), np.size(t_s))
     if times.ndim != 1:
@@ -378,7 +387,7 @@ def _profile_at(segments, index, tau_s):
     return s_m, v_mps, a_mps2
 
 
-def require_reachable_points(points, design):
+def require_reachable_points(points: np.ndarray, design: Design) -> None:
     """Raise UnreachableError naming the first of `points` (shape (N, 2)) out of reach."""
     unreachable = np.flatnonzero(~igm(points, design, Branch.REPORT).reachable)
     if unreachable.size:
@@ -388,7 +397,8 @@ def require_reachable_points(points, design):
             f'reach of the design {design.xi.tolist()}')
 
 
-def trajectory_at(plan, t_s, params):
+def trajectory_at(plan: TrajectoryPlan, t_s: npt.ArrayLike,
+                  params: ModelParams) -> TrajectorySamples:
     """Return the path and the arm's motion and torques at times `t_s`.
 
     Parameters
@@ -439,12 +449,13 @@ def _torques(params, q_active, qd_active, qdd_active):
                                      qdd_active)
 
 
-def sample_trajectory(plan, params, rate_hz):
+def sample_trajectory(plan: TrajectoryPlan, params: ModelParams,
+                      rate_hz: float) -> TrajectorySamples:
     """Return the trajectory sampled at `rate_hz` from 0 to the plan's end (TrajectorySamples)."""
     return trajectory_at(plan, sample_times(plan, rate_hz), params)
 
 
-def load_trajectory_config(path=None):
+def load_trajectory_config(path: str | os.PathLike[str] | None = None) -> TrajectoryConfig:
     """Load the trajectory settings from a YAML file.
 
     Parameters

@@ -1,21 +1,26 @@
 """Algorithm 1: the brute-force search of the design grid, vectorised and chunked."""
 
+from __future__ import annotations
+
 import math
 import time
 
 import numpy as np
 
-from .matrix import CriterionMatrix
-from .results import (GridSearch, ignore_progress, make_result, Method, never_stop, Phase,
-                      Progress)
+from .grid import DesignGrid
+from .matrix import CriterionMatrix, JMatrix
+from .results import (GridSearch, ignore_progress, make_result, Method, never_stop,
+                      OptimisationResult, Phase, Progress, ProgressCallback, StopRequest)
 from .settings import SearchSettings
+from ..model.params import ModelParams
 
 # Criterion evaluations computed in one vectorised call (config/optimise.yaml).
 DEFAULT_CHUNK_EVALUATIONS = SearchSettings().chunk_evaluations
 
 
-def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress=None,
-                should_stop=None, first_guess=0):
+def brute_force(matrix: JMatrix, chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+                on_progress: ProgressCallback | None = None,
+                should_stop: StopRequest | None = None, first_guess: int = 0) -> GridSearch:
     """Find the design with the largest min over the points by evaluating every pair.
 
     Parameters
@@ -58,8 +63,10 @@ def brute_force(matrix, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress
     return GridSearch(best_index, best_value, evaluations, cancelled=False)
 
 
-def optimise_brute_force(grid, params, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS,
-                         on_progress=None, should_stop=None):
+def optimise_brute_force(grid: DesignGrid, params: ModelParams,
+                         chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+                         on_progress: ProgressCallback | None = None,
+                         should_stop: StopRequest | None = None) -> OptimisationResult:
     """Run Algorithm 1 on a design grid.
 
     Parameters
@@ -80,7 +87,8 @@ def optimise_brute_force(grid, params, chunk_evaluations=DEFAULT_CHUNK_EVALUATIO
     return grid_search_result(Method.BRUTE, grid, params, search, time.perf_counter() - started)
 
 
-def grid_search_result(method, grid, params, search, seconds):
+def grid_search_result(method: Method, grid: DesignGrid, params: ModelParams,
+                       search: GridSearch, seconds: float) -> OptimisationResult:
     """Turn a GridSearch over `grid` into an OptimisationResult."""
     if search.cancelled:
         message = 'stopped: best design so far'

@@ -20,6 +20,8 @@ brute force: among equal minima the lowest column index wins, so a column whose 
 minimum equals the best minimum is culled only when its index is higher.
 """
 
+from __future__ import annotations
+
 import enum
 import math
 import time
@@ -27,9 +29,12 @@ import time
 import numpy as np
 
 from .brute import DEFAULT_CHUNK_EVALUATIONS, grid_search_result
-from .matrix import CriterionMatrix
-from .results import GridSearch, ignore_progress, Method, never_stop, Phase, Progress
+from .grid import DesignGrid
+from .matrix import CriterionMatrix, JMatrix
+from .results import (GridSearch, ignore_progress, Method, never_stop, OptimisationResult,
+                      Phase, Progress, ProgressCallback, StopRequest)
 from ..errors import ParameterError
+from ..model.params import ModelParams
 
 
 class _Status(enum.IntEnum):
@@ -139,8 +144,9 @@ class _Culling:
                                   self.best_value))
 
 
-def cull(matrix, start=0, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progress=None,
-         should_stop=None):
+def cull(matrix: JMatrix, start: int = 0, chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+         on_progress: ProgressCallback | None = None,
+         should_stop: StopRequest | None = None) -> GridSearch:
     """Find the design with the largest min over the points by the culling algorithm.
 
     Parameters
@@ -172,8 +178,10 @@ def cull(matrix, start=0, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS, on_progre
     return search.run(start)
 
 
-def optimise_culling(grid, params, chunk_evaluations=DEFAULT_CHUNK_EVALUATIONS,
-                     on_progress=None, should_stop=None):
+def optimise_culling(grid: DesignGrid, params: ModelParams,
+                     chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+                     on_progress: ProgressCallback | None = None,
+                     should_stop: StopRequest | None = None) -> OptimisationResult:
     """Run Algorithm 2 on a design grid, starting from its centre.
 
     Parameters

@@ -7,10 +7,14 @@ over the optimised parameters taken in the order [L1 L2 L3 l alpha]: the last pa
 varies fastest. Lengths in m, angles in rad.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+from typing import Any, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ParameterError
 from ..model.domain import DESIGN_INTERVALS
@@ -39,12 +43,12 @@ class DesignGrid:
         The full design [L1 L2 L3 l alpha] that supplies the parameters not optimised.
     """
 
-    names: tuple
-    center: tuple
-    step: tuple
-    n_min: tuple
-    n_max: tuple
-    base_xi: tuple
+    names: tuple[str, ...]
+    center: tuple[float, ...]
+    step: tuple[float, ...]
+    n_min: tuple[int, ...]
+    n_max: tuple[int, ...]
+    base_xi: tuple[float, ...]
 
     def __post_init__(self):
         names = tuple(self.names)
@@ -81,41 +85,41 @@ class DesignGrid:
                                      f'its domain {interval}')
 
     @property
-    def indices(self):
+    def indices(self) -> tuple[int, ...]:
         """Positions of the optimised parameters in xi, a tuple of int."""
         return tuple(DESIGN_NAMES.index(name) for name in self.names)
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, ...]:
         """Number of values N_i = n_min + n_max + 1 per optimised parameter."""
         return tuple(low + high + 1 for low, high in zip(self.n_min, self.n_max))
 
     @property
-    def size(self):
+    def size(self) -> int:
         """Number of designs N = N_1 N_2 ... N_m."""
         return math.prod(self.shape)
 
     @property
-    def center_index(self):
+    def center_index(self) -> int:
         """Flat index of the design at the centre xi_C."""
         return int(np.ravel_multi_index(self.n_min, self.shape))
 
     @property
-    def lower(self):
+    def lower(self) -> np.ndarray:
         """Smallest value of each optimised parameter, shape (m,)."""
         return np.array(self.center) - np.array(self.step) * np.array(self.n_min)
 
     @property
-    def upper(self):
+    def upper(self) -> np.ndarray:
         """Largest value of each optimised parameter, shape (m,)."""
         return np.array(self.center) + np.array(self.step) * np.array(self.n_max)
 
-    def axis_values(self, axis):
+    def axis_values(self, axis: int) -> np.ndarray:
         """Return the values of the optimised parameter number `axis`, shape (N_axis,)."""
         offsets = np.arange(-self.n_min[axis], self.n_max[axis] + 1)
         return self.center[axis] + self.step[axis] * offsets
 
-    def optimised_values(self, flat_index):
+    def optimised_values(self, flat_index: npt.ArrayLike) -> np.ndarray:
         """Return the optimised parameters of designs, shape (..., m).
 
         Parameters
@@ -130,23 +134,23 @@ class DesignGrid:
         steps, lows = np.array(self.step), np.array(self.n_min)
         return np.array(self.center) + steps * (offsets - lows)
 
-    def full_xi(self, optimised):
+    def full_xi(self, optimised: npt.ArrayLike) -> np.ndarray:
         """Return the full designs [L1 L2 L3 l alpha], shape (..., 5), from shape (..., m)."""
         optimised = np.asarray(optimised, dtype=float)
         xi = np.broadcast_to(np.array(self.base_xi), optimised.shape[:-1] + (5,)).copy()
         xi[..., list(self.indices)] = optimised
         return xi
 
-    def designs(self, flat_index):
+    def designs(self, flat_index: npt.ArrayLike) -> np.ndarray:
         """Return the full designs of grid indices, shape (..., 5)."""
         return self.full_xi(self.optimised_values(flat_index))
 
-    def optimised_part(self, xi_full):
+    def optimised_part(self, xi_full: npt.ArrayLike) -> np.ndarray:
         """Return the optimised parameters of full designs, shape (..., m)."""
         return np.asarray(xi_full, dtype=float)[..., list(self.indices)]
 
 
-def require_grid_size(shape):
+def require_grid_size(shape: Sequence[int]) -> int:
     """Raise ParameterError if a grid of `shape` (values per parameter) is too large to search.
 
     The limit is MAX_SEARCH_GRID_DESIGNS; the size is computed without building the grid.
@@ -158,7 +162,8 @@ def require_grid_size(shape):
     return size
 
 
-def make_grid(names, base_xi, center=None, step=None, n_min=None, n_max=None, count=None):
+def make_grid(names: Sequence[str], base_xi: npt.ArrayLike, center: Any = None, step: Any = None,
+              n_min: Any = None, n_max: Any = None, count: Any = None) -> DesignGrid:
     """Build a DesignGrid from values given per optimised parameter or for all at once.
 
     Parameters

@@ -17,19 +17,23 @@ reachable, regular and within the angle limits), and return it: a run never ends
 than its start, and ends feasible whenever the start is.
 """
 
+from __future__ import annotations
+
 import math
 import time
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import minimize
 
-from .results import (ignore_progress, make_result, Method, never_stop, Phase, Progress,
-                      summary_of)
-from .settings import Bounds
+from .grid import DesignGrid
+from .results import (ignore_progress, make_result, Method, never_stop, OptimisationResult,
+                      Phase, Progress, ProgressCallback, StopRequest, summary_of)
+from .settings import Bounds, EpigraphSettings, NelderMeadSettings
 from ..criteria.criterion import angle_margins, point_values
 from ..errors import InputError
 from ..model import domain
-from ..model.params import DESIGN_NAMES
+from ..model.params import DESIGN_NAMES, ModelParams
 from ..validation import as_vectors
 
 # Bounds when the box of the grid does not bound the search, inside the physical domain
@@ -120,7 +124,9 @@ class _Tracker:
                            time.perf_counter() - started, cancelled, message)
 
 
-def refine_nelder_mead(grid, params, start_xi, settings, on_progress=None, should_stop=None):
+def refine_nelder_mead(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLike,
+                       settings: NelderMeadSettings, on_progress: ProgressCallback | None = None,
+                       should_stop: StopRequest | None = None) -> OptimisationResult:
     """Refine a design by Nelder-Mead on J(xi) = min over the workspace of J (eq. 77).
 
     Parameters
@@ -165,7 +171,9 @@ def refine_nelder_mead(grid, params, start_xi, settings, on_progress=None, shoul
                           _ending(solution, tracker, solution.x))
 
 
-def refine_epigraph(grid, params, start_xi, settings, on_progress=None, should_stop=None):
+def refine_epigraph(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLike,
+                    settings: EpigraphSettings, on_progress: ProgressCallback | None = None,
+                    should_stop: StopRequest | None = None) -> OptimisationResult:
     """Refine a design by SLSQP on the epigraph form of the max-min problem.
 
     Minimise t over (x, t) subject to J_obj(X_j, x) <= t, both angle margins

@@ -5,12 +5,31 @@ computes only the block asked for; they never hold the whole matrix. Here it is 
 designs x points (the transpose of the report's J_val, whose columns are designs).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
+from .grid import DesignGrid
 from ..criteria.criterion import point_values
 from ..errors import InputError
+from ..model.params import ModelParams
+
+
+class JMatrix(Protocol):
+    """What the grid searches read: a J matrix of shape (N designs, M points)."""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(number of designs N, number of points M)."""
+
+    def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
+        """Return J at every pair of the given designs and points, shape (K, P)."""
+
+    def design(self, design_index: int) -> tuple[float, ...]:
+        """Return what identifies design `design_index` in progress reports."""
 
 
 @dataclass(frozen=True)
@@ -26,19 +45,19 @@ class CriterionMatrix:
         The workspace points (m, F0).
     """
 
-    grid: object
-    params: object
+    grid: DesignGrid
+    params: ModelParams
     points: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, 'points', self.params.criterion.workspace.points())
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         """(number of designs N, number of points M)."""
         return (self.grid.size, len(self.points))
 
-    def values(self, design_index, point_index):
+    def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         """Return J at every pair of the given designs and points.
 
         Parameters
@@ -55,7 +74,7 @@ class CriterionMatrix:
         return point_values(self.points[point_index], xi[:, None, :], self.params.mass,
                             self.params.criterion).J
 
-    def design(self, design_index):
+    def design(self, design_index: int) -> tuple[float, ...]:
         """Return the optimised parameters of design `design_index` as a tuple."""
         return tuple(self.grid.optimised_values(design_index).tolist())
 
@@ -85,14 +104,14 @@ class ArrayMatrix:
         object.__setattr__(self, 'table', table)
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         """(number of designs N, number of points M)."""
         return self.table.shape
 
-    def values(self, design_index, point_index):
+    def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         """Return the block table[design_index][:, point_index], shape (K, P)."""
         return self.table[np.ix_(design_index, point_index)]
 
-    def design(self, design_index):
+    def design(self, design_index: int) -> tuple[float, ...]:
         """Return the column index itself as a one-element tuple."""
         return (int(design_index),)

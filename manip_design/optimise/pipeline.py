@@ -1,15 +1,24 @@
 """The report's procedure, a global grid search then local refinement, and one entry point."""
 
+from __future__ import annotations
+
 from dataclasses import replace
 import time
 
+import numpy.typing as npt
+
 from .brute import optimise_brute_force
 from .culling import optimise_culling
+from .grid import DesignGrid
 from .local import refine_epigraph, refine_nelder_mead
-from .results import Method
+from .results import Method, OptimisationResult, ProgressCallback, StopRequest
+from .settings import OptimiseConfig
+from ..model.params import ModelParams
 
 
-def run_pipeline(grid, params, config, on_progress=None, should_stop=None):
+def run_pipeline(grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
+                 on_progress: ProgressCallback | None = None,
+                 should_stop: StopRequest | None = None) -> OptimisationResult:
     """Run culling on the grid, then the configured local method from the grid optimum.
 
     Parameters
@@ -49,7 +58,9 @@ def _offset(on_progress, evaluations):
         replace(progress, evaluations=progress.evaluations + evaluations))
 
 
-def refine(method, grid, params, start_xi, config, on_progress=None, should_stop=None):
+def refine(method: Method | str, grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLike,
+           config: OptimiseConfig, on_progress: ProgressCallback | None = None,
+           should_stop: StopRequest | None = None) -> OptimisationResult:
     """Run the local method `method` (NELDER_MEAD or EPIGRAPH) from design `start_xi`."""
     if Method(method) is Method.NELDER_MEAD:
         return refine_nelder_mead(grid, params, start_xi, config.nelder_mead, on_progress,
@@ -57,7 +68,9 @@ def refine(method, grid, params, start_xi, config, on_progress=None, should_stop
     return refine_epigraph(grid, params, start_xi, config.epigraph, on_progress, should_stop)
 
 
-def optimise(method, grid, params, config, on_progress=None, should_stop=None):
+def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
+             on_progress: ProgressCallback | None = None,
+             should_stop: StopRequest | None = None) -> OptimisationResult:
     """Run one optimisation method.
 
     Parameters

@@ -1,12 +1,20 @@
 """What the optimisers report: methods, progress, and results as frozen dataclasses."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import enum
 import math
+from typing import Any, Callable, TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from ..criteria.criterion import DesignSummary, point_values, Summarised, summary_of
+from ..model.params import ModelParams
+
+if TYPE_CHECKING:
+    from .grid import DesignGrid
 
 
 class Method(str, enum.Enum):
@@ -54,16 +62,16 @@ class Progress:
 
     phase: Phase
     evaluations: int
-    best_xi: tuple
+    best_xi: tuple[float, ...]
     best_value: float
 
     @property
-    def tau_max(self):
+    def tau_max(self) -> float:
         """Return 1 / best_value, the best worst-case torque bound so far (N m)."""
         return 1.0 / self.best_value if self.best_value > 0.0 else math.inf
 
 
-def summarise_design(xi_full, params):
+def summarise_design(xi_full: npt.ArrayLike, params: ModelParams) -> DesignSummary:
     """Evaluate one design over the workspace of `params`.
 
     Parameters
@@ -110,17 +118,17 @@ class OptimisationResult(Summarised):
     """
 
     method: Method
-    names: tuple
-    xi: tuple
-    xi_full: tuple
+    names: tuple[str, ...]
+    xi: tuple[float, ...]
+    xi_full: tuple[float, ...]
     summary: DesignSummary
     evaluations: int
     seconds: float
     cancelled: bool
     message: str = ''
-    stages: tuple = ()
+    stages: tuple[OptimisationResult, ...] = ()
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """Return the result as a mapping of plain values (the JSON fields)."""
         return {
             'method': self.method.value,
@@ -136,8 +144,10 @@ class OptimisationResult(Summarised):
         }
 
 
-def make_result(method, grid, xi_full, params, evaluations, seconds, cancelled, message='',
-                stages=()):
+def make_result(method: Method | str, grid: DesignGrid, xi_full: npt.ArrayLike,
+                params: ModelParams, evaluations: int, seconds: float, cancelled: bool,
+                message: str = '',
+                stages: tuple[OptimisationResult, ...] = ()) -> OptimisationResult:
     """Build an OptimisationResult for the design `xi_full`, shape (5,).
 
     The design's figures come from one more evaluation over the workspace, not counted in
@@ -158,11 +168,16 @@ def make_result(method, grid, xi_full, params, evaluations, seconds, cancelled, 
     )
 
 
-def ignore_progress(progress):
+# What every optimiser takes: on_progress(Progress) and should_stop() -> bool.
+ProgressCallback = Callable[['Progress'], Any]
+StopRequest = Callable[[], bool]
+
+
+def ignore_progress(progress: object) -> None:
     """Do nothing with a progress report (the default `on_progress`)."""
 
 
-def never_stop():
+def never_stop() -> bool:
     """Return False: the default `should_stop`."""
     return False
 

@@ -73,9 +73,10 @@ class GridSpec:
         for name, check in checks.items():
             object.__setattr__(self, name, _by_name(f'grid.{name}', getattr(self, name), check))
         # The configured grid must be one a search can hold, whatever the base design.
-        sides = [(self.n_min.get(name), self.n_max.get(name)) for name in names]
-        if all(low is not None and high is not None for low, high in sides):
-            require_grid_size([low + high + 1 for low, high in sides])
+        counts = [self.n_min[name] + self.n_max[name] + 1 for name in names
+                  if name in self.n_min and name in self.n_max]
+        if len(counts) == len(names):
+            require_grid_size(counts)
 
     def grid(self, base_xi: Any, optimise: Any = None, center: Any = None, step: Any = None,
              n_min: Any = None, n_max: Any = None, count: Any = None) -> DesignGrid:

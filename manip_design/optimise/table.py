@@ -4,16 +4,19 @@ Every number in a row is computed here. Beside it stands what the report printed
 labelled as the report's and kept only for comparison: nothing is computed from it.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, replace
 import time
 
 from .brute import optimise_brute_force
 from .culling import optimise_culling
+from .grid import DesignGrid
 from .local import refine_epigraph, refine_nelder_mead
-from .results import OptimisationResult, summarise_design
-from .settings import Bounds
+from .results import OptimisationResult, ProgressCallback, StopRequest, summarise_design
+from .settings import Bounds, OptimiseConfig
 from ..criteria.criterion import DesignSummary, Summarised
-from ..model.params import InertiaReading
+from ..model.params import InertiaReading, ModelParams
 
 
 @dataclass(frozen=True)
@@ -35,11 +38,11 @@ class ReportedValues:
     note : str
     """
 
-    xi: tuple
+    xi: tuple[float, ...]
     min_J: float
     tau_max: float
-    evaluations: int = None
-    seconds: float = None
+    evaluations: int | None = None
+    seconds: float | None = None
     note: str = ''
 
 
@@ -77,20 +80,22 @@ class TableRow(Summarised):
 
     label: str
     key: str
-    xi: tuple
-    xi_full: tuple
+    xi: tuple[float, ...]
+    xi_full: tuple[float, ...]
     summary: DesignSummary
     evaluations: int
     seconds: float
     cancelled: bool = False
 
     @property
-    def reported(self):
+    def reported(self) -> ReportedValues | None:
         """Return the report's printed values for this row, or None."""
         return REPORTED.get(self.key)
 
 
-def table3(grid, params, config, on_progress=None, should_stop=None):
+def table3(grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
+           on_progress: ProgressCallback | None = None,
+           should_stop: StopRequest | None = None) -> tuple[TableRow, ...]:
     """Recompute Table 3 on `grid`.
 
     Parameters

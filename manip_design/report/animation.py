@@ -9,16 +9,23 @@ at a low resolution keep the file small and quick to render. Lengths in m, torqu
 s; every position in the base frame F0.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+import os
+from typing import Sequence
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 import numpy as np
+import numpy.typing as npt
 from PIL import Image
 
 from .scene import arm_pose
 from ..errors import InputError
+from ..model.params import Design, Workspace
+from ..motion.trajectory import TrajectorySamples
 
 FRAME_COUNT = 24
 FRAMES_PER_SECOND = 8
@@ -58,16 +65,16 @@ class AnimationData:
         The PNG of one frame, if asked for.
     """
 
-    labels: tuple
+    labels: tuple[str, ...]
     frame_times_s: np.ndarray
     frame_indices: np.ndarray
     end_points: np.ndarray
     tau_nm: np.ndarray
     path: str
-    still: object
+    still: str | None
 
 
-def frame_indices(t_s, frame_count):
+def frame_indices(t_s: npt.ArrayLike, frame_count: int) -> tuple[np.ndarray, np.ndarray]:
     """Return the sample indices of `frame_count` instants evenly spread over t_s, (F,)."""
     t_s = np.asarray(t_s, dtype=float)
     if frame_count < 2:
@@ -83,9 +90,9 @@ class _Column:
         self.design, self.samples = design, samples
         arm_ax = figure.add_subplot(grid_spec[0, column])
         self.tau_ax = figure.add_subplot(grid_spec[1, column])
-        lower, upper = np.array(workspace.lower_left), np.array(workspace.upper_right)
-        arm_ax.add_patch(Rectangle(lower, *(upper - lower), fill=False, edgecolor='0.5',
-                                   linestyle='--', linewidth=1.0))
+        lower, upper = workspace.lower_left, workspace.upper_right
+        arm_ax.add_patch(Rectangle(lower, upper[0] - lower[0], upper[1] - lower[1], fill=False,
+                                   edgecolor='0.5', linestyle='--', linewidth=1.0))
         arm_ax.plot(samples.x_ee[:, 0], samples.x_ee[:, 1], '-', color='black', linewidth=1.2)
         arm_ax.plot(stops[:, 0], stops[:, 1], 'ko', markersize=3)
         arm_ax.plot(0.0, 0.0, marker='^', color='black', markersize=8)
@@ -136,13 +143,13 @@ class _Column:
 
 def _views(columns, workspace, indices):
     """Give the arm panels one view that holds every frame's arm, the torque panels one range."""
-    points = [np.array([workspace.lower_left, workspace.upper_right]), np.zeros((1, 2))]
+    parts = [np.array([workspace.lower_left, workspace.upper_right]), np.zeros((1, 2))]
     for column in columns:
         for index in indices:
             pose = arm_pose(column.samples.q_active[index], column.design)
-            points.append(np.array([pose.O0, pose.O1, pose.O2, pose.O3, pose.p0, pose.P,
-                                    pose.Q, pose.R]))
-    points = np.vstack(points)
+            parts.append(np.array([pose.O0, pose.O1, pose.O2, pose.O3, pose.p0, pose.P,
+                                   pose.Q, pose.R]))
+    points = np.vstack(parts)
     low, high = points.min(axis=0) - VIEW_MARGIN_M, points.max(axis=0) + VIEW_MARGIN_M
     torques = np.concatenate([column.samples.tau_nm.ravel() for column in columns])
     spread = torques.max() - torques.min()
@@ -153,8 +160,10 @@ def _views(columns, workspace, indices):
                                torques.max() + TORQUE_MARGIN * spread)
 
 
-def arm_animation(runs, workspace, stops, path, title, frame_count=FRAME_COUNT,
-                  still_path=None):
+def arm_animation(runs: Sequence[tuple[str, Design, TrajectorySamples]], workspace: Workspace,
+                  stops: npt.ArrayLike, path: str | os.PathLike[str], title: str,
+                  frame_count: int = FRAME_COUNT,
+                  still_path: str | os.PathLike[str] | None = None) -> AnimationData:
     """Write a GIF of the arm following the path, one column per design.
 
     Parameters
@@ -210,8 +219,8 @@ def arm_animation(runs, workspace, stops, path, title, frame_count=FRAME_COUNT,
     frames = []
     for frame, index in enumerate(indices):
         canvas.restore_region(still_parts)
-        for column, run in enumerate(columns):
-            end_points[column, frame] = run.draw(index)
+        for position, run in enumerate(columns):
+            end_points[position, frame] = run.draw(index)
             for artist in run.moving:
                 figure.draw_artist(artist)
         frames.append(Image.frombuffer('RGBA', canvas.get_width_height(),

@@ -7,20 +7,29 @@ design, draws the figures as PNG and writes report.md that shows them. Every num
 is computed by this run. Lengths in m, angles in rad, torques in N m, times in s.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import enum
+import os
 from pathlib import Path
 import time
+from typing import Any, Callable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from . import animation, figures
+from .animation import AnimationData
 from ..criteria.criterion import DesignSummary, evaluate_design, Summarised
 from ..errors import ParameterError
-from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES
-from ..motion.trajectory import sample_trajectory, TrajectorySamples
+from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
+from ..motion.trajectory import sample_trajectory, TrajectoryConfig, TrajectorySamples
+from ..optimise.grid import DesignGrid
 from ..optimise.pipeline import optimise
-from ..optimise.results import ignore_progress, Method, never_stop
+from ..optimise.results import (ignore_progress, Method, never_stop, Progress, ProgressCallback,
+                                StopRequest)
+from ..optimise.settings import OptimiseConfig
 from ..optimise.table import REPORTED
 
 REPORT_FILE_NAME = 'report.md'
@@ -43,7 +52,7 @@ class ReportFigure(str, enum.Enum):
     PARAMETERS_LOCAL = 'parameters_grid_optimum_to_local_optimum'
 
     @property
-    def file_name(self):
+    def file_name(self) -> str:
         """Return the PNG's file name."""
         return self.value + '.png'
 
@@ -85,7 +94,7 @@ class ReportProgress:
     """
 
     step: ReportStep
-    optimiser: object = None
+    optimiser: Progress | None = None
 
 
 @dataclass(frozen=True)
@@ -119,12 +128,12 @@ class DesignRow(Summarised):
     samples: TrajectorySamples
 
     @property
-    def peak_tau_nm(self):
+    def peak_tau_nm(self) -> np.ndarray:
         """[max |tau1|, max |tau2|] along the demo trajectory, shape (2,) (N m)."""
         return self.samples.peak_tau_nm
 
     @property
-    def peak_tau_norm_nm(self):
+    def peak_tau_norm_nm(self) -> float:
         """Largest |tau| along the demo trajectory (N m)."""
         return self.samples.peak_tau_norm_nm
 
@@ -149,16 +158,18 @@ class ReportResult:
         The GIF of the arm along the demo path, nominal beside the local optimum.
     """
 
-    markdown: object
-    figures: dict
-    figure_data: dict
-    rows: tuple
+    markdown: Path | None
+    figures: dict[ReportFigure, Path]
+    figure_data: dict[ReportFigure, Any]
+    rows: tuple[DesignRow, ...]
     cancelled: bool
-    animation: object = None
+    animation: AnimationData | None = None
 
 
-def write_report(out_dir, params, optimise_config, trajectory_config, on_progress=None,
-                 should_stop=None):
+def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
+                 optimise_config: OptimiseConfig, trajectory_config: TrajectoryConfig,
+                 on_progress: Callable[[ReportProgress], Any] | None = None,
+                 should_stop: StopRequest | None = None) -> ReportResult:
     """Run the optimisation and the demo trajectory; write the figures and report.md.
 
     Parameters
@@ -180,37 +191,37 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
     -------
     ReportResult
     """
-    on_progress = on_progress or ignore_progress
-    should_stop = should_stop or never_stop
-    out_dir = _output_directory(out_dir)
+    report_progress: Callable[[ReportProgress], Any] = on_progress or ignore_progress
+    stop_requested: StopRequest = should_stop or never_stop
+    folder = _output_directory(out_dir)
     grid = optimise_config.grid.grid(params.design.xi)
     plan = trajectory_config.plan()
-    rows = {None: _nominal_row(params, plan, trajectory_config.rate_hz)}
+    rows: dict[ReportStep | None, DesignRow] = {
+        None: _nominal_row(params, plan, trajectory_config.rate_hz)}
     # Culling searches the grid built around the nominal design; the local methods start
     # from the design in their params, the grid optimum.
     start = params
     for step, method in STEP_METHODS.items():
-        on_progress(ReportProgress(step))
+        report_progress(ReportProgress(step))
         result = optimise(method, grid, start, optimise_config,
-                          lambda progress, step=step: on_progress(ReportProgress(step, progress)),
-                          should_stop)
-        if result.cancelled or should_stop():
+                          _step_progress(report_progress, step), stop_requested)
+        if result.cancelled or stop_requested():
             return ReportResult(None, {}, {}, tuple(rows.values()), cancelled=True)
         rows[step] = _optimised_row(step, result, params, plan, trajectory_config.rate_hz)
         if step is ReportStep.GRID_SEARCH:
             start = params.with_design(Design.from_xi(result.xi_full))
-    on_progress(ReportProgress(ReportStep.FIGURES))
+    report_progress(ReportProgress(ReportStep.FIGURES))
     compared = (rows[None], rows[ReportStep.GRID_SEARCH],
                 rows[LOCAL_STEPS[optimise_config.pipeline_local]])
-    figure_data = _draw_figures(out_dir, params, grid, plan, *compared)
-    on_progress(ReportProgress(ReportStep.ANIMATION))
+    figure_data = _draw_figures(folder, params, grid, plan, *compared)
+    report_progress(ReportProgress(ReportStep.ANIMATION))
     moving = animation.arm_animation(
         [(row.label, Design.from_xi(row.xi_full), row.samples)
          for row in (compared[0], compared[-1])],
-        params.criterion.workspace, plan.points, out_dir / ANIMATION_FILE_NAME,
+        params.criterion.workspace, plan.points, folder / ANIMATION_FILE_NAME,
         f'The arm along the demo path: {compared[0].label} and {compared[-1].label}')
-    on_progress(ReportProgress(ReportStep.MARKDOWN))
-    markdown = out_dir / REPORT_FILE_NAME
+    report_progress(ReportProgress(ReportStep.MARKDOWN))
+    markdown = folder / REPORT_FILE_NAME
     markdown.write_text(
         report_markdown(params, grid, trajectory_config, tuple(rows.values()), compared[-1]),
         encoding='utf-8')
@@ -220,7 +231,14 @@ def write_report(out_dir, params, optimise_config, trajectory_config, on_progres
                         animation=moving)
 
 
-def _output_directory(out_dir):
+def _step_progress(on_progress: Callable[[ReportProgress], Any],
+                   step: ReportStep) -> ProgressCallback:
+    def report(progress: Progress) -> None:
+        on_progress(ReportProgress(step, progress))
+    return report
+
+
+def _output_directory(out_dir: str | os.PathLike[str]) -> Path:
     # Create at most the last level: a mistyped parent must not grow a tree of folders.
     path = Path(out_dir)
     if not path.is_dir() and not path.parent.is_dir():
@@ -254,10 +272,12 @@ def _optimised_row(step, result, params, plan, rate_hz):
         samples=samples)
 
 
-def distinct_poses(points, min_separation_m=MIN_POSE_SEPARATION_M):
+def distinct_poses(points: npt.ArrayLike,
+                   min_separation_m: float = MIN_POSE_SEPARATION_M) -> list[int]:
     """Return the indices of `points` (shape (N, 2)) far enough from every earlier one kept."""
-    kept = []
-    for index, point in enumerate(np.asarray(points, dtype=float)):
+    kept: list[int] = []
+    points = np.asarray(points, dtype=float)
+    for index, point in enumerate(points):
         if all(np.linalg.norm(point - points[other]) >= min_separation_m for other in kept):
             kept.append(index)
     return kept
@@ -272,7 +292,7 @@ def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
                                                  params.criterion)
     shape = params.criterion.workspace.shape
     units = tuple('rad' if name in ANGLE_NAMES else 'm' for name in grid.names)
-    data = {}
+    data: dict[ReportFigure, Any] = {}
     for before, after, kind in ((nominal, grid_row, 'GLOBAL'), (grid_row, local, 'LOCAL')):
         labels = (before.label, after.label)
         data[ReportFigure[f'CRITERION_{kind}']] = figures.criterion_map_figure(
@@ -299,7 +319,8 @@ def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
     return data
 
 
-def report_markdown(params, grid, trajectory_config, rows, local):
+def report_markdown(params: ModelParams, grid: DesignGrid, trajectory_config: TrajectoryConfig,
+                    rows: Sequence[DesignRow], local: DesignRow) -> str:
     """Return the text of report.md for the computed rows."""
     plan = trajectory_config.plan()
     sections = [

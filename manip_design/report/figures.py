@@ -6,17 +6,24 @@ caller can check the picture's numbers against the core. Lengths in m, angles in
 torques in N m, times in s; every position in the base frame F0.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+import os
+from typing import Sequence
 
 from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 import numpy as np
+import numpy.typing as npt
 
+from ..criteria.criterion import DesignEvaluation
 from ..errors import InputError, UnreachableError
 from ..model.chains import chain_coordinates, loop_geometry
 from ..model.kinematics import Branch, igm, passive_joints
-from ..model.params import DESIGN_NAMES
+from ..model.params import Design, DESIGN_NAMES, Workspace
+from ..motion.trajectory import TrajectorySamples
 from ..validation import as_vectors
 
 DPI = 100
@@ -45,7 +52,7 @@ PARAMETER_VIEW_MARGIN = 0.08
 ARM_VIEW_MARGIN = 0.06
 
 
-def design_label(xi, names=DESIGN_NAMES):
+def design_label(xi: npt.ArrayLike, names: Sequence[str] = DESIGN_NAMES) -> str:
     """Return 'L1=0.600 L2=0.500 ...' for a design xi of shape (5,)."""
     return ' '.join(f'{name}={value:.3f}' for name, value in zip(names, np.ravel(xi)))
 
@@ -59,7 +66,7 @@ def _save(figure, path):
     figure.savefig(path, dpi=DPI, format='png')
 
 
-def pixel_size(size_in):
+def pixel_size(size_in: Sequence[float]) -> tuple[int, ...]:
     """Return the (width, height) in pixels of a figure of `size_in` inches."""
     return tuple(int(round(side * DPI)) for side in size_in)
 
@@ -88,16 +95,18 @@ class CriterionMapData:
         The PNG written.
     """
 
-    labels: tuple
+    labels: tuple[str, ...]
     points: np.ndarray
     torque_bound_nm: np.ndarray
     penalised: np.ndarray
     worst_index: np.ndarray
-    change_nm: object
+    change_nm: np.ndarray | None
     path: str
 
 
-def criterion_map_figure(evaluations, labels, grid_shape, path, title):
+def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequence[str],
+                         grid_shape: tuple[int, int], path: str | os.PathLike[str],
+                         title: str) -> CriterionMapData:
     """Draw J_obj over the workspace grid, one panel per design, and their difference.
 
     Parameters
@@ -210,15 +219,17 @@ class TorqueFigureData:
         The PNG written.
     """
 
-    labels: tuple
-    t_s: tuple
-    tau_nm: tuple
-    tau_norm_nm: tuple
+    labels: tuple[str, ...]
+    t_s: tuple[np.ndarray, ...]
+    tau_nm: tuple[np.ndarray, ...]
+    tau_norm_nm: tuple[np.ndarray, ...]
     stop_times_s: np.ndarray
     path: str
 
 
-def torque_figure(baseline, result, labels, stop_times_s, path, title):
+def torque_figure(baseline: TrajectorySamples, result: TrajectorySamples, labels: Sequence[str],
+                  stop_times_s: npt.ArrayLike, path: str | os.PathLike[str],
+                  title: str) -> TorqueFigureData:
     """Draw tau1, tau2 and |tau| along the trajectory: baseline dashed, result solid.
 
     Parameters
@@ -286,8 +297,8 @@ class ParameterChangeData:
         The PNG written.
     """
 
-    names: tuple
-    units: tuple
+    names: tuple[str, ...]
+    units: tuple[str, ...]
     before: np.ndarray
     after: np.ndarray
     lower: np.ndarray
@@ -295,7 +306,10 @@ class ParameterChangeData:
     path: str
 
 
-def parameter_change_figure(names, units, before, after, lower, upper, labels, path, title):
+def parameter_change_figure(names: Sequence[str], units: Sequence[str], before: npt.ArrayLike,
+                            after: npt.ArrayLike, lower: npt.ArrayLike, upper: npt.ArrayLike,
+                            labels: Sequence[str], path: str | os.PathLike[str],
+                            title: str) -> ParameterChangeData:
     """Draw each parameter's start and result inside the grid box, one panel each.
 
     Parameters
@@ -370,7 +384,7 @@ class ArmGeometry:
     cut_end: np.ndarray
 
 
-def arm_geometry(q_active, design):
+def arm_geometry(q_active: npt.ArrayLike, design: Design) -> ArmGeometry:
     """Return the joint points of both D-H chains at configurations q_active.
 
     The chains are walked from the base by chains.loop_geometry with the passive joints of
@@ -418,15 +432,17 @@ class ArmFigureData:
         The PNG written.
     """
 
-    labels: tuple
-    q_active: tuple
-    geometry: tuple
+    labels: tuple[str, ...]
+    q_active: tuple[np.ndarray, ...]
+    geometry: tuple[ArmGeometry, ...]
     path_points: np.ndarray
     stops: np.ndarray
     path: str
 
 
-def arm_figure(designs, pose_points, pose_labels, workspace, path_points, stops, path, title):
+def arm_figure(designs: Sequence[tuple[str, Design]], pose_points: npt.ArrayLike,
+               pose_labels: Sequence[str], workspace: Workspace, path_points: npt.ArrayLike,
+               stops: npt.ArrayLike, path: str | os.PathLike[str], title: str) -> ArmFigureData:
     """Draw the arm at a few poses in the workspace, one panel per design.
 
     Parameters
@@ -508,9 +524,10 @@ def _pose_joints(pose_points, design):
 
 
 def _draw_scene(ax, workspace, path_points, stops):
-    lower, upper = np.array(workspace.lower_left), np.array(workspace.upper_right)
-    ax.add_patch(Rectangle(lower, *(upper - lower), fill=False, edgecolor='0.3',
-                           linestyle='--', linewidth=1.2, label='workspace rectangle'))
+    lower, upper = workspace.lower_left, workspace.upper_right
+    ax.add_patch(Rectangle(lower, upper[0] - lower[0], upper[1] - lower[1], fill=False,
+                           edgecolor='0.3', linestyle='--', linewidth=1.2,
+                           label='workspace rectangle'))
     grid = workspace.points()
     ax.plot(grid[:, 0], grid[:, 1], '.', color='0.6', markersize=3, label='criterion grid')
     ax.plot(path_points[:, 0], path_points[:, 1], '-', color='black', linewidth=2.0,
@@ -555,11 +572,11 @@ def _draw_pose(ax, geometry, pose, colour, label):
 
 
 def _fit_view(ax, geometries, workspace, path_points):
-    every = [path_points, np.array([workspace.lower_left, workspace.upper_right])]
+    parts = [path_points, np.array([workspace.lower_left, workspace.upper_right])]
     for geometry in geometries:
-        every += [geometry.O0, geometry.O1, geometry.O2, geometry.O3, geometry.p0,
+        parts += [geometry.O0, geometry.O1, geometry.O2, geometry.O3, geometry.p0,
                   geometry.P, geometry.Q, geometry.R]
-    every = np.vstack(every)
+    every = np.vstack(parts)
     low, high = every.min(axis=0), every.max(axis=0)
     margin = ARM_VIEW_MARGIN * (high - low)
     ax.set_xlim(low[0] - margin[0], high[0] + margin[0])

@@ -7,12 +7,18 @@ workspace rectangle and the end-effector path with its stops. Every point is in 
 frame F0 (m); colours are RGBA in [0, 1].
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
+from ..criteria.criterion import DesignEvaluation
 from ..model.chains import chain_coordinates, loop_geometry
 from ..model.kinematics import passive_joints
+from ..model.params import Design, ModelParams
+from ..motion.trajectory import TrajectorySamples
 from ..validation import as_vectors
 
 # A colour ramp for the torque bound J_obj, low (good) to high: a few stops of viridis.
@@ -80,14 +86,14 @@ class ArmScene:
     parallel_radius_m: float
     grid_points: np.ndarray
     grid_rgba: np.ndarray
-    grid_step_m: tuple
+    grid_step_m: tuple[float, float]
     rectangle: np.ndarray
     path_points: np.ndarray
     stops: np.ndarray
     label: str
 
 
-def arm_pose(q_active, design):
+def arm_pose(q_active: npt.ArrayLike, design: Design) -> ArmPose:
     """Return the ArmPose at q_active of shape (2,) (rad), walked along both D-H chains."""
     q_active = as_vectors('q_active', q_active, 2)
     geometry = loop_geometry(chain_coordinates(q_active, passive_joints(q_active, design)),
@@ -98,7 +104,7 @@ def arm_pose(q_active, design):
                    p0=chain_2[0], P=chain_2[1], Q=chain_2[2], R=chain_2[3])
 
 
-def criterion_colours(evaluation):
+def criterion_colours(evaluation: DesignEvaluation) -> np.ndarray:
     """Return the RGBA of each workspace point of a DesignEvaluation, shape (M, 4).
 
     The torque bound J_obj goes on the ramp from its smallest value over the reachable,
@@ -121,7 +127,8 @@ def criterion_colours(evaluation):
     return colours
 
 
-def arm_scene(params, samples, index, evaluation, stops):
+def arm_scene(params: ModelParams, samples: TrajectorySamples, index: int,
+              evaluation: DesignEvaluation, stops: npt.ArrayLike) -> ArmScene:
     """Return the ArmScene of a design at sample `index` of its trajectory.
 
     Parameters
