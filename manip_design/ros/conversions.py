@@ -200,7 +200,7 @@ def idm_request(request, default_design, default_mass):
 
 
 def fill_idm_response(response, tau_nm, terms):
-    """Fill a SolveIDM response with the torques and the MotionTerms they came from."""
+    """Fill a SolveIDM response with the torques and the dynamics.ArmData they came from."""
     response.code = int(ResultCode.SUCCESS)
     response.message = 'ok'
     response.tau = [float(v) for v in tau_nm]
