@@ -27,7 +27,7 @@ FUZZ = settings(max_examples=int(EXPLORE or 120), deadline=None, derandomize=not
                 suppress_health_check=[HealthCheck.too_slow])
 # Commands that answer in milliseconds; the searches, the report and the ROS commands
 # (which would start nodes) are left out.
-COMMANDS = ('dgm', 'igm', 'idm', 'criterion', 'summary', 'trajectory')
+COMMANDS = ('dgm', 'igm', 'idm', 'criterion', 'summary', 'trajectory', 'urdf')
 OPTIONS = ('--json', '--xi', '--mu', '--params', '--inertia', '--branch', '--q', '--qd',
            '--qdd', '--xd', '--xdd', '--method', '--points', '--vmax', '--amax', '--')
 WORDS = ('report', 'physical', 'other', 'both', 'pinocchio', 'closed-form', 'nan', 'inf',
