@@ -5,8 +5,12 @@ The mechanism is cut at joints q4b and q2 into Chain 1 (links 1, 4, 6) and Chain
 dynamics runs on the chain coordinates q_chains = H q_active (positions from eq. 20),
 and the principle of virtual work maps the chain torques to the actuators,
 tau = H^T tau_chains (eq. 47). H is constant for this mechanism, so qdd_chains =
-H qdd_active exactly. As in Pinocchio, a `ChainModels` is the constant model and a
-`ChainData` the workspace each algorithm writes into; one data per thread.
+H qdd_active exactly. The force F = [Fx Fy] (N, F0) the end effector exerts acts, as its
+reaction -F, on the end point O3 of link 6, the last link of Chain 1 (the report's remark
+after eq. 50: external forces enter the chain that holds the end effector); eq. (47) then
+carries it to the actuators as J_man^T F (eq. 44). As in Pinocchio, a `ChainModels` is the
+constant model and a `ChainData` the workspace each algorithm writes into; one data per
+thread.
 
 Joints in rad, torques in N m, gravity along -y0 of the base frame F0.
 """
@@ -24,7 +28,7 @@ from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
 from .domain import (
     bounded_vectors, Interval, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
     JOINT_TORQUE_NM, solve_regular)
-from .kinematics import CHAIN_JACOBIAN, passive_joints
+from .kinematics import CHAIN_JACOBIAN, end_effector_forces, passive_joints
 from .mass_properties import link_inertias
 from .params import Design, MassModel
 from ..errors import InputError
@@ -34,6 +38,8 @@ CHAIN1_LINKS = ('link1', 'link4', 'link6')
 CHAIN2_LINKS = ('link2', 'link3', 'link5', None)
 CHAIN1_JOINT_NAMES = ('q1', 'q2', 'q3')
 CHAIN2_JOINT_NAMES = ('q1b', 'q2b', 'q3b', 'q4b')
+# The frame of Chain 1's model at the end point O3 of link 6: where F acts.
+END_EFFECTOR_FRAME = 'O3'
 
 
 @dataclass(frozen=True)
@@ -45,7 +51,8 @@ class ChainModels:
     design : Design
     mass_model : MassModel
     chain1 : pinocchio.Model
-        Chain 1: joints q1, q2, q3 carrying links 1, 4, 6.
+        Chain 1: joints q1, q2, q3 carrying links 1, 4, 6, and the frame
+        END_EFFECTOR_FRAME at O3.
     chain2 : pinocchio.Model
         Chain 2: joints q1b .. q4b carrying links 2, 3, 5 and the massless cut link.
     """
@@ -84,10 +91,17 @@ def build_model(design: Design, mass_model: MassModel) -> ChainModels:
         raise InputError(f'mass_model must be a MassModel, got {type(mass_model).__name__}')
     links = link_inertias(design.xi, mass_model)
     gravity = pin.Motion(np.array([0.0, -mass_model.gravity, 0.0]), np.zeros(3))
+    chain = chain_1(design)
+    chain1 = _chain_model(chain, CHAIN1_JOINT_NAMES, [links[name] for name in CHAIN1_LINKS],
+                          gravity)
+    # O3 is the origin of Chain 1's last D-H frame F3, seen from the joint frame of q3.
+    last = chain.joint_count - 1
+    chain1.addFrame(pin.Frame(
+        END_EFFECTOR_FRAME, chain1.njoints - 1,
+        pin.SE3(dh_transform(0.0, chain.a[last], chain.d[last], chain.alpha[last])),
+        pin.FrameType.OP_FRAME))
     return ChainModels(
-        design=design, mass_model=mass_model,
-        chain1=_chain_model(chain_1(design), CHAIN1_JOINT_NAMES,
-                            [links[name] for name in CHAIN1_LINKS], gravity),
+        design=design, mass_model=mass_model, chain1=chain1,
         chain2=_chain_model(chain_2(design), CHAIN2_JOINT_NAMES,
                             [links[name] if name else None for name in CHAIN2_LINKS], gravity))
 
@@ -149,14 +163,27 @@ def chain_motion(models: ChainModels, q_active: npt.ArrayLike, qd_active: npt.Ar
     return q_chains, CHAIN_JACOBIAN @ qd_active, CHAIN_JACOBIAN @ qdd_active
 
 
-def _split_rnea(models, data, q_chains, qd_chains, qdd_chains):
+def _split_rnea(models, data, q_chains, qd_chains, qdd_chains, f_ee_n=None):
     split = CHAIN1_JOINTS
+    chain1 = (models.chain1, data.chain1, q_chains[:split], qd_chains[:split],
+              qdd_chains[:split])
     return np.concatenate([
-        pin.rnea(models.chain1, data.chain1, q_chains[:split], qd_chains[:split],
-                 qdd_chains[:split]),
+        pin.rnea(*chain1) if f_ee_n is None else pin.rnea(
+            *chain1, _reaction_on_link6(models.chain1, data.chain1, q_chains[:split], f_ee_n)),
         pin.rnea(models.chain2, data.chain2, q_chains[split:], qd_chains[split:],
                  qdd_chains[split:]),
     ])
+
+
+def _reaction_on_link6(model, data, q_chain1, f_ee_n):
+    """Return Chain 1's external forces: -F at O3 on link 6, in its joint frame (pin.Force)."""
+    pin.forwardKinematics(model, data, q_chain1)
+    frame = model.frames[model.getFrameId(END_EFFECTOR_FRAME)]
+    world_to_frame = (data.oMi[frame.parentJoint] * frame.placement).rotation.T
+    reaction = world_to_frame @ np.array([-f_ee_n[0], -f_ee_n[1], 0.0])
+    forces = [pin.Force.Zero() for _ in range(model.njoints)]
+    forces[frame.parentJoint] = frame.placement.act(pin.Force(reaction, np.zeros(3)))
+    return forces
 
 
 def _reduced_mass_matrix(models, data, q_chains):
@@ -167,17 +194,30 @@ def _reduced_mass_matrix(models, data, q_chains):
     return h_1.T @ inertia_1 @ h_1 + h_2.T @ inertia_2 @ h_2
 
 
+def _one_force(f_ee_n: npt.ArrayLike | None) -> np.ndarray | None:
+    if f_ee_n is None:
+        return None
+    force = end_effector_forces('f_ee_n', f_ee_n)
+    if force.ndim != 1:
+        raise InputError(f'f_ee_n must have shape (2,), got shape {force.shape}')
+    return force
+
+
 def chain_torques(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
-                  qd_active: npt.ArrayLike, qdd_active: npt.ArrayLike) -> np.ndarray:
+                  qd_active: npt.ArrayLike, qdd_active: npt.ArrayLike,
+                  f_ee_n: npt.ArrayLike | None = None) -> np.ndarray:
     """Return the torques of every joint of the cut chains, tau_chains, shape (7,) (N m).
 
-    Recursive Newton-Euler on each chain, gravity included.
+    Recursive Newton-Euler on each chain, gravity included, and Chain 1 loaded at O3 by
+    the reaction -F of the force F = [Fx Fy] (N, F0) the end effector exerts, if given.
     """
-    return _split_rnea(models, data, *chain_motion(models, q_active, qd_active, qdd_active))
+    return _split_rnea(models, data, *chain_motion(models, q_active, qd_active, qdd_active),
+                       _one_force(f_ee_n))
 
 
 def inverse_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
-                     qd_active: npt.ArrayLike, qdd_active: npt.ArrayLike) -> np.ndarray:
+                     qd_active: npt.ArrayLike, qdd_active: npt.ArrayLike,
+                     f_ee_n: npt.ArrayLike | None = None) -> np.ndarray:
     """Return the actuator torques tau = H^T tau_chains of eq. (47), shape (2,) (N m).
 
     Parameters
@@ -186,8 +226,24 @@ def inverse_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLi
     data : ChainData
     q_active, qd_active, qdd_active : array-like, shape (2,)
         Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2).
+    f_ee_n : array-like, shape (2,), optional
+        The force F = [Fx Fy] the end effector exerts on its surroundings (N, F0), within
+        domain.FORCE_N. Default: none (F = 0).
     """
-    return CHAIN_JACOBIAN.T @ chain_torques(models, data, q_active, qd_active, qdd_active)
+    return CHAIN_JACOBIAN.T @ chain_torques(models, data, q_active, qd_active, qdd_active,
+                                            f_ee_n)
+
+
+def force_torques(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
+                  f_ee_n: npt.ArrayLike) -> np.ndarray:
+    """Return the actuator torques that let the end effector exert F, shape (2,) (N m).
+
+    The difference of the chains' IDM at rest with and without F: J_man^T F of eq. (44),
+    found through Pinocchio without the closed-form Jacobian.
+    """
+    zero = np.zeros(ACTIVE_COUNT)
+    return (inverse_dynamics(models, data, q_active, zero, zero, f_ee_n)
+            - gravity_torques(models, data, q_active))
 
 
 def gravity_torques(models: ChainModels, data: ChainData, q_active: npt.ArrayLike) -> np.ndarray:
@@ -216,8 +272,11 @@ def mass_matrix(models: ChainModels, data: ChainData, q_active: npt.ArrayLike) -
 
 
 def forward_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLike,
-                     qd_active: npt.ArrayLike, tau: npt.ArrayLike) -> np.ndarray:
-    """Return the DDM of eq. (43): qdd_active = B^-1 (tau - C qd - G), shape (2,) (rad/s^2).
+                     qd_active: npt.ArrayLike, tau: npt.ArrayLike,
+                     f_ee_n: npt.ArrayLike | None = None) -> np.ndarray:
+    """Return the DDM of eq. (43): qdd = B^-1 (tau - C qd - G - J_man^T F), shape (2,).
+
+    Joint accelerations in rad/s^2.
 
     Parameters
     ----------
@@ -227,9 +286,12 @@ def forward_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLi
         Active joint positions (rad) and rates (rad/s).
     tau : array-like, shape (2,)
         Actuator torques (N m).
+    f_ee_n : array-like, shape (2,), optional
+        The force F = [Fx Fy] the end effector exerts (N, F0). Default: none (F = 0).
     """
     tau = _one_configuration('tau', tau, JOINT_TORQUE_NM)
     q_chains, qd_chains, rest = chain_motion(models, q_active, qd_active, np.zeros(ACTIVE_COUNT))
-    bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, qd_chains, rest)
+    bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, qd_chains, rest,
+                                          _one_force(f_ee_n))
     return solve_regular(_reduced_mass_matrix(models, data, q_chains), tau - bias,
                          'the mass matrix B(q)')

@@ -16,7 +16,11 @@ so that nonsense gets a clear error naming its field, and every computation of t
   [0, 1e9] kg, gravity in [0, 1e3] m/s^2;
 - joint positions within 1e3 rad, rates within 1e4 rad/s, accelerations within
   1e6 rad/s^2, torques within 1e20 N m; end-effector positions within 1e6 m, velocities
-  within 1e4 m/s and accelerations within 1e6 m/s^2.
+  within 1e4 m/s and accelerations within 1e6 m/s^2;
+- end-effector forces F (each component) within 1e12 N: the weight of the heaviest payload
+  of the domain (1e9 kg) under its strongest gravity (1e3 m/s^2), so that no load the mass
+  domain admits is refused, while J_man^T F (|J_man| <= L1 + L2 <= 2e3 m) stays below
+  2e15 N m, far inside the torque domain.
 
 Beside the bounds of each field, a design must close its loops: L3 - l sin(alpha) > 0 (the
 cut link of Chain 2 points the way eq. (4) assumes), and |alpha| < pi/2.
@@ -175,6 +179,9 @@ JOINT_TORQUE_NM = Interval(-1e20, 1e20, 'N m', error=InputError)
 POSITION_M = Interval(-1e6, 1e6, 'm', error=InputError)
 VELOCITY_M_S = Interval(-1e4, 1e4, 'm/s', error=InputError)
 ACCELERATION_M_S2 = Interval(-1e6, 1e6, 'm/s^2', error=InputError)
+# The force F = [Fx Fy] the end effector exerts, in F0 (eq. 44); see the module docstring.
+FORCE_N = Interval(-MASS_KG.upper * MASS_INTERVALS['gravity'].upper,
+                   MASS_KG.upper * MASS_INTERVALS['gravity'].upper, 'N', error=InputError)
 
 
 def bounded_vectors(name: str, value: Any, size: int, interval: Interval) -> np.ndarray:

@@ -5,9 +5,11 @@ e(t) = [cos t, sin t], and the link either turns with q1, turns with q1 + q2, or
 translates (links 3 and 6). Summing the links' kinetic and potential energies gives the
 equations of motion of eq. (44),
 
-    B(q) qdd + C(q, qd) qd + G(q) = tau,
+    B(q) qdd + C(q, qd) qd + G(q) + J_man^T(q) F = tau,
 
-in five lumped coefficients, the same form as a serial two-link arm:
+with the force F = [Fx Fy] (N, F0) the end effector exerts adding J_man^T F to the left
+side (eq. 44; zero unless given), in five lumped coefficients, the same form as a serial
+two-link arm:
 
     B11 = k0 + 2 k1 cos q2,  B12 = k2 + k1 cos q2,  B22 = k2,
     G1 = g1 cos q1 + g2 cos(q1 + q2),  G2 = g2 cos(q1 + q2).
@@ -29,10 +31,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from .domain import (
-    bounded_floats, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
+    bounded_floats, FORCE_N, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
     JOINT_TORQUE_NM, solve_regular)
 from .kinematics import (
-    ARRAY_MATH, design_xi, joint_accelerations, joint_positions, joint_rates, SCALAR_MATH)
+    ARRAY_MATH, design_xi, force_entries, force_torques as _statics, joint_accelerations,
+    joint_positions, joint_rates, SCALAR_MATH)
 from .mass_properties import link_inertias
 from .params import Design, MassModel
 from ..validation import as_vectors
@@ -77,6 +80,8 @@ class ArmData:
         C(q, qd) qd (N m).
     gravity_torques : ndarray, shape (..., 2), or a tuple
         G(q) (N m).
+    force_torques : ndarray, shape (..., 2), or a tuple
+        J_man^T F of the last inverse or forward dynamics (N m); zeros without a force.
     tau : ndarray, shape (..., 2), or a tuple
         Actuator torques of the last inverse dynamics (N m).
     qdd : ndarray, shape (..., 2)
@@ -86,6 +91,7 @@ class ArmData:
     mass_matrix: Any = None
     velocity_torques: Any = None
     gravity_torques: Any = None
+    force_torques: Any = None
     tau: Any = None
     qdd: Any = None
 
@@ -197,11 +203,29 @@ def gravity_torques(model: ArmModel, data: ArmData, q_active: Any) -> np.ndarray
     return data.gravity_torques
 
 
-def inverse_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any,
-                     qdd_active: Any) -> np.ndarray:
-    """Return the actuator torques tau = B qdd + C qd + G, shape (..., 2) (N m).
+def force_torques(model: ArmModel, data: ArmData, q_active: Any, f_ee_n: Any) -> np.ndarray:
+    """Return J_man^T(q) F, the torques with which the end effector exerts F, shape (..., 2).
 
-    B, C qd and G are left in `data` beside tau.
+    The force's part of eq. (44) (N m), see kinematics.force_torques; left in `data`.
+
+    Parameters
+    ----------
+    model : ArmModel
+    data : ArmData
+    q_active : array-like, shape (..., 2)
+        Active joint positions (rad).
+    f_ee_n : array-like, shape (..., 2)
+        Force F = [Fx Fy] the end effector exerts (N, F0).
+    """
+    data.force_torques = _statics(q_active, f_ee_n, model.xi)
+    return data.force_torques
+
+
+def inverse_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any,
+                     qdd_active: Any, f_ee_n: Any = None) -> np.ndarray:
+    """Return the actuator torques tau = B qdd + C qd + G + J_man^T F, shape (..., 2) (N m).
+
+    B, C qd, G and J_man^T F are left in `data` beside tau.
 
     Parameters
     ----------
@@ -210,6 +234,9 @@ def inverse_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: A
     q_active, qd_active, qdd_active : array-like, shape (..., 2)
         Active joint positions (rad), rates (rad/s) and accelerations (rad/s^2), inside
         the domain (`domain`).
+    f_ee_n : array-like, shape (..., 2), optional
+        The force F = [Fx Fy] the end effector exerts on its surroundings (N, F0), within
+        domain.FORCE_N. Default: none (F = 0).
     """
     q_active = joint_positions('q_active', q_active)
     qd_active = joint_rates('qd_active', qd_active)
@@ -219,14 +246,26 @@ def inverse_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: A
     data.gravity_torques = _gravity_torques(model, q_active)
     data.tau = (np.einsum('...ij,...j->...i', data.mass_matrix, qdd_active)
                 + data.velocity_torques + data.gravity_torques)
+    data.force_torques = _force_part(model, q_active, f_ee_n, data.tau)
+    if f_ee_n is not None:
+        data.tau = data.tau + data.force_torques
     return data.tau
 
 
+def _force_part(model: ArmModel, q_active: np.ndarray, f_ee_n: Any,
+                like: np.ndarray) -> np.ndarray:
+    # Without a force the torques are exactly those of F = 0: nothing is added.
+    if f_ee_n is None:
+        return np.zeros_like(like)
+    return _statics(q_active, f_ee_n, model.xi)
+
+
 def inverse_dynamics_point(model: ArmModel, data: ArmData, q: Sequence[float],
-                           qd: Sequence[float], qdd: Sequence[float]) -> tuple[float, float]:
+                           qd: Sequence[float], qdd: Sequence[float],
+                           f_ee_n: Sequence[float] | None = None) -> tuple[float, float]:
     """Return tau at one state given as plain floats (the services' path).
 
-    B, C qd and G are left in `data` as nested tuples of floats.
+    B, C qd, G and J_man^T F are left in `data` as nested tuples of floats.
 
     Parameters
     ----------
@@ -235,6 +274,8 @@ def inverse_dynamics_point(model: ArmModel, data: ArmData, q: Sequence[float],
     data : ArmData
     q, qd, qdd : sequence of 2 floats
         Active joint positions (rad), rates (rad/s), accelerations (rad/s^2).
+    f_ee_n : sequence of 2 floats, optional
+        The force F = [Fx Fy] the end effector exerts (N, F0). Default: none (F = 0).
 
     Returns
     -------
@@ -252,8 +293,15 @@ def inverse_dynamics_point(model: ArmModel, data: ArmData, q: Sequence[float],
     gravity = gravity_entries(q[0], q[1], model, SCALAR_MATH)
     tau_nm = (b11 * qdd[0] + b12 * qdd[1] + velocity[0] + gravity[0],
               b12 * qdd[0] + b22 * qdd[1] + velocity[1] + gravity[1])
+    force = (0.0, 0.0)
+    if f_ee_n is not None:
+        fx, fy = bounded_floats('f_ee_n', f_ee_n, 2, FORCE_N)
+        force = force_entries(q[0], q[1], fx, fy, float(model.xi[0]), float(model.xi[1]),
+                              SCALAR_MATH)
+        tau_nm = (tau_nm[0] + force[0], tau_nm[1] + force[1])
     data.mass_matrix = ((b11, b12), (b12, b22))
     data.velocity_torques, data.gravity_torques, data.tau = velocity, gravity, tau_nm
+    data.force_torques = force
     return tau_nm
 
 
@@ -276,8 +324,21 @@ def _point_motion(*vectors: Sequence[float]) -> tuple[Sequence[float], ...]:
 
 
 def forward_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: Any,
-                     tau: Any) -> np.ndarray:
-    """Return the joint accelerations qdd = B^-1 (tau - C qd - G), shape (..., 2) (rad/s^2).
+                     tau: Any, f_ee_n: Any = None) -> np.ndarray:
+    """Return the DDM of eq. (43): qdd = B^-1 (tau - C qd - G - J_man^T F), shape (..., 2).
+
+    Joint accelerations in rad/s^2; J_man^T F is left in `data`.
+
+    Parameters
+    ----------
+    model : ArmModel
+    data : ArmData
+    q_active, qd_active : array-like, shape (..., 2)
+        Active joint positions (rad) and rates (rad/s).
+    tau : array-like, shape (..., 2)
+        Actuator torques (N m).
+    f_ee_n : array-like, shape (..., 2), optional
+        The force F = [Fx Fy] the end effector exerts (N, F0). Default: none (F = 0).
 
     Raises
     ------
@@ -288,6 +349,9 @@ def forward_dynamics(model: ArmModel, data: ArmData, q_active: Any, qd_active: A
     qd_active = joint_rates('qd_active', qd_active)
     tau = JOINT_TORQUE_NM.check_array('tau', as_vectors('tau', tau, 2))
     bias = _velocity_torques(model, q_active, qd_active) + _gravity_torques(model, q_active)
+    data.force_torques = _force_part(model, q_active, f_ee_n, bias)
+    if f_ee_n is not None:
+        bias = bias + data.force_torques
     data.qdd = solve_regular(_mass_matrix(model, q_active), (tau - bias)[..., None],
                              'the mass matrix B(q)')[..., 0]
     return data.qdd

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .domain import (
-    ACCELERATION_M_S2, bounded_vectors, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD,
+    ACCELERATION_M_S2, bounded_vectors, FORCE_N, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD,
     JOINT_RATE_RAD_S, POSITION_M, reachable as wrist_reachable, singular, VELOCITY_M_S,
     wrist_reach)
 from .params import cut_link_angle, Design
@@ -89,6 +89,11 @@ def joint_rates(name: str, value: Any) -> np.ndarray:
 def joint_accelerations(name: str, value: Any) -> np.ndarray:
     """Return joint accelerations, shape (..., 2), checked against the domain (rad/s^2)."""
     return bounded_vectors(name, value, 2, JOINT_ACCELERATION_RAD_S2)
+
+
+def end_effector_forces(name: str, value: Any) -> np.ndarray:
+    """Return end-effector forces F = [Fx Fy], shape (..., 2), checked against the domain (N)."""
+    return bounded_vectors(name, value, 2, FORCE_N)
 
 
 def passive_joints(q_active: Any, design: Design | Any) -> np.ndarray:
@@ -202,6 +207,44 @@ def _jacobian(q_active: np.ndarray, xi: np.ndarray) -> np.ndarray:
     q1, q12 = q_active[..., 0], q_active[..., 0] + q_active[..., 1]
     s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
     return _matrix(-L1 * s1 - L2 * s12, -L2 * s12, L1 * c1 + L2 * c12, L2 * c12)
+
+
+def force_torques(q_active: Any, f_ee_n: Any, design: Design | Any) -> np.ndarray:
+    """Return J_man^T(q) F, the actuator torques with which the end effector exerts F.
+
+    The static term of eq. (44) and (57): tau = B qdd + C qd + G + J_man^T F, F being the
+    force the end effector exerts on its surroundings (the reaction -F acts on the arm).
+    By virtual work, tau^T dq = F^T dX for every small motion dq, dX = J_man dq.
+
+    Parameters
+    ----------
+    q_active : array-like, shape (..., 2)
+        Active joint positions [q1 q2] (rad).
+    f_ee_n : array-like, shape (..., 2)
+        Force F = [Fx Fy] (N) in the base frame F0, within domain.FORCE_N.
+    design : Design or array-like, shape (..., 5)
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        [tau1 tau2] (N m); the leading axes broadcast.
+    """
+    q_active = joint_positions('q_active', q_active)
+    f_ee_n = end_effector_forces('f_ee_n', f_ee_n)
+    xi = design_xi(design)
+    return np.stack(np.broadcast_arrays(*force_entries(
+        q_active[..., 0], q_active[..., 1], f_ee_n[..., 0], f_ee_n[..., 1], xi[..., 0],
+        xi[..., 1], ARRAY_MATH)), axis=-1)
+
+
+def force_entries(q1: Any, q2: Any, fx: Any, fy: Any, L1: Any, L2: Any,  # noqa: N803
+                  ops: SimpleNamespace) -> tuple[Any, Any]:
+    """Return the two entries of J_man^T F (N m) for floats (SCALAR_MATH) or arrays."""
+    q12 = q1 + q2
+    # Link 6 only translates, so O3 moves with the wrist O2: the transposed Jacobian of the
+    # two-link arm of links 1 and 4.
+    wrist = L2 * (ops.cos(q12) * fy - ops.sin(q12) * fx)
+    return L1 * (ops.cos(q1) * fy - ops.sin(q1) * fx) + wrist, wrist
 
 
 def jacobian_dot(q_active: Any, qd_active: Any, design: Design | Any) -> np.ndarray:
