@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 
 from conftest import arm
 import numpy as np
@@ -313,3 +314,116 @@ def test_cli_errors_exit_2_with_one_line(capsys, argv, message):
     code, out, err = run(capsys, 'trajectory', *argv)
     assert code == 2 and out == ''
     assert message in err and err.count('\n') == 1
+
+
+# --- the end-effector force along the path --------------------------------------------------
+
+PER_SEGMENT_FORCES = [[0.0, -200.0], [50.0, 0.0], [-30.0, 120.0]]
+
+
+def test_without_a_force_the_torques_are_exactly_the_unloaded_ones(plan, report_params):
+    samples = sample_trajectory(plan, report_params, 50.0)
+    np.testing.assert_array_equal(plan.forces_n, np.zeros((3, 2)))
+    np.testing.assert_array_equal(samples.f_ee_n, np.zeros_like(samples.x_ee))
+    np.testing.assert_array_equal(samples.tau_nm, dynamics.inverse_dynamics(
+        *arm(report_params.design, report_params.mass), samples.q_active, samples.qd_active,
+        samples.qdd_active))
+
+
+@pytest.mark.parametrize('force', [[0.0, -200.0], PER_SEGMENT_FORCES])
+def test_the_force_adds_its_torques_and_its_power(plan, report_params, rng, force):
+    loaded = plan_trajectory(plan.points, plan.v_max_mps, plan.a_max_mps2, force)
+    forces = np.broadcast_to(force, (3, 2))
+    np.testing.assert_array_equal(loaded.forces_n, forces)
+    samples = sample_trajectory(loaded, report_params, 50.0)
+    # Each sample carries its segment's force; where two segments meet, the next one's.
+    np.testing.assert_array_equal(samples.f_ee_n, forces[samples.segment_index])
+    at_stops = trajectory_at(loaded, loaded.stop_times_s, report_params)
+    np.testing.assert_array_equal(at_stops.f_ee_n, forces[[0, 1, 2, 2]])
+    model, data = arm(report_params.design, report_params.mass)
+    expected = dynamics.inverse_dynamics(model, data, samples.q_active, samples.qd_active,
+                                         samples.qdd_active, samples.f_ee_n)
+    np.testing.assert_array_equal(samples.tau_nm, expected)
+    unloaded = sample_trajectory(plan, report_params, 50.0)
+    assert np.max(np.abs(samples.tau_nm - unloaded.tau_nm)) > 10.0
+    # Independently of J_man: the actuators' power goes into the arm's energy and into the
+    # work the end effector does on its surroundings, tau . qd = d(T + V)/dt + F . xd.
+    times = smooth_times(loaded, 100, rng, 2 * H_S)
+    now = trajectory_at(loaded, times, report_params)
+
+    def energy(run):
+        return (dynamics.kinetic_energy(model, data, run.q_active, run.qd_active)
+                + dynamics.potential_energy(model, data, run.q_active))
+
+    rate = (energy(trajectory_at(loaded, times + H_S, report_params))
+            - energy(trajectory_at(loaded, times - H_S, report_params))) / (2 * H_S)
+    power = np.sum(now.tau_nm * now.qd_active, axis=1)
+    np.testing.assert_allclose(power, rate + np.sum(now.f_ee_n * now.xd_ee, axis=1), rtol=0,
+                               atol=1e-4)
+    assert np.max(np.abs(np.sum(now.f_ee_n * now.xd_ee, axis=1))) > 5.0
+
+
+@pytest.mark.parametrize('force, message', [
+    ([[0.0, 1.0], [2.0, 3.0]], r'one per segment \(3\), got shape \(2, 2\)'),
+    ([0.0, np.nan], 'force must be finite'),
+    ([0.0, 1e13], r'force must lie in \[-1e\+12, 1e\+12\] N'),
+    ([1.0, 2.0, 3.0], r'force must have shape \(\.\.\., 2\)'),
+    ([[[1.0, 2.0]] * 3] * 2, 'force must be one'),
+])
+def test_bad_forces_are_refused(plan, force, message):
+    with pytest.raises(InputError, match=message):
+        plan_trajectory(plan.points, V_MAX, A_MAX, force)
+    with pytest.raises(InputError, match=message):
+        TrajectoryConfig(points=plan.points, force_n=force)
+
+
+def test_the_force_from_the_config(tmp_path, config, report_params):
+    assert config.force_n.tolist() == [0.0, 0.0]
+    path = tmp_path / 'press.yaml'
+    path.write_text('force: [[0, -200], [50, 0], [-30, 120]]\n', encoding='utf-8')
+    loaded = load_trajectory_config(path)
+    np.testing.assert_array_equal(loaded.plan().forces_n, PER_SEGMENT_FORCES)
+    path.write_text('force: [0, -200, 5]\n', encoding='utf-8')
+    with pytest.raises(InputError, match='force'):
+        load_trajectory_config(path)
+    # Two points and the packaged force: one segment, one constant force.
+    constant = TrajectoryConfig(points=[[-0.5, 0.4], [-0.3, 0.4]])
+    assert constant.plan().forces_n.tolist() == [[0.0, 0.0]]
+
+
+def test_cli_force_reaches_the_samples(capsys, tmp_path, report_params, plan):
+    target = tmp_path / 'samples.csv'
+    code, out, err = run(capsys, 'trajectory', '--rate', 20, '--force',
+                         *np.ravel(PER_SEGMENT_FORCES), '--csv', target)
+    assert (code, err) == (0, '')
+    assert '[-30.0 120.0]' in out
+    loaded = plan_trajectory(plan.points, plan.v_max_mps, plan.a_max_mps2, PER_SEGMENT_FORCES)
+    samples = sample_trajectory(loaded, report_params, 20.0)
+    with open(target, encoding='utf-8', newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    np.testing.assert_array_equal([[float(row['fx']), float(row['fy'])] for row in rows],
+                                  samples.f_ee_n)
+    np.testing.assert_array_equal([float(row['tau1']) for row in rows], samples.tau_nm[:, 0])
+    code, out, err = run(capsys, 'trajectory', '--rate', 20, '--force', 0, -200, '--json')
+    assert (code, err) == (0, '')
+    answer = json.loads(out)
+    assert answer['segment_forces'] == [[0.0, -200.0]] * 3
+    constant = sample_trajectory(plan_trajectory(plan.points, plan.v_max_mps,
+                                                 plan.a_max_mps2, [0.0, -200.0]),
+                                 report_params, 20.0)
+    np.testing.assert_allclose([sample['tau'] for sample in answer['samples']],
+                               constant.tau_nm, rtol=1e-13)
+    assert answer['peak_tau_norm'] == pytest.approx(constant.peak_tau_norm_nm, rel=1e-13)
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--force', 0, -200, 5], 'pairs FX FY'),
+    (['--force', 0, -200, 5, 6], r'one per segment \(3\)'),
+    (['--force', 'nan', 0], 'not a finite number'),
+    (['--force', 1e13, 0], 'force must lie in'),
+    (['--points', -0.5, 0.4, -0.3, 0.4, '--force', 0, 1, 2, 3], r'one per segment \(1\)'),
+])
+def test_cli_force_errors_exit_2_with_one_line(capsys, argv, message):
+    code, out, err = run(capsys, 'trajectory', *argv)
+    assert code == 2 and out == ''
+    assert re.search(message, err) and err.count('\n') == 1

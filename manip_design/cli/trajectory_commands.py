@@ -22,7 +22,7 @@ from ..optimise.settings import load_optimise_config
 from ..report.document import write_report
 
 CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
-               'qdd2', 'tau1', 'tau2')
+               'qdd2', 'tau1', 'tau2', 'fx', 'fy')
 # Enough digits to round-trip a float64.
 CSV_FORMAT = '{:.17g}'
 
@@ -40,6 +40,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--amax', type=finite_float, metavar='A',
                         help='acceleration limit along the path (m/s^2)')
     parser.add_argument('--rate', type=finite_float, metavar='HZ', help='sampling rate (Hz)')
+    parser.add_argument('--force', nargs='+', type=finite_float, metavar='FX FY',
+                        help='the force F the end effector exerts (N, F0; tau = B qdd + C qd '
+                             '+ G + J_man^T F): one FX FY for the whole path, or one pair per '
+                             'segment (default: config/trajectory.yaml, zero)')
     output = parser.add_mutually_exclusive_group()
     output.add_argument('--json', action='store_true',
                         help='print one JSON object with every sample')
@@ -69,13 +73,19 @@ def trajectory_config_from_args(args: argparse.Namespace) -> TrajectoryConfig:
         points=points,
         v_max_mps=defaults.v_max_mps if args.vmax is None else args.vmax,
         a_max_mps2=defaults.a_max_mps2 if args.amax is None else args.amax,
-        rate_hz=defaults.rate_hz if args.rate is None else args.rate)
+        rate_hz=defaults.rate_hz if args.rate is None else args.rate,
+        force_n=defaults.force_n if args.force is None else _forces(args.force))
 
 
-def _pairs(values):
+def _pairs(values, option='--points', pair='X Y'):
     if len(values) % 2:
-        raise InputError(f'--points needs pairs X Y, got {len(values)} numbers')
+        raise InputError(f'{option} needs pairs {pair}, got {len(values)} numbers')
     return np.reshape(values, (-1, 2))
+
+
+def _forces(values):
+    forces = _pairs(values, '--force', 'FX FY')
+    return forces[0] if len(forces) == 1 else forces
 
 
 def _run_trajectory(args):
@@ -93,11 +103,13 @@ def _run_trajectory(args):
         'xi': params.design.xi,
         'peak_tau': samples.peak_tau_nm,
         'peak_tau_norm': samples.peak_tau_norm_nm,
+        'segment_forces': plan.forces_n,
         'samples': [
-            {'t': t, 'x': x[0], 'y': x[1], 'q': q, 'qd': qd, 'qdd': qdd, 'tau': tau}
-            for t, x, q, qd, qdd, tau in zip(samples.t_s, samples.x_ee, samples.q_active,
-                                             samples.qd_active, samples.qdd_active,
-                                             samples.tau_nm)],
+            {'t': t, 'x': x[0], 'y': x[1], 'q': q, 'qd': qd, 'qdd': qdd, 'tau': tau,
+             'force': force}
+            for t, x, q, qd, qdd, tau, force in zip(
+                samples.t_s, samples.x_ee, samples.q_active, samples.qd_active,
+                samples.qdd_active, samples.tau_nm, samples.f_ee_n)],
     }
     emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
 
@@ -106,7 +118,7 @@ def write_csv(path: str | os.PathLike[str], samples: TrajectorySamples) -> None:
     """Write one row per sample with the columns CSV_COLUMNS (SI units, rad)."""
     columns = np.column_stack([samples.t_s, samples.x_ee, samples.xd_ee, samples.xdd_ee,
                                samples.q_active, samples.qd_active, samples.qdd_active,
-                               samples.tau_nm])
+                               samples.tau_nm, samples.f_ee_n])
     try:
         with open(path, 'w', encoding='utf-8', newline='') as stream:
             writer = csv.writer(stream)
@@ -120,18 +132,18 @@ def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: f
                     csv_path: str | None = None) -> str:
     """Return the readable summary: the segments' timing and the peak torques."""
     rows = []
-    for number, segment in enumerate(plan.segments, start=1):
+    for number, (segment, force) in enumerate(zip(plan.segments, plan.forces_n), start=1):
         rows.append((
             str(number), _pair(segment.start), _pair(segment.end), f'{segment.length_m:.4f}',
             'triangular' if segment.triangular else 'trapezoidal',
             f'{segment.v_peak_mps:.4f}', f'{segment.t_start_s:.4f}',
-            f'{segment.duration_s:.4f}'))
+            f'{segment.duration_s:.4f}', _pair(force, 1)))
     header = ('segment', 'from (m)', 'to (m)', 'length (m)', 'profile', 'v_peak (m/s)',
-              'start (s)', 'duration (s)')
+              'start (s)', 'duration (s)', 'force F (N)')
     lines = [
         f'Trajectory through {len(plan.points)} points, v_max = {plan.v_max_mps:g} m/s, '
         f'a_max = {plan.a_max_mps2:g} m/s^2',
-        format_table(header, rows, align='rllrlrrr'),
+        format_table(header, rows, align='rllrlrrrl'),
         f'  total duration {plan.duration_s:.4f} s; {len(samples.t_s)} samples at '
         f'{rate_hz:g} Hz',
         f'  peak |tau1| = {samples.peak_tau_nm[0]:.2f} N m, peak |tau2| = '
@@ -144,8 +156,8 @@ def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: f
     return '\n'.join(lines)
 
 
-def _pair(values):
-    return '[' + ' '.join(f'{value:.3f}' for value in values) + ']'
+def _pair(values, decimals=3):
+    return '[' + ' '.join(f'{value:.{decimals}f}' for value in values) + ']'
 
 
 def _run_report(args):

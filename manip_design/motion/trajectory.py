@@ -5,7 +5,9 @@ F0, stopping at each one. Along a segment the path parameter s (m) follows a tra
 speed profile: accelerate at a_max, cruise at v_max, decelerate at a_max; a segment too
 short to reach v_max gets a triangular profile with peak speed sqrt(a_max * length). The
 joint motion then follows from the IGM (the report's branch) and the IIK, and the actuator
-torques from the full inverse dynamics, velocity terms included.
+torques from the full inverse dynamics, velocity terms included, with the force F the end
+effector exerts (eq. 44): one constant F for the whole path, or one per segment (at the
+point where two segments meet, the next segment's F applies). Forces in N in F0.
 
 Times in s, positions in m, speeds in m/s, accelerations in m/s^2, joints in rad, torques
 in N m.
@@ -25,12 +27,12 @@ from ..criteria.criterion import angle_margins
 from ..errors import InputError, ParameterError, UnreachableError
 from ..model import dynamics
 from ..model.domain import bounded_vectors, POSITION_M
-from ..model.kinematics import Branch, igm, iik, passive_joints
+from ..model.kinematics import Branch, end_effector_forces, igm, iik, passive_joints
 from ..model.params import Design, ModelParams
 from ..validation import as_vectors, positive_number
 
 CONFIG_FILE_NAME = 'trajectory.yaml'
-CONFIG_KEYS = ('points', 'v_max', 'a_max', 'rate')
+CONFIG_KEYS = ('points', 'v_max', 'a_max', 'rate', 'force')
 MIN_POINTS = 2
 # Consecutive points closer than this are one point: the segment between them has no
 # direction.
@@ -113,12 +115,15 @@ class TrajectoryPlan:
         Acceleration limit (m/s^2).
     segments : tuple of SegmentProfile
         The N - 1 segments.
+    forces_n : ndarray, shape (N - 1, 2)
+        The force F = [Fx Fy] the end effector exerts along each segment (N, F0).
     """
 
     points: np.ndarray
     v_max_mps: float
     a_max_mps2: float
     segments: tuple[SegmentProfile, ...]
+    forces_n: np.ndarray
 
     @property
     def duration_s(self) -> float:
@@ -152,8 +157,10 @@ class TrajectorySamples:
         Active joints [q1 q2]: positions (rad), rates (rad/s), accelerations (rad/s^2).
     q_passive : ndarray, shape (K, 5)
         Passive joints [q3 q1b q2b q3b q4b] (rad).
+    f_ee_n : ndarray, shape (K, 2)
+        The force F the end effector exerts at each sample (N, F0).
     tau_nm : ndarray, shape (K, 2)
-        Actuator torques [tau1 tau2] (N m).
+        Actuator torques [tau1 tau2] (N m), J_man^T F included.
     angle_margin : ndarray, shape (K,)
         The criterion's parallelogram angle margin; negative where a limit is violated.
     """
@@ -167,6 +174,7 @@ class TrajectorySamples:
     qd_active: np.ndarray
     qdd_active: np.ndarray
     q_passive: np.ndarray
+    f_ee_n: np.ndarray
     tau_nm: np.ndarray
     angle_margin: np.ndarray
 
@@ -193,24 +201,29 @@ class TrajectoryConfig:
         Speed (m/s) and acceleration (m/s^2) limits.
     rate_hz : float
         Sampling rate (Hz).
+    force_n : ndarray, shape (2,) or (N - 1, 2)
+        The force F the end effector exerts (N, F0): one for the whole path, or one per
+        segment.
     """
 
     points: np.ndarray
     v_max_mps: float = _DEFAULTS['v_max']
     a_max_mps2: float = _DEFAULTS['a_max']
     rate_hz: float = _DEFAULTS['rate']
+    force_n: npt.ArrayLike = tuple(_DEFAULTS['force'])
 
     def __post_init__(self):
         object.__setattr__(self, 'rate_hz', positive_number('rate', self.rate_hz))
-        # Building the plan checks the points and the limits.
+        # Building the plan checks the points, the limits and the forces.
         plan = self.plan()
         object.__setattr__(self, 'points', plan.points)
         object.__setattr__(self, 'v_max_mps', plan.v_max_mps)
         object.__setattr__(self, 'a_max_mps2', plan.a_max_mps2)
+        object.__setattr__(self, 'force_n', end_effector_forces('force', self.force_n))
 
     def plan(self) -> TrajectoryPlan:
         """Return the TrajectoryPlan of these settings."""
-        return plan_trajectory(self.points, self.v_max_mps, self.a_max_mps2)
+        return plan_trajectory(self.points, self.v_max_mps, self.a_max_mps2, self.force_n)
 
 
 def motion_limits(v_max_mps: float, a_max_mps2: float) -> tuple[float, float]:
@@ -260,8 +273,8 @@ def segment_profile(start: npt.ArrayLike, end: npt.ArrayLike, v_max_mps: float,
         t_accel_s=v_peak / a_max, t_cruise_s=t_cruise, v_peak_mps=v_peak, a_mps2=a_max)
 
 
-def plan_trajectory(points: npt.ArrayLike, v_max_mps: float,
-                    a_max_mps2: float) -> TrajectoryPlan:
+def plan_trajectory(points: npt.ArrayLike, v_max_mps: float, a_max_mps2: float,
+                    force_n: npt.ArrayLike | None = None) -> TrajectoryPlan:
     """Plan straight segments through `points`, stopping at each one.
 
     Parameters
@@ -270,6 +283,9 @@ def plan_trajectory(points: npt.ArrayLike, v_max_mps: float,
         N >= 2 points (m, F0), no two consecutive ones equal.
     v_max_mps, a_max_mps2 : float
         Positive speed (m/s) and acceleration (m/s^2) limits.
+    force_n : array-like, shape (2,) or (N - 1, 2), optional
+        The force F = [Fx Fy] the end effector exerts (N, F0): one for every segment, or
+        one per segment. Default: none (F = 0).
 
     Returns
     -------
@@ -278,7 +294,8 @@ def plan_trajectory(points: npt.ArrayLike, v_max_mps: float,
     Raises
     ------
     InputError
-        If `points` is not of shape (N, 2) with N >= 2, or two consecutive points coincide.
+        If `points` is not of shape (N, 2) with N >= 2, two consecutive points coincide, or
+        `force_n` is not one or N - 1 forces within domain.FORCE_N.
     ParameterError
         If a limit is not a positive finite number.
     """
@@ -301,7 +318,33 @@ def plan_trajectory(points: npt.ArrayLike, v_max_mps: float,
         segments.append(segment)
         t_start = segment.t_end_s
     return TrajectoryPlan(points=points, v_max_mps=v_max, a_max_mps2=a_max,
-                          segments=tuple(segments))
+                          segments=tuple(segments),
+                          forces_n=segment_forces(force_n, len(segments)))
+
+
+def segment_forces(force_n: npt.ArrayLike | None, segment_count: int) -> np.ndarray:
+    """Return one end-effector force per segment, shape (segment_count, 2) (N, F0).
+
+    Parameters
+    ----------
+    force_n : None or array-like, shape (2,) or (segment_count, 2)
+        None: no force; one force for every segment; or one per segment.
+    segment_count : int
+
+    Raises
+    ------
+    InputError
+        If `force_n` has another shape or a force is not finite within domain.FORCE_N.
+    """
+    if force_n is None:
+        return np.zeros((segment_count, 2))
+    forces = end_effector_forces('force', force_n)
+    if forces.ndim == 1:
+        return np.tile(forces, (segment_count, 1))
+    if forces.shape != (segment_count, 2):
+        raise InputError(f'force must be one [Fx, Fy] or one per segment ({segment_count}), '
+                         f'got shape {forces.shape}')
+    return forces.copy()
 
 
 def sample_times(plan: TrajectoryPlan, rate_hz: float) -> np.ndarray:
@@ -431,22 +474,25 @@ def trajectory_at(plan: TrajectoryPlan, t_s: npt.ArrayLike,
             f'{design.xi.tolist()} at {x_ee[first].tolist()} m')
     q_active = solution.q_active
     qd_active, qdd_active = iik(q_active, xd_ee, xdd_ee, design)
+    f_ee_n = plan.forces_n[segment_index]
     return TrajectorySamples(
         t_s=as_times(t_s),
         segment_index=segment_index,
         x_ee=x_ee, xd_ee=xd_ee, xdd_ee=xdd_ee,
         q_active=q_active, qd_active=qd_active, qdd_active=qdd_active,
         q_passive=passive_joints(q_active, design),
-        tau_nm=_torques(params, q_active, qd_active, qdd_active),
+        f_ee_n=f_ee_n,
+        tau_nm=_torques(params, q_active, qd_active, qdd_active, f_ee_n),
         angle_margin=np.minimum(*angle_margins(q_active, design.xi,
                                                params.criterion.gamma_min)),
     )
 
 
-def _torques(params, q_active, qd_active, qdd_active):
+def _torques(params, q_active, qd_active, qdd_active, f_ee_n):
     model = dynamics.build_model(params.design, params.mass)
+    # Without a force, exactly the torques of the report's figures.
     return dynamics.inverse_dynamics(model, dynamics.create_data(model), q_active, qd_active,
-                                     qdd_active)
+                                     qdd_active, f_ee_n if np.any(f_ee_n) else None)
 
 
 def sample_trajectory(plan: TrajectoryPlan, params: ModelParams,
@@ -462,8 +508,9 @@ def load_trajectory_config(path: str | os.PathLike[str] | None = None) -> Trajec
     ----------
     path : str or Path, optional
         YAML file with the keys `points` (a list of [x, y], m), `v_max` (m/s), `a_max`
-        (m/s^2) and `rate` (Hz), each optional; anything it leaves out keeps the packaged
-        default. Default: the packaged config/trajectory.yaml.
+        (m/s^2), `rate` (Hz) and `force` ([Fx, Fy] or one per segment, N), each optional;
+        anything it leaves out keeps the packaged default. Default: the packaged
+        config/trajectory.yaml.
 
     Returns
     -------
@@ -474,7 +521,8 @@ def load_trajectory_config(path: str | os.PathLike[str] | None = None) -> Trajec
     ParameterError
         If a file cannot be read, holds an unknown key, or a limit or the rate is invalid.
     InputError
-        If the points are not a list of at least two distinct consecutive [x, y].
+        If the points are not a list of at least two distinct consecutive [x, y], or the
+        force is not one [Fx, Fy] or one per segment.
     """
     data = load_layered(CONFIG_FILE_NAME, path)
     unknown = set(data) - set(CONFIG_KEYS)
@@ -482,4 +530,5 @@ def load_trajectory_config(path: str | os.PathLike[str] | None = None) -> Trajec
         raise ParameterError(f'unknown key(s) in the trajectory settings: '
                              f'{", ".join(sorted(unknown))}')
     return TrajectoryConfig(points=data['points'], v_max_mps=data['v_max'],
-                            a_max_mps2=data['a_max'], rate_hz=data['rate'])
+                            a_max_mps2=data['a_max'], rate_hz=data['rate'],
+                            force_n=data['force'])
