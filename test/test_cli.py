@@ -13,7 +13,7 @@ import pytest
 from manip_design.cli import main
 from manip_design.criteria.criterion import evaluate_design
 from manip_design.model import chain_dynamics, dynamics
-from manip_design.model.kinematics import Branch, dgm, dik, igm, iik, passive_joints
+from manip_design.model.kinematics import Branch, dgm, dik, igm, iik, jacobian, passive_joints
 from manip_design.model.mass_properties import link_inertias, LINK_NAMES
 from manip_design.model.params import Design, InertiaReading, MassModel
 
@@ -121,6 +121,26 @@ def test_idm_methods_agree(capsys, rng, report_params, inertia):
     tau = chain_dynamics.inverse_dynamics(models, chain_dynamics.create_data(models),
                                           q_active, qd_active, qdd_active)
     np.testing.assert_allclose(chains['tau'], tau, rtol=SAME)
+
+
+@pytest.mark.parametrize('method', ['closed-form', 'pinocchio'])
+def test_idm_with_an_end_effector_force(capsys, rng, report_params, method):
+    design, mass = report_params.design, report_params.mass
+    q_active = random_configurations(rng, 1)[0]
+    qd_active, qdd_active = rng.normal(size=(2, 2))
+    force = rng.normal(0.0, 300.0, 2)
+    motion = ['--q', *q_active, '--qd', *qd_active, '--qdd', *qdd_active, '--method', method]
+    loaded = run_json(capsys, 'idm', *motion, '--force', *force)
+    unloaded = run_json(capsys, 'idm', *motion)
+    assert unloaded['force'] == [0.0, 0.0] and unloaded['J_T_F'] == [0.0, 0.0]
+    np.testing.assert_allclose(loaded['force'], force, rtol=SAME)
+    statics = jacobian(q_active, design).T @ force
+    np.testing.assert_allclose(loaded['J_T_F'], statics, rtol=1e-9)
+    tau = dynamics.inverse_dynamics(*arm(design, mass), q_active, qd_active, qdd_active, force)
+    np.testing.assert_allclose(loaded['tau'], tau, rtol=1e-9)
+    np.testing.assert_allclose(np.array(loaded['tau']) - unloaded['tau'], statics, rtol=1e-9)
+    code, out, err = run(capsys, 'idm', *motion, '--force', *force)
+    assert 'J^T F (N m)' in out and 'exerted by the end effector' in out
 
 
 def test_idm_without_motion_holds_against_gravity(capsys):
@@ -246,6 +266,11 @@ UNKNOWN_KEY_YAML = 'design:\n  L7: 1.0\n'
     (['idm', '--q', 0.5, np.pi, '--xdd', 0.0, 1.0], None),
     (['idm', '--q', 0.5, 0.0, '--xd', 0.1, 0.0, '--method', 'pinocchio'], None),
     (['idm', '--q', 0.5, 1.2, '--method', 'newton'], None),
+    (['idm', '--q', 0.5, 1.2, '--force', 'nan', 0.0], None),
+    (['idm', '--q', 0.5, 1.2, '--force', 0.0, '-inf'], None),
+    (['idm', '--q', 0.5, 1.2, '--force', 2e12, 0.0], None),
+    (['idm', '--q', 0.5, 1.2, '--force', 0.0, -1e13, '--method', 'pinocchio'], None),
+    (['idm', '--q', 0.5, 1.2, '--force', 10.0], None),
     (['criterion', '--xi', 0.6, 0.5, 0.2, 0.15], None),
     (['criterion', '--xi', 0.0, 0.5, 0.2, 0.15, 0.0], None),
     (['criterion', '--xi', 0.6, -0.5, 0.2, 0.15, 0.0], None),

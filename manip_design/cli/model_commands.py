@@ -91,9 +91,9 @@ def register(subparsers: Any) -> None:
                              'other: the mirror solution; both')
 
     parser = _add_command(subparsers, 'idm', _run_idm,
-                          'inverse dynamic model: actuator torques, B, C qd and G',
-                          'method; q, qd, qdd (rad, rad/s, rad/s^2); tau, C_qd, G (N m); '
-                          'B (kg m^2)')
+                          'inverse dynamic model: actuator torques, B, C qd, G and J_man^T F',
+                          'method; q, qd, qdd (rad, rad/s, rad/s^2); force (N); tau, C_qd, G, '
+                          'J_T_F (N m); B (kg m^2)')
     parser.add_argument('--q', nargs=2, type=finite_float, required=True,
                         metavar=('Q1', 'Q2'), help='active joints (rad)')
     parser.add_argument('--method', choices=[method.value for method in IdmMethod],
@@ -101,6 +101,9 @@ def register(subparsers: Any) -> None:
                         help='closed-form: the lumped equations of motion (default); '
                              'pinocchio: the method of the report, the cut chains through '
                              'recursive Newton-Euler')
+    parser.add_argument('--force', nargs=2, type=finite_float, metavar=('FX', 'FY'),
+                        help='the force F the end effector exerts on its surroundings (N, '
+                             'F0); adds J_man^T F to tau (default: 0 0)')
     motion = parser.add_argument_group(
         'motion', 'joint rates or end-effector motion, not both; what is left out is zero')
     motion.add_argument('--qd', nargs=2, type=finite_float, metavar=('QD1', 'QD2'),
@@ -176,10 +179,13 @@ def _run_idm(args):
     params = params_from_args(args)
     q_active = np.array(args.q)
     qd_active, qdd_active = _joint_motion(args, q_active, params.design)
-    terms = idm_terms(IdmMethod(args.method), params, q_active, qd_active, qdd_active)
+    # Without --force the torques are exactly those of the model without a force.
+    f_ee_n = None if args.force is None else np.array(args.force)
+    terms = idm_terms(IdmMethod(args.method), params, q_active, qd_active, qdd_active, f_ee_n)
     payload = {'method': args.method, 'q': q_active, 'qd': qd_active, 'qdd': qdd_active,
-               **terms}
-    emit(args, payload, _idm_text(args.method, q_active, qd_active, qdd_active, terms))
+               'force': _or_zero(args.force), **terms}
+    emit(args, payload, _idm_text(args.method, q_active, qd_active, qdd_active,
+                                  payload['force'], terms))
 
 
 def _joint_motion(args, q_active, design):
@@ -198,8 +204,9 @@ def _or_zero(values):
 
 
 def idm_terms(method: IdmMethod, params: ModelParams, q_active: np.ndarray,
-              qd_active: np.ndarray, qdd_active: np.ndarray) -> dict[str, np.ndarray]:
-    """Return tau, B, C_qd and G at one state by `method`, as a mapping of arrays.
+              qd_active: np.ndarray, qdd_active: np.ndarray,
+              f_ee_n: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Return tau, B, C_qd, G and J_T_F at one state by `method`, as a mapping of arrays.
 
     Both dynamics modules follow one calling convention (a model built once, a data
     workspace, algorithms f(model, data, q, ...)), so either serves.
@@ -210,16 +217,20 @@ def idm_terms(method: IdmMethod, params: ModelParams, q_active: np.ndarray,
     params : ModelParams
     q_active, qd_active, qdd_active : ndarray, shape (2,)
         Active joints (rad), rates (rad/s) and accelerations (rad/s^2).
+    f_ee_n : ndarray, shape (2,), optional
+        The force F the end effector exerts (N, F0). Default: none.
     """
     # Pinocchio doubles the start-up time of the command line; only its method needs it.
     module = importlib.import_module(IDM_MODULES[method], __package__)
     model = module.build_model(params.design, params.mass)
     data = module.create_data(model)
+    force = np.zeros(2) if f_ee_n is None else f_ee_n
     return {
-        'tau': module.inverse_dynamics(model, data, q_active, qd_active, qdd_active),
+        'tau': module.inverse_dynamics(model, data, q_active, qd_active, qdd_active, f_ee_n),
         'B': module.mass_matrix(model, data, q_active),
         'C_qd': module.velocity_torques(model, data, q_active, qd_active),
         'G': module.gravity_torques(model, data, q_active),
+        'J_T_F': module.force_torques(model, data, q_active, force),
     }
 
 
@@ -227,14 +238,16 @@ IDM_MODULES = {IdmMethod.CLOSED_FORM: '..model.dynamics',
                IdmMethod.PINOCCHIO: '..model.chain_dynamics'}
 
 
-def _idm_text(method, q_active, qd_active, qdd_active, terms):
+def _idm_text(method, q_active, qd_active, qdd_active, f_ee_n, terms):
     header = ('joint', 'q (rad)', 'qd (rad/s)', 'qdd (rad/s^2)', 'tau (N m)', 'C qd (N m)',
-              'G (N m)', 'B (kg m^2)')
+              'G (N m)', 'J^T F (N m)', 'B (kg m^2)')
     columns = (_numbers(q_active), _numbers(qd_active), _numbers(qdd_active),
-               _numbers(terms['tau'], 2), _numbers(terms['C_qd'], 2), _numbers(terms['G'], 2))
+               _numbers(terms['tau'], 2), _numbers(terms['C_qd'], 2), _numbers(terms['G'], 2),
+               _numbers(terms['J_T_F'], 2))
     rows = [(name, *(column[joint] for column in columns), vector_text(terms['B'][joint]))
             for joint, name in enumerate(ACTIVE_JOINT_NAMES)]
-    return (f'IDM ({method}): tau = B qdd + C qd + G\n'
+    return (f'IDM ({method}): tau = B qdd + C qd + G + J_man^T F, '
+            f'F = {vector_text(f_ee_n, 2)} N exerted by the end effector\n'
             + format_table(header, rows))
 
 
