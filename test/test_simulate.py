@@ -1,16 +1,22 @@
 """Forward simulation: energy conservation; the DDM against Pinocchio's constrained dynamics."""
 
+import csv
+import json
+import re
+
 from conftest import arm, random_configurations, random_designs
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from manip_design.cli import main
 from manip_design.errors import ConvergenceError, InputError, ParameterError
 from manip_design.model import dynamics
-from manip_design.model.kinematics import CHAIN_JACOBIAN, passive_joints
+from manip_design.model.kinematics import CHAIN_JACOBIAN, dgm, jacobian, passive_joints
 from manip_design.model.mass_properties import link_inertias
 from manip_design.model.params import Design, InertiaReading, MassModel
-from manip_design.model.simulate import simulate, total_energy
+from manip_design.model.simulate import (
+    energy_balance, MAX_SAMPLES, MAX_STEPS, simulate, total_energy)
 
 FALL_DURATION = 2.0  # s, about two swings of the unactuated arm
 # With rtol = 1e-11 per step over a few hundred steps the integrator's energy error is
@@ -54,6 +60,50 @@ def test_constant_torque_does_work_tau_dot_dq(rng):
     work = (trajectory.q_active - trajectory.q_active[0]) @ tau
     swing = energy_swing(design, mass_model, trajectory)
     assert np.max(np.abs(energy - energy[0] - work)) < ENERGY_TOLERANCE * swing
+
+
+@pytest.mark.parametrize('tau', [None, [150.0, -40.0]])
+@pytest.mark.parametrize('force', [[0.0, -200.0], [300.0, 150.0]])
+def test_with_a_force_the_energy_balance_closes(rng, tau, force):
+    # T + V changes by the work of the torques, tau . dq, and of the reaction -F, -F . dX.
+    design, mass_model = Design.from_xi(random_designs(rng, 1)[0]), MassModel()
+    trajectory = simulate(design, mass_model, [1.0, 1.0], [0.5, -0.5], FALL_DURATION, tau,
+                          force)
+    balance = energy_balance(design, mass_model, trajectory, tau, force)
+    assert balance.relative_residual < ENERGY_TOLERANCE
+    assert np.max(np.abs(balance.work_force_j)) > 50.0  # J: the force does real work
+    energy = total_energy(design, mass_model, trajectory.q_active, trajectory.qd_active)
+    x_ee = dgm(trajectory.q_active, design)
+    work = (trajectory.q_active - trajectory.q_active[0]) @ (tau or np.zeros(2))
+    np.testing.assert_allclose(balance.residual_j,
+                               energy - energy[0] - work + (x_ee - x_ee[0]) @ force,
+                               rtol=0, atol=1e-9)
+    # Ignoring the force's work, the balance is far from closed: the check is not vacuous.
+    unloaded = energy_balance(design, mass_model, trajectory, tau)
+    assert unloaded.relative_residual > 1e-3
+
+
+def test_the_torque_that_balances_gravity_and_the_force_holds_the_arm_still():
+    design, mass_model = Design(), MassModel()
+    q0, force = np.array([1.2, 1.4]), np.array([80.0, -250.0])
+
+    def hold(t, q_active, qd_active):
+        return (dynamics.gravity_torques(*arm(design, mass_model), q_active)
+                + jacobian(q_active, design).T @ force)
+
+    held = simulate(design, mass_model, q0, [0.0, 0.0], 1.0, hold, force)
+    np.testing.assert_allclose(held.q_active, np.broadcast_to(q0, held.q_active.shape),
+                               atol=1e-9)
+    pushed = simulate(design, mass_model, q0, [0.0, 0.0], 1.0, hold)
+    assert np.max(np.abs(pushed.q_active - q0)) > 0.1
+
+
+def test_the_energy_balance_needs_constant_torques():
+    trajectory = simulate(Design(), MassModel(), [0.3, 1.5], [0.0, 0.0], 0.1)
+    with pytest.raises(InputError, match='constant torques'):
+        energy_balance(Design(), MassModel(), trajectory, lambda t, q, qd: np.zeros(2))
+    with pytest.raises(InputError, match='torque'):
+        energy_balance(Design(), MassModel(), trajectory, [1.0])
 
 
 def test_gravity_compensation_holds_the_arm_still():
@@ -115,6 +165,21 @@ def test_simulate_refuses_bad_states_torques_and_samples():
         simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, t_eval=[0.5, 0.2])
     with pytest.raises(InputError, match='t_eval'):
         simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, t_eval=[0.5, 2.0])
+
+
+def test_simulate_bounds_its_work_and_refuses_bad_forces():
+    design, mass_model = Design(), MassModel()
+    with pytest.raises(ConvergenceError, match='more than 5 steps'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], FALL_DURATION, max_steps=5)
+    for steps in (0, MAX_STEPS + 1, 2.5, 'many'):
+        with pytest.raises(ParameterError, match='max_steps'):
+            simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, max_steps=steps)
+    with pytest.raises(InputError, match=f'more than {MAX_SAMPLES}'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0,
+                 t_eval=np.linspace(0.0, 1.0, MAX_SAMPLES + 1))
+    for force in ([np.nan, 0.0], [0.0, 1e13], [1.0], [[1.0, 2.0]] * 2):
+        with pytest.raises(InputError, match='f_ee_n'):
+            simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, f_ee_n=force)
 
 
 def test_a_motion_that_blows_up_raises():
@@ -210,3 +275,108 @@ def test_ddm_matches_pinocchio_constrained_dynamics(rng, reading):
                                    atol=ACCELERATION_TOLERANCE * np.linalg.norm(expected))
         checked += 1
     assert checked >= 15
+
+
+# --- manip-design simulate ----------------------------------------------------------------
+
+
+def run(capsys, *argv):
+    """Run the CLI in-process; return (exit code, stdout, stderr)."""
+    try:
+        code = main([str(arg) for arg in argv])
+    except SystemExit as stop:  # argparse's usage errors
+        code = stop.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+SIMULATE = ['simulate', '--q', 0.3, 1.5, '--qd', 0.2, -0.1, '--tau', 120.0, -30.0,
+            '--force', 50.0, -200.0, '--duration', 1.5]
+
+
+def test_simulate_command_matches_the_core_and_its_energy_balance_closes(capsys, report_params):
+    code, out, err = run(capsys, *SIMULATE, '--samples', 31, '--json')
+    assert (code, err) == (0, '')
+    answer = json.loads(out)
+    times = np.linspace(0.0, 1.5, 31)
+    expected = simulate(report_params.design, report_params.mass, [0.3, 1.5], [0.2, -0.1], 1.5,
+                        [120.0, -30.0], [50.0, -200.0], t_eval=times)
+    samples = answer['samples']
+    assert len(samples) == 31
+    np.testing.assert_array_equal([sample['t'] for sample in samples], times)
+    np.testing.assert_allclose([sample['q'] for sample in samples], expected.q_active,
+                               rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose([sample['x'] for sample in samples],
+                               dgm(expected.q_active, report_params.design), atol=1e-13)
+    energy = answer['energy']
+    assert energy['closes'] and energy['tolerance'] == 1e-8
+    assert energy['relative_residual'] < 1e-8 and energy['scale'] > 100.0
+    residual = [sample['residual'] for sample in samples]
+    assert max(map(abs, residual)) == pytest.approx(energy['max_residual'])
+    for sample in samples:
+        assert sample['residual'] == pytest.approx(
+            sample['kinetic'] + sample['potential'] - samples[0]['potential']
+            - samples[0]['kinetic'] - sample['work_torque'] - sample['work_force'], abs=1e-9)
+    assert answer['force'] == [50.0, -200.0] and answer['tau'] == [120.0, -30.0]
+
+
+def test_simulate_command_writes_csv_and_json_and_prints_a_table(capsys, tmp_path):
+    code, out, err = run(capsys, 'simulate', '--q', 0.3, 1.5, '--duration', 1.0)
+    assert (code, err) == (0, '')
+    lines = out.splitlines()
+    assert lines[0].startswith('Forward dynamics') and 'closes to 1e-08' in lines[-1]
+    assert len(lines) == 21 + 3  # title, header, 21 samples, balance
+    target = tmp_path / 'fall.csv'
+    code, out, err = run(capsys, *SIMULATE, '--samples', 11, '--out', target)
+    assert (code, err) == (0, '') and f'11 samples written to {target}' in out
+    with open(target, encoding='utf-8', newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == 11 and float(rows[-1]['t']) == 1.5
+    as_json = tmp_path / 'fall.json'
+    code, out, err = run(capsys, *SIMULATE, '--samples', 11, '--out', as_json)
+    assert (code, err) == (0, '')
+    samples = json.loads(as_json.read_text(encoding='utf-8'))['samples']
+    np.testing.assert_array_equal([float(row['q1']) for row in rows],
+                                  [sample['q'][0] for sample in samples])
+    np.testing.assert_array_equal([float(row['residual']) for row in rows],
+                                  [sample['residual'] for sample in samples])
+
+
+def test_simulate_command_without_torques_or_force_is_the_fall(capsys, report_params):
+    code, out, err = run(capsys, 'simulate', '--q', 0.3, 1.5, '--duration', 1.0, '--samples', 5,
+                         '--json')
+    assert (code, err) == (0, '')
+    answer = json.loads(out)
+    fall = simulate(report_params.design, report_params.mass, [0.3, 1.5], [0.0, 0.0], 1.0,
+                    t_eval=np.linspace(0.0, 1.0, 5))
+    np.testing.assert_array_equal([sample['q'] for sample in answer['samples']],
+                                  fall.q_active)
+    assert all(sample['work_torque'] == sample['work_force'] == 0.0
+               for sample in answer['samples'])
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--duration', -1.0], 'duration must be positive'),
+    (['--duration', 0.0], 'duration must be positive'),
+    (['--duration', 'nan'], 'not a finite number'),
+    (['--duration', 1.0, '--samples', 1], r'--samples must lie in \[2, 100000\]'),
+    (['--duration', 1.0, '--samples', 10 ** 9], '--samples must lie in'),
+    (['--duration', 1.0, '--samples', '1e9'], 'invalid int value'),
+    (['--duration', 1.0, '--max-steps', 0], 'max_steps must be at least 1'),
+    (['--duration', 1.0, '--max-steps', 10 ** 7], 'max_steps must be at most'),
+    (['--duration', 1.0, '--max-steps', 3], 'more than 3 steps'),
+    (['--duration', 1.0, '--force', 'nan', 0.0], 'not a finite number'),
+    (['--duration', 1.0, '--force', 1e13, 0.0], 'f_ee_n must lie in'),
+    (['--duration', 1.0, '--tau', 'inf', 0.0], 'not a finite number'),
+    (['--duration', 1.0, '--tau', 1e21, 0.0], 'tau must lie in'),
+    (['--duration', 1.0, '--qd', 1e5, 0.0], r'^manip-design: error: qd0 must lie in'),
+    (['--duration', 1.0, '--q', 1e4, 0.0], r'^manip-design: error: q0 must lie in'),
+    (['--duration', 1.0, '--out', 'missing/fall.csv'], 'cannot write'),
+    ([], 'required: --duration'),
+])
+def test_simulate_command_bad_input_is_one_line_and_exit_code_2(capsys, tmp_path, argv, message):
+    argv = [tmp_path / arg if str(arg).startswith('missing') else arg for arg in argv]
+    code, out, err = run(capsys, 'simulate', '--q', 0.3, 1.5, *argv)
+    assert code == 2 and out == ''
+    assert len(err.splitlines()) == 1 and 'Traceback' not in err
+    assert re.search(message, err), err

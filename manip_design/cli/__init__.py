@@ -21,6 +21,7 @@ PROG = 'manip-design'
 COMMAND_MODULES = {
     'dgm': 'model_commands', 'igm': 'model_commands', 'idm': 'model_commands',
     'criterion': 'model_commands', 'summary': 'model_commands',
+    'simulate': 'simulate_commands',
     'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
     'optimise': 'optimise_commands', 'table': 'optimise_commands',
     'urdf': 'urdf_commands',
