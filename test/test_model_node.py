@@ -69,6 +69,22 @@ def test_idm_against_the_core(ros, inertia):
                                velocity_torques(*arm(Design(), mass), q, qd))
 
 
+def test_idm_with_an_end_effector_force(ros):
+    q, qd, qdd, force = [1.0, 1.3], [0.4, -0.2], [1.5, 0.5], [40.0, -250.0]
+    response = ros.call(SolveIDM, PREFIX + 'solve_idm',
+                        SolveIDM.Request(q=q, qd=qd, qdd=qdd, force=force))
+    assert response.code == ResultCode.SUCCESS
+    np.testing.assert_allclose(response.tau,
+                               inverse_dynamics(*arm(Design(), MassModel()), q, qd, qdd, force),
+                               rtol=1e-12)
+    np.testing.assert_allclose(response.force_torques, jacobian(q, Design()).T @ force,
+                               rtol=1e-12)
+    unloaded = ros.call(SolveIDM, PREFIX + 'solve_idm', SolveIDM.Request(q=q, qd=qd, qdd=qdd))
+    assert list(unloaded.force_torques) == [0.0, 0.0]
+    np.testing.assert_allclose(np.subtract(response.tau, unloaded.tau), response.force_torques,
+                               rtol=1e-9)
+
+
 def test_evaluate_design_reproduces_the_core(ros, report_params):
     response = ros.call(EvaluateDesign, PREFIX + 'evaluate_design', EvaluateDesign.Request())
     expected = evaluate_design(report_params.design, report_params.mass,
@@ -88,6 +104,10 @@ def test_evaluate_design_reproduces_the_core(ros, report_params):
     (SolveIDM, 'solve_idm', {'q': [1.0, 1.0], 'qd': [math.nan, 0.0]},
      ResultCode.INVALID_INPUT),
     (SolveIDM, 'solve_idm', {'q': [1.0, 1.0], 'inertia': 'exact'}, ResultCode.INVALID_INPUT),
+    (SolveIDM, 'solve_idm', {'q': [1.0, 1.0], 'force': [math.nan, 0.0]},
+     ResultCode.INVALID_INPUT),
+    (SolveIDM, 'solve_idm', {'q': [1.0, 1.0], 'force': [0.0, 1e300]}, ResultCode.INVALID_INPUT),
+    (SolveIDM, 'solve_idm', {'q': [1.0, 1.0], 'force': [1.0]}, ResultCode.INVALID_INPUT),
     (EvaluateDesign, 'evaluate_design', {'inertia': 'exact'}, ResultCode.INVALID_INPUT),
 ])
 def test_bad_requests_get_codes_and_the_node_keeps_serving(ros, service_type, name, fields,

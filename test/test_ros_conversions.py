@@ -77,6 +77,20 @@ def test_empty_rates_mean_rest():
     np.testing.assert_array_equal(query.qdd_active, [0.0, 0.0])
 
 
+def test_the_force_field_is_optional_and_checked():
+    query = conversions.idm_request(SolveIDM.Request(q=[1.0, 1.2]), Design(), MassModel())
+    assert query.f_ee_n is None
+    query = conversions.idm_request(SolveIDM.Request(q=[1.0, 1.2], force=[10.0, -200.0]),
+                                    Design(), MassModel())
+    assert query.f_ee_n == (10.0, -200.0)
+    for force, match in (([1.0], '2 values'), ([1.0, 2.0, 3.0], '2 values'),
+                         ([math.nan, 0.0], 'finite'), ([0.0, -2e12], 'lie in')):
+        with pytest.raises(RequestError, match=f'^force must .*{match}') as caught:
+            conversions.idm_request(SolveIDM.Request(q=[1.0, 1.2], force=force), Design(),
+                                    MassModel())
+        assert caught.value.code is ResultCode.INVALID_INPUT
+
+
 def test_igm_request_defaults_to_the_report_branch():
     query = conversions.igm_request(SolveIGM.Request(x=-0.5, y=0.4), Design())
     assert query.branch is Branch.REPORT

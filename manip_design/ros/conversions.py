@@ -22,6 +22,7 @@ from manip_design.action import OptimiseDesign
 from manip_design.msg import CriterionPoint, Design as DesignMsg
 from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
 from ..errors import AngleLimitError, ManipDesignError, PathSegmentError, UnreachableError
+from ..model.domain import bounded_floats, FORCE_N
 from ..model.kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
 from ..model.params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
 from ..model.urdf import base_link_points
@@ -186,6 +187,7 @@ class IdmRequest:
     qdd_active: tuple
     design: Design
     mass: MassModel
+    f_ee_n: tuple = None
 
 
 def idm_request(request, default_design, default_mass):
@@ -196,7 +198,15 @@ def idm_request(request, default_design, default_mass):
         qdd_active=joint_vector('qdd', request.qdd, empty_means_zero=True),
         design=requested_design(request, default_design),
         mass=requested_mass(request.inertia, default_mass),
+        f_ee_n=end_effector_force(request.force),
     )
+
+
+def end_effector_force(values):
+    """Return a force field [Fx, Fy] (N) as 2 floats in the domain, None if empty."""
+    if len(values) == 0:
+        return None
+    return _guard(ResultCode.INVALID_INPUT, bounded_floats, 'force', values, 2, FORCE_N)
 
 
 def fill_idm_response(response, tau_nm, terms):
@@ -207,6 +217,7 @@ def fill_idm_response(response, tau_nm, terms):
     response.mass_matrix = [float(v) for row in terms.mass_matrix for v in row]
     response.gravity = [float(v) for v in terms.gravity_torques]
     response.velocity_torques = [float(v) for v in terms.velocity_torques]
+    response.force_torques = [float(v) for v in terms.force_torques]
     return response
 
 

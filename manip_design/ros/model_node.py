@@ -3,7 +3,7 @@
 Services (in the node's namespace, /manip_design by default):
   solve_igm        manip_design/srv/SolveIGM         X -> active and passive joints
   solve_dgm        manip_design/srv/SolveDGM         q -> X, J_man, passive joints
-  solve_idm        manip_design/srv/SolveIDM         q, qd, qdd -> tau, B, G, C qd
+  solve_idm        manip_design/srv/SolveIDM         q, qd, qdd, F -> tau, B, G, C qd, J^T F
   evaluate_design  manip_design/srv/EvaluateDesign   design -> the criterion over the workspace
 """
 
@@ -100,7 +100,7 @@ def solve_idm(request, response, params):
     model = dynamics.build_model(query.design, query.mass)
     terms = dynamics.create_data(model)
     tau_nm = dynamics.inverse_dynamics_point(model, terms, query.q_active, query.qd_active,
-                                             query.qdd_active)
+                                             query.qdd_active, query.f_ee_n)
     return conversions.fill_idm_response(response, tau_nm, terms)
 
 
