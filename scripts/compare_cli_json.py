@@ -28,6 +28,7 @@ EXAMPLES = (
     ('idm', '--q', '0.5', '1.2', '--qd', '0.1', '0', '--qdd', '0', '1', '--method',
      'pinocchio'),
     ('idm', '--q', '0.5', '1.2', '--xd', '0.1', '0', '--xdd', '0', '1'),
+    ('idm', '--q', '0.5', '1.2', '--force', '0', '-200'),
     ('criterion',),
     ('criterion', '--inertia', 'physical'),
     ('optimise', '--method', 'brute'),
@@ -38,6 +39,9 @@ EXAMPLES = (
     ('table',),
     ('table', '--inertia', 'physical'),
     ('trajectory',),
+    ('trajectory', '--force', '0', '-200'),
+    ('simulate', '--q', '1.0', '1.2', '--force', '0', '-200', '--duration', '1', '--samples',
+     '6'),
     ('report', '--out', '{out}'),
 )
 CLI_MAIN = 'import sys; from manip_design.cli import main; sys.exit(main())'

@@ -12,7 +12,8 @@ import pytest
 
 from manip_design.cli import main
 from manip_design.model.params import Design, load_params
-from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
+from manip_design.motion.trajectory import (
+    load_trajectory_config, plan_trajectory, sample_trajectory)
 
 # The README's Table 3 (report inertia reading): label, [L1 L2 L3 alpha] to 4 decimals,
 # 1/min J to 2 decimals, evaluations.
@@ -71,3 +72,19 @@ def test_the_peak_torques_of_the_readme(rows):
     peaks = [sample_trajectory(config.plan(), params.with_design(Design.from_xi(xi)),
                                config.rate_hz).peak_tau_norm_nm for xi in designs]
     assert [round(peak, 1) for peak in peaks] == list(PEAK_TORQUE_NORMS)
+
+
+# The README's paragraph on the end-effector force: peak torque norm along the demo path
+# (N m, 1 decimal) for the nominal design and the grid optimum, per force F (N).
+PEAK_TORQUE_NORMS_WITH_FORCE = {(0.0, -200.0): (461.1, 419.3), (0.0, 200.0): (764.7, 680.4)}
+
+
+@pytest.mark.parametrize('force, expected', PEAK_TORQUE_NORMS_WITH_FORCE.items())
+def test_the_peak_torques_with_a_force_of_the_readme(force, expected):
+    params = load_params()
+    config = load_trajectory_config()
+    plan = plan_trajectory(config.points, config.v_max_mps, config.a_max_mps2, force)
+    peaks = [sample_trajectory(plan, params.with_design(Design.from_xi(xi)),
+                               config.rate_hz).peak_tau_norm_nm
+             for xi in ([0.6, 0.5, 0.2, 0.15, 0.0], [0.62, 0.46, 0.28, 0.15, -0.1])]
+    assert [round(peak, 1) for peak in peaks] == list(expected)
