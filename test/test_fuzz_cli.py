@@ -29,7 +29,8 @@ FUZZ = settings(max_examples=int(EXPLORE or 120), deadline=None, derandomize=not
 # (which would start nodes) are left out.
 COMMANDS = ('dgm', 'igm', 'idm', 'criterion', 'summary', 'trajectory', 'urdf')
 OPTIONS = ('--json', '--xi', '--mu', '--params', '--inertia', '--branch', '--q', '--qd',
-           '--qdd', '--xd', '--xdd', '--method', '--points', '--vmax', '--amax', '--')
+           '--qdd', '--xd', '--xdd', '--method', '--points', '--vmax', '--amax', '--force',
+           '--')
 WORDS = ('report', 'physical', 'other', 'both', 'pinocchio', 'closed-form', 'nan', 'inf',
          '-inf', 'NaN', '1e308', '-1e308', '1e-300', '-1e-3', '0x10', '1_000', '', ' ', '--',
          '-', 'é', '\x00', 'True')
