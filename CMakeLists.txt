@@ -3,17 +3,18 @@ project(manip_design)
 
 # The ROS 2 interfaces of msg/, srv/ and action/ (rosidl) and the Python package manip_design.
 #
-# Two ways to install it:
+# Two ways to install it, with the same share/ and lib/manip_design layout (below):
 # - `colcon build` on a ROS 2 Jazzy install (the default): the hand-written Python package and the
 #   generated interface modules (manip_design.msg, .srv, .action) make one package manip_design in
-#   the install prefix's site-packages.
+#   the install prefix's site-packages; bin/manip-design is the command line.
 # - MANIP_DESIGN_INTERFACES_ONLY=ON (scripts/setup_ros.sh, into a virtual environment in which pip
-#   has installed the Python package, editable): only the interfaces are installed. Their Python
+#   has installed the Python package, editable): the interfaces, not the package. Their Python
 #   modules go to lib/manip_design/python/manip_design, out of sys.path, where they cannot shadow
 #   the editable package; the file manip_design.pkg in site-packages names that folder, and
 #   pkgutil.extend_path() in manip_design/__init__.py adds it to the package's __path__.
 option(MANIP_DESIGN_INTERFACES_ONLY
-  "Install only the interfaces, beside a manip_design Python package installed by pip" OFF)
+  "Install the interfaces and the launch layout, beside a manip_design package installed by pip"
+  OFF)
 
 if(NOT CMAKE_CXX_STANDARD)
   set(CMAKE_CXX_STANDARD 17)
@@ -87,18 +88,37 @@ else()
     DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}"
     PATTERN "__pycache__" EXCLUDE
     PATTERN "*.pyc" EXCLUDE)
-  # `ros2 run` and `ros2 launch` look for executables in lib/<package>: one small entry script
-  # per node (pip makes the same ones as console scripts).
-  foreach(_node model optimiser trajectory)
-    set(_script "${CMAKE_CURRENT_BINARY_DIR}/manip-design-${_node}-node")
-    file(WRITE "${_script}" "#!/usr/bin/env python3\n\"\"\"The ${_node} node of ${PROJECT_NAME}.\"\"\"\nimport sys\n\nfrom ${PROJECT_NAME}.ros.${_node}_node import main\n\nsys.exit(main())\n")
-    install(PROGRAMS "${_script}" DESTINATION lib/${PROJECT_NAME})
-  endforeach()
-  foreach(_share_dir config launch)
-    if(IS_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/${_share_dir}")
-      install(DIRECTORY ${_share_dir} DESTINATION share/${PROJECT_NAME})
-    endif()
-  endforeach()
+endif()
+
+# The same layout in both ways, for `ros2 launch manip_design manip_design.launch.py` and
+# `ros2 run manip_design EXE`, which find the package through the ament index (the marker
+# share/ament_index/resource_index/packages/manip_design and share/manip_design/package.xml
+# come from ament_package()): the launch file and the parameter files in share/manip_design,
+# and one small executable script per node in lib/manip_design, run by this build's Python
+# (pip makes the same ones as console scripts in a virtual environment's bin/).
+install(DIRECTORY launch config DESTINATION share/${PROJECT_NAME})
+if(Python3_EXECUTABLE)
+  set(_shebang "#!${Python3_EXECUTABLE}")
+else()
+  set(_shebang "#!/usr/bin/env python3")
+endif()
+function(manip_design_script name module destination)
+  set(_script "${CMAKE_CURRENT_BINARY_DIR}/scripts/${name}")
+  file(WRITE "${_script}"
+    "${_shebang}\n"
+    "\"\"\"${name}: ${module}.main() of ${PROJECT_NAME}.\"\"\"\n"
+    "import sys\n\n"
+    "from ${module} import main\n\n"
+    "sys.exit(main())\n")
+  install(PROGRAMS "${_script}" DESTINATION "${destination}")
+endfunction()
+foreach(_node model optimiser trajectory)
+  manip_design_script(manip-design-${_node}-node ${PROJECT_NAME}.ros.${_node}_node
+    lib/${PROJECT_NAME})
+endforeach()
+if(NOT MANIP_DESIGN_INTERFACES_ONLY)
+  # The command line (in a virtual environment, pip's console script).
+  manip_design_script(manip-design ${PROJECT_NAME}.cli bin)
 endif()
 
 if(BUILD_TESTING)

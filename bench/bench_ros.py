@@ -33,11 +33,14 @@ from std_srvs.srv import Trigger
 
 from manip_design.model.params import load_params
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
-from manip_design.ros.bringup import (
-    LOCALHOST, node_environment, private_domain_id, start_node, stop_processes)
 from manip_design.ros.client import Kind, RosClient
 from manip_design.ros.runtime import run_nodes
 from manip_design.srv import SolveIDM, SolveIGM
+
+# The node-process helpers the multi-process tests use (they are not part of the package).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_processes import (  # noqa: E402, I100
+    LOCALHOST, node_environment, private_domain_id, start_node, stop_processes)
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'ros.json'
 DEFAULT_CALLS = 2000

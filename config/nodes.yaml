@@ -1,5 +1,7 @@
 # ROS 2 parameters of the three nodes: the launch file's default parameter file, and for
 #   manip-design bringup --params-file config/nodes.yaml
+# Sections are keyed /**/NODE, not /manip_design/NODE: they hold in whatever namespace the nodes
+# run (ros2 launch ... namespace:=cell1, manip-design bringup --namespace cell1).
 # Each node declares its parameters with a type, a description and validation (on a ROS 2
 # install: ros2 param describe /manip_design/trajectory rate_hz). Their defaults come from the
 # packaged config/model.yaml, optimise.yaml and trajectory.yaml. The values set below are
@@ -24,7 +26,7 @@
     # design.alpha: 0.0   # rad, direction of the offset
 
 # Action optimise_design, latched topic optimised_design.
-/manip_design/optimiser:
+/**/optimiser:
   ros__parameters:
     # The pipeline's local method after culling: 'epigraph' or 'nelder-mead' (Algorithm 3).
     local_method: epigraph
@@ -32,7 +34,7 @@
     # optimise_file: ''        # (ro) YAML file overriding config/optimise.yaml
 
 # Topics joint_states and end_effector, service restart_trajectory.
-/manip_design/trajectory:
+/**/trajectory:
   ros__parameters:
     # Switch to each successful optimiser result from the next cycle on.
     follow_optimiser: true

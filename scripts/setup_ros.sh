@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Add ROS 2 Jazzy to the virtual environment .venv made by scripts/setup.sh: install the pinned
 # ROS 2 wheels of requirements-ros.txt, then build this package's interfaces (msg/, srv/, action/)
-# with CMake in build/ros and install them into .venv. Safe to run again: stamps skip what is
-# already done.
+# with CMake in build/ros and install them into .venv, with the layout `ros2 launch` and `ros2 run`
+# look for: package.xml, launch/ and config/ in .venv/share/manip_design, the node executables in
+# .venv/lib/manip_design, the package's ament index marker. Safe to run again: stamps skip what
+# is already done.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -39,13 +41,14 @@ if [ ! -f "${req_stamp}" ] || [ "$(cat "${req_stamp}")" != "${req_wanted}" ]; th
   echo "${req_wanted}" > "${req_stamp}"
 fi
 
-# 2. The interfaces, built against the wheels and installed into the venv (CMakeLists.txt).
+# 2. The interfaces and the layout, built against the wheels and installed into the venv
+#    (CMakeLists.txt).
 build_stamp="${VENV}/.manip_design_ros_interfaces"
 build_wanted="$(cd "${ROOT}" && digest requirements-ros.txt CMakeLists.txt package.xml \
-  msg/*.msg srv/*.srv action/*.action)"
+  msg/*.msg srv/*.srv action/*.action launch/* config/*)"
 pkg_files=("${VENV}"/lib/python3*/site-packages/manip_design.pkg)
 if [ -f "${build_stamp}" ] && [ "$(cat "${build_stamp}")" = "${build_wanted}" ] \
-    && [ -f "${pkg_files[0]}" ]; then
+    && [ -f "${pkg_files[0]}" ] && [ -x "${VENV}/lib/manip_design/manip-design-model-node" ]; then
   echo "[setup-ros] ready: interfaces up to date"
   exit 0
 fi
@@ -89,4 +92,4 @@ step install cmake --install "${BUILD}"
 # The generated modules must import beside the editable source package.
 step check "${PY}" -c 'import manip_design.msg, manip_design.srv, manip_design.action'
 echo "${build_wanted}" > "${build_stamp}"
-echo "[setup-ros] ready: interfaces installed in ${VENV##*/} ($((SECONDS - start)) s)"
+echo "[setup-ros] ready: interfaces and launch layout installed in ${VENV##*/} ($((SECONDS - start)) s)"

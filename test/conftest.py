@@ -1,10 +1,16 @@
 """Shared fixtures: the report's parameters and seeded random designs and configurations."""
 
+import os
+
 import numpy as np
 import pytest
 
 from manip_design.model import dynamics
 from manip_design.model.params import Design, load_params
+
+# The ROS nodes and clients of the tests talk within this process only, unless a module asks
+# for loopback (private_ros_domain); never over ROS's default range, the whole subnet.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
 
 
 @pytest.fixture(scope='session')
@@ -42,8 +48,15 @@ def random_configurations(rng, count):
 @pytest.fixture(scope='module')
 def private_ros_domain():
     """Let a module's ROS processes talk over loopback only, in a ROS domain of their own."""
-    from manip_design.ros.bringup import private_domain_id
+    from ros_processes import private_domain_id
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         patch.setenv('ROS_DOMAIN_ID', str(private_domain_id()))
         yield
+
+
+def pytest_collection_modifyitems(items):
+    """Mark every test that starts ROS processes (it uses private_ros_domain) as slow."""
+    for item in items:
+        if 'private_ros_domain' in getattr(item, 'fixturenames', ()):
+            item.add_marker(pytest.mark.slow)

@@ -7,16 +7,18 @@ import rclpy
 from rclpy.executors import MultiThreadedExecutor
 
 DEADLINE_S = 10.0
+# The nodes' namespace, given as the launch file and the bring-up give it.
+NAMESPACE = '/manip_design'
 
 
 class RosHarness:
     """Nodes under test and a client node in one private context, spun in bounded loops."""
 
-    def __init__(self, node_factories):
+    def __init__(self, node_factories, namespace=NAMESPACE):
         # In-process tests: nothing leaves the process.
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, args=['test', '--ros-args', '-r', f'__ns:={namespace}'])
         self.nodes = [factory(context=self.context) for factory in node_factories]
         self.client_node = rclpy.create_node('test_client', context=self.context)
         self.executor = MultiThreadedExecutor(context=self.context)

@@ -5,11 +5,11 @@ import json
 import select
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
+from ros_processes import CLI, node_environment, start_node, stop_processes
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 import yaml
@@ -21,8 +21,6 @@ from manip_design.errors import InputError
 from manip_design.model.kinematics import igm
 from manip_design.model.params import Design, load_params
 from manip_design.msg import CriterionPoint
-from manip_design.ros.bringup import (
-    node_environment, start_node, stop_processes)
 from manip_design.ros.cli_commands import parse_fields
 from manip_design.ros.client import (
     interface_type, Kind, message_to_dict, resolve_name, RosClient, set_fields)
@@ -37,7 +35,6 @@ LONG_GOAL = '{method: brute, n_min: [20], n_max: [20], step: [0.001]}'
 # Nodes and clients talk over loopback, in a ROS domain of the module's own.
 # Nodes as real processes: slow, skipped by scripts/test.sh --fast.
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures('private_ros_domain')]
-CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
 
 
 # --- message fields, without a ROS context ------------------------------------------------

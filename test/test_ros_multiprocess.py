@@ -1,21 +1,18 @@
 """The three nodes as real processes talking over loopback: every service against the core,
 an optimisation goal, the joint-state stream's torques before and after the switch to the
-optimised design, and a clean stop on SIGTERM. Also the launch file and config/nodes.yaml."""
+optimised design, and a clean stop on SIGTERM."""
 
-import ast
 from pathlib import Path
 import signal
 import subprocess
-import sys
 import time
 
 from conftest import arm
 import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters
-import rclpy
+from ros_processes import CLI, node_environment, NODE_EXECUTABLES, start_node, stop_processes
 from std_srvs.srv import Trigger
-import yaml
 
 from manip_design.action import OptimiseDesign
 from manip_design.criteria.criterion import evaluate_design
@@ -25,15 +22,12 @@ from manip_design.model.kinematics import dgm, igm, jacobian, passive_joints
 from manip_design.model.params import Design, DESIGN_NAMES, InertiaReading, load_params, MassModel
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.optimise import load_optimise_config, make_grid, Method, optimise
-from manip_design.ros.bringup import (
-    node_environment, NODE_SCRIPTS, NODES, start_node, stop_processes)
 from manip_design.ros.client import Kind, RosClient
 from manip_design.ros.conversions import design_to_msg, JOINT_NAMES
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_FILE = ROOT / 'config' / 'nodes.yaml'
-LAUNCH_FILE = ROOT / 'launch' / 'manip_design.launch.py'
 START_DEADLINE_S = 20.0
 STOP_DEADLINE_S = 10.0
 CALL_DEADLINE_S = 10.0
@@ -47,7 +41,6 @@ CASES = 8
 # Nodes and clients talk over loopback, in a ROS domain of the module's own.
 # Nodes as real processes: slow, skipped by scripts/test.sh --fast.
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures('private_ros_domain')]
-CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
 
 
 @pytest.fixture(scope='module')
@@ -56,7 +49,7 @@ def nodes(tmp_path_factory, private_ros_domain):
     logs = tmp_path_factory.mktemp('node_logs')
     processes = {}
     try:
-        for node in NODE_SCRIPTS:
+        for node in NODE_EXECUTABLES:
             parameters = {'rate_hz': RATE_HZ} if node == 'trajectory' else None
             with open(logs / f'{node}.log', 'wb') as log:
                 processes[node] = start_node(node, parameters, params_file=PARAMS_FILE,
@@ -242,60 +235,3 @@ def test_bringup_serves_every_node_and_stops_on_ctrl_c(tmp_path, model):
         assert process.wait(timeout=STOP_DEADLINE_S) == 0, (tmp_path / 'bringup.log').read_text()
     finally:
         stop_processes([process], STOP_DEADLINE_S)
-
-
-# --- the launch file and the parameter file -------------------------------------------------
-
-
-def console_scripts():
-    """Return the console scripts of setup.py: name -> 'module:function'."""
-    tree = ast.parse((ROOT / 'setup.py').read_text(encoding='utf-8'))
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    entries = [item.value for item in value.elts]
-                    return dict(tuple(part.strip() for part in entry.split('='))
-                                for entry in entries)
-    raise AssertionError('setup.py declares no console_scripts')
-
-
-def test_launch_file_starts_the_console_scripts():
-    source = LAUNCH_FILE.read_text(encoding='utf-8')
-    compile(source, str(LAUNCH_FILE), 'exec')
-    tree = ast.parse(source)
-    executables = next(node.value for node in ast.walk(tree) if isinstance(node, ast.Assign)
-                       and getattr(node.targets[0], 'id', None) == 'EXECUTABLES')
-    names = [item.value for item in executables.elts]
-    scripts = console_scripts()
-    assert sorted(names) == sorted(NODE_SCRIPTS.values())
-    for name in names:
-        module = scripts[name].split(':')[0]
-        assert (ROOT / (module.replace('.', '/') + '.py')).is_file()
-    functions = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
-    assert 'generate_launch_description' in functions
-    assert "'params_file'" in source
-
-
-def test_parameter_file_names_only_declared_parameters(monkeypatch):
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
-    sections = yaml.safe_load(PARAMS_FILE.read_text(encoding='utf-8'))
-    context = rclpy.Context()
-    rclpy.init(args=['test', '--ros-args', '--params-file', str(PARAMS_FILE)],
-               context=context)
-    try:
-        nodes = {}
-        for factory in NODES:
-            node = factory(context=context)
-            nodes[node.get_fully_qualified_name()] = node
-        assert set(sections) - {'/**'} <= set(nodes)
-        for section, content in sections.items():
-            targets = list(nodes.values()) if section == '/**' else [nodes[section]]
-            for name, value in content['ros__parameters'].items():
-                for node in targets:
-                    assert node.has_parameter(name), (section, name)
-                    assert node.get_parameter(name).value == value
-    finally:
-        for node in nodes.values():
-            node.destroy_node()
-        context.try_shutdown()

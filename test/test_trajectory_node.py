@@ -53,7 +53,8 @@ class StreamHarness:
 
     def __init__(self, **parameters):
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        # The node's namespace, as the launch file gives it.
+        rclpy.init(context=self.context, args=['test', '--ros-args', '-r', '__ns:=/manip_design'])
         self.listener = rclpy.create_node('trajectory_listener', context=self.context)
         self.joint_states, self.points = [], []
         self.listener.create_subscription(JointState, PREFIX + 'joint_states',

@@ -3,11 +3,13 @@
 They are this package's `ros2 launch`, `ros2 service call`, `ros2 action send_goal` and
 `ros2 topic echo`, for where the ros2 command line is missing.
 
-Names are absolute or relative to /manip_design; the interface types come from the ROS
-graph. Requests and goals are YAML mappings of their fields. Output is YAML-like text, or
-with --json one JSON object per message. Exit codes: 0 answered with success, 1 answered
-with an error code (or a goal rejected, cancelled or aborted), 2 no answer (nothing of that
-name, a timeout, a malformed request), 130 interrupted.
+Names are absolute or relative to --namespace (default /manip_design); the interface types
+come from the ROS graph. Requests and goals are YAML mappings of their fields. Output is
+YAML-like text, or with --json one JSON object per message. Exit codes: 0 answered with
+success, 1 answered with an error code (or a goal rejected, cancelled or aborted), 2 no
+answer (nothing of that name, a timeout, a malformed request), 130 interrupted. A service
+call whose response did not come is sent again (--retries; the services are idempotent); an
+action goal never is.
 
 This module is imported by every `manip-design` command, so it imports rclpy and the ROS
 modules only inside the handlers: the core's commands run without ROS.
@@ -19,14 +21,21 @@ import sys
 
 import yaml
 
-from ..cli.common import finite_float, jsonable
+from ..cli.common import jsonable
 from ..errors import InputError
 
+DEFAULT_NAMESPACE = 'manip_design'
 DEFAULT_WAIT_S = 5.0
 DEFAULT_ECHO_S = 10.0
+DEFAULT_RETRIES = 2
+MAX_RETRIES = 100
 # An optimisation of the report's whole problem takes seconds; the deadline only keeps a
 # lost server from hanging a script.
 DEFAULT_GOAL_S = 600.0
+# Deadlines beyond a week are typing mistakes (and overflow the middleware's timeouts).
+MAX_SECONDS = 7 * 24 * 3600.0
+# A request longer than this in an error message is cut to a prefix.
+QUOTED_REQUEST = 40
 EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 # No line breaks inside a field's value.
 YAML_WIDTH = 1 << 16
@@ -39,6 +48,7 @@ def register(subparsers):
     parser = subparsers.add_parser('bringup', help=description, description=description)
     parser.add_argument('--params-file', metavar='FILE.yaml',
                         help='ROS parameter file for the nodes (example: config/nodes.yaml)')
+    _add_namespace(parser, "the nodes' namespace")
     parser.add_argument('--ros-args', nargs=argparse.REMAINDER, default=[], metavar='ARG',
                         help='ROS arguments for the nodes (-p name:=value, -r ..., etc.)')
     parser.set_defaults(handler=_run_bringup)
@@ -47,29 +57,88 @@ def register(subparsers):
                    '(e.g. solve_igm "{x: -0.5, y: 0.4}"); Ctrl-C cancels a goal')
     parser = subparsers.add_parser('call', help=description, description=description)
     parser.add_argument('name', metavar='NAME',
-                        help='service or action, absolute or relative to /manip_design')
+                        help='service or action, absolute or relative to --namespace')
     parser.add_argument('request', nargs='?', default='{}', metavar='YAML',
                         help='the request (goal) fields as a YAML mapping; default: {}')
     parser.add_argument('--feedback', action='store_true',
                         help='print the feedback of an action goal as it arrives')
-    parser.add_argument('--wait', type=finite_float, default=DEFAULT_WAIT_S, metavar='S',
+    parser.add_argument('--wait', type=seconds, default=DEFAULT_WAIT_S, metavar='S',
                         help=f'deadline for the server to appear and answer (s, default '
                              f'{DEFAULT_WAIT_S:g})')
-    parser.add_argument('--timeout', type=finite_float, default=DEFAULT_GOAL_S, metavar='S',
+    parser.add_argument('--retries', type=retry_count, default=DEFAULT_RETRIES, metavar='N',
+                        help=f'send a service request again up to N times if its response '
+                             f'does not come (within --wait in all; default {DEFAULT_RETRIES}); '
+                             'action goals are never sent again')
+    parser.add_argument('--timeout', type=seconds, default=DEFAULT_GOAL_S, metavar='S',
                         help=f'deadline for an action result; then the goal is cancelled (s, '
                              f'default {DEFAULT_GOAL_S:g})')
+    _add_namespace(parser, 'the namespace of relative names')
     parser.add_argument('--json', action='store_true', help='print JSON, one object a line')
     parser.set_defaults(handler=_run_call)
 
     description = 'print the messages of a topic, a bounded number or for a bounded time'
     parser = subparsers.add_parser('echo', help=description, description=description)
-    parser.add_argument('topic', metavar='TOPIC', help='absolute or relative to /manip_design')
+    parser.add_argument('topic', metavar='TOPIC', help='absolute or relative to --namespace')
     parser.add_argument('--count', type=int, metavar='N',
                         help='stop after N messages (default: at the timeout)')
-    parser.add_argument('--timeout', type=finite_float, default=DEFAULT_ECHO_S, metavar='S',
+    parser.add_argument('--timeout', type=seconds, default=DEFAULT_ECHO_S, metavar='S',
                         help=f'stop after S seconds (default {DEFAULT_ECHO_S:g})')
+    _add_namespace(parser, 'the namespace of a relative topic name')
     parser.add_argument('--json', action='store_true', help='print one JSON object a message')
     parser.set_defaults(handler=_run_echo)
+
+
+def _add_namespace(parser, what):
+    parser.add_argument('--namespace', default=DEFAULT_NAMESPACE, metavar='NS',
+                        help=f'{what}, absolute or relative to / (default {DEFAULT_NAMESPACE})')
+
+
+def seconds(text):
+    """Parse a deadline (argparse type): a positive, finite number of s, at most a week."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number of seconds: {_prefix(text)}') from None
+    if not 0.0 < value <= MAX_SECONDS:
+        raise argparse.ArgumentTypeError(
+            f'a deadline must be more than 0 and at most {MAX_SECONDS:g} s, got {_prefix(text)}')
+    return value
+
+
+def retry_count(text):
+    """Parse a number of retries (argparse type): an integer from 0 to MAX_RETRIES."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {_prefix(text)}') from None
+    if not 0 <= value <= MAX_RETRIES:
+        raise argparse.ArgumentTypeError(f'retries must be 0 to {MAX_RETRIES}, got {value}')
+    return value
+
+
+def _prefix(text):
+    """Return `text` quoted, cut to a short prefix if long."""
+    if len(text) <= QUOTED_REQUEST:
+        return repr(text)
+    return f'{text[:QUOTED_REQUEST]!r}... ({len(text)} characters)'
+
+
+def namespace_path(namespace):
+    """Return the absolute form of a --namespace value ('cell1' -> '/cell1').
+
+    Raises
+    ------
+    InputError
+        If it is not a valid ROS namespace.
+    """
+    from rclpy.exceptions import InvalidNamespaceException
+    from rclpy.validate_namespace import validate_namespace
+    absolute = '/' + namespace.strip('/')
+    try:
+        validate_namespace(absolute)
+    except InvalidNamespaceException:
+        raise InputError(f'not a ROS namespace: {_prefix(namespace)}') from None
+    return absolute
 
 
 # --- bringup ------------------------------------------------------------------------------
@@ -77,7 +146,7 @@ def register(subparsers):
 
 def _run_bringup(args):
     from . import bringup
-    return bringup.run(args.params_file, args.ros_args)
+    return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace))
 
 
 # --- call ---------------------------------------------------------------------------------
@@ -95,22 +164,30 @@ def parse_fields(text):
         fields = yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise InputError(f'the request is not YAML: {" ".join(str(error).split())}') from None
+    except ValueError as error:  # a value YAML cannot convert (an integer of 5000 digits)
+        raise InputError(f'the request holds a value that cannot be read: {error}') from None
     if fields is None:
         return {}
     if not isinstance(fields, dict):
-        raise InputError(f'the request must be a YAML mapping of fields, got {text!r}')
+        raise InputError(f'the request must be a YAML mapping of fields, got {_prefix(text)}')
     return fields
 
 
 def _run_call(args):
     from .client import Kind, RosClient, set_fields
     fields = parse_fields(args.request)
-    with RosClient() as client:
+
+    def on_retry(attempt, attempts, waited_s):
+        print(f'manip-design: no response within {waited_s:.2g} s: sending the request again '
+              f'({attempt} of {attempts})', file=sys.stderr, flush=True)
+
+    with RosClient(namespace=namespace_path(args.namespace)) as client:
         endpoint = client.find(args.name, [Kind.SERVICE, Kind.ACTION], args.wait)
         interface = endpoint.interface
         if endpoint.kind is Kind.SERVICE:
             request = set_fields(interface.Request(), fields)
-            response = client.call(interface, endpoint.name, request, args.wait)
+            response = client.call(interface, endpoint.name, request, args.wait, args.retries,
+                                   on_retry)
             _print_message(args, response)
             return _exit_code(response)
         goal = set_fields(interface.Goal(), fields)
@@ -160,7 +237,7 @@ def _run_echo(args):
         if not args.json:
             print('---', flush=True)
 
-    with RosClient() as client:
+    with RosClient(namespace=namespace_path(args.namespace)) as client:
         received = client.echo(args.topic, on_message, args.count, args.timeout)
     if args.count is not None and received < args.count:
         print(f'manip-design: {received} of {args.count} messages within {args.timeout:g} s',

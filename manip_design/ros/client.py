@@ -9,6 +9,9 @@ times more per call.
 
 `set_fields` fills a message from a YAML-like mapping and `message_to_dict` turns a message
 back into plain Python values; neither needs rclpy.init().
+
+Discovery follows ROS's defaults and the environment (ROS_AUTOMATIC_DISCOVERY_RANGE,
+ROS_STATIC_PEERS, ROS_DOMAIN_ID), as for the nodes.
 """
 
 import array
@@ -16,6 +19,7 @@ from dataclasses import dataclass
 import enum
 import importlib
 import os
+import reprlib
 import time
 
 from action_msgs.msg import GoalStatus
@@ -27,10 +31,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosidl_parser import definition
 
-from .runtime import keep_discovery_local
 from ..errors import InputError, ManipDesignError
 
-NAMESPACE = '/manip_design'
+DEFAULT_NAMESPACE = '/manip_design'
 # Long enough for discovery on a loaded machine, short enough for a script to notice.
 DEFAULT_WAIT_S = 5.0
 # spin_once's wait: short, so a deadline or a finished future is noticed promptly.
@@ -39,6 +42,14 @@ SPIN_STEP_S = 0.01
 GRAPH_POLL_S = 0.005
 # A subscriber's queue: deep enough for a 1 kHz stream read by a Python callback.
 ECHO_QUEUE_DEPTH = 100
+# A result that was sent just before its server went away may still be on its way.
+LAST_RESULT_S = 0.5
+# Bad input is quoted in error messages by a short prefix, never whole.
+MAX_NAME = 40
+QUOTE = reprlib.Repr()
+QUOTE.maxstring = QUOTE.maxother = MAX_NAME
+QUOTE.maxlist = QUOTE.maxtuple = QUOTE.maxdict = 4
+QUOTE.maxlevel = 2
 
 
 # The explicitly sized integer types of the interface files, by their number of bits.
@@ -92,7 +103,15 @@ STATUS_TEXT = {
 }
 
 
-def resolve_name(name, namespace=NAMESPACE):
+def quoted(value):
+    """Return a short repr of `value` for an error message (long input cut to a prefix)."""
+    try:
+        return QUOTE.repr(value)
+    except ValueError:  # an integer too long for repr
+        return f'<an {type(value).__name__} too long to show>'
+
+
+def resolve_name(name, namespace=DEFAULT_NAMESPACE):
     """Return the absolute form of a ROS name: relative names are in `namespace`.
 
     Raises
@@ -101,7 +120,7 @@ def resolve_name(name, namespace=NAMESPACE):
         If `name` is empty or ends with a slash.
     """
     if not name or name.endswith('/'):
-        raise InputError(f'not a service, action or topic name: {name!r}')
+        raise InputError(f'not a service, action or topic name: {quoted(name)}')
     return name if name.startswith('/') else f'{namespace.rstrip("/")}/{name}'
 
 
@@ -115,7 +134,7 @@ def interface_type(type_name):
     """
     parts = type_name.split('/')
     if len(parts) != 3 or not all(parts):
-        raise InputError(f'not an interface type: {type_name!r} (package/kind/Name)')
+        raise InputError(f'not an interface type: {quoted(type_name)} (package/kind/Name)')
     package, kind, name = parts
     try:
         module = importlib.import_module(f'{package}.{kind}')
@@ -153,10 +172,11 @@ def set_fields(message, values, path=''):
     """
     if not isinstance(values, dict):
         raise InputError(f'{path or type(message).__name__} takes a mapping of field names, '
-                         f'got {values!r}')
+                         f'got {quoted(values)}')
     fields = list(message.get_fields_and_field_types())
     for name, value in values.items():
-        where = f'{path}.{name}' if path else str(name)
+        label = name if isinstance(name, str) and len(name) <= MAX_NAME else quoted(name)
+        where = f'{path}.{label}' if path else label
         if name not in fields:
             raise InputError(f'unknown field {where!r} of {type(message).__name__}; its '
                              f'fields: {", ".join(fields) or "none"}')
@@ -179,7 +199,7 @@ def _field_value(slot_type, value, where):
 
 def _sequence_value(slot_type, value, where):
     if not isinstance(value, (list, tuple)):
-        raise InputError(f'{where} takes a list, got {value!r}')
+        raise InputError(f'{where} takes a list, got {quoted(value)}')
     if isinstance(slot_type, definition.Array) and len(value) != slot_type.size:
         raise InputError(f'{where} takes exactly {slot_type.size} values, got {len(value)}')
     if (isinstance(slot_type, definition.BoundedSequence)
@@ -194,17 +214,17 @@ def _scalar_value(slot_type, value, where):
     typename = getattr(slot_type, 'typename', None)
     if typename in definition.FLOATING_POINT_TYPES:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f'{where} takes a number, got {value!r}')
+            raise InputError(f'{where} takes a number, got {quoted(value)}')
         return float(value)
     if typename in definition.INTEGER_TYPES:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f'{where} takes an integer, got {value!r}')
+            raise InputError(f'{where} takes an integer, got {quoted(value)}')
         return _in_range(typename, value, where)
     if typename == definition.BOOLEAN_TYPE and not isinstance(value, bool):
-        raise InputError(f'{where} takes true or false, got {value!r}')
+        raise InputError(f'{where} takes true or false, got {quoted(value)}')
     if isinstance(slot_type, definition.AbstractGenericString):
         if not isinstance(value, str):
-            raise InputError(f'{where} takes a string, got {value!r}')
+            raise InputError(f'{where} takes a string, got {quoted(value)}')
         limit = getattr(slot_type, 'maximum_size', None)
         if limit is not None and len(value) > limit:
             raise InputError(f'{where} takes at most {limit} characters, got {len(value)}')
@@ -219,7 +239,8 @@ def _in_range(typename, value, where):
     low, high = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if typename.startswith('int') \
         else (0, (1 << bits) - 1)
     if not low <= value <= high:
-        raise InputError(f'{where} is a {typename}: it takes {low} to {high}, got {value}')
+        raise InputError(f'{where} is a {typename}: it takes {low} to {high}, got '
+                         f'{quoted(value)}')
     return value
 
 
@@ -257,6 +278,8 @@ class RosClient:
         Default: 'manip_design_client_<pid>', unique on the machine.
     args : list of str, optional
         Command-line arguments for rclpy (--ros-args ...).
+    namespace : str
+        Relative names of services, actions and topics are in this namespace.
 
     Notes
     -----
@@ -264,8 +287,10 @@ class RosClient:
     the context stays up, so that a running goal can still be cancelled.
     """
 
-    def __init__(self, node_name=None, args=None):
-        keep_discovery_local()
+    def __init__(self, node_name=None, args=None, namespace=DEFAULT_NAMESPACE):
+        self.namespace = namespace
+        # Service calls sent again because no response came (for a caller to report).
+        self.resent_calls = 0
         self.context = rclpy.Context()
         rclpy.init(args=args, context=self.context,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -323,7 +348,7 @@ class RosClient:
         Parameters
         ----------
         name : str
-            Absolute, or relative to /manip_design.
+            Absolute, or relative to the client's namespace.
         kinds : sequence of Kind
             What it may be, in order of preference.
 
@@ -332,7 +357,7 @@ class RosClient:
         ClientTimeout
             If no such name appears within `timeout_s`.
         """
-        absolute = resolve_name(name)
+        absolute = resolve_name(name, self.namespace)
         found = []
 
         def look():
@@ -358,45 +383,66 @@ class RosClient:
 
     # --- services ------------------------------------------------------------------------
 
-    def call(self, service_type, name, request, timeout_s=DEFAULT_WAIT_S):
-        """Call a service; return its response.
+    def call(self, service_type, name, request, timeout_s=DEFAULT_WAIT_S, retries=0,
+             on_retry=None):
+        """Call a service; return its response, calling again if no response comes.
+
+        The services of this package are idempotent: a request whose response was lost
+        (the middleware drops one now and then under load) can be sent again.
 
         Parameters
         ----------
         service_type : a service class (SolveIGM)
         name : str
-            Absolute, or relative to /manip_design.
+            Absolute, or relative to the client's namespace.
         request : service_type.Request
         timeout_s : float
-            Deadline for the server to appear and for its answer, each (s).
+            Deadline for the server to appear and for its answer (s); the time left once
+            the server is there is shared out evenly among the 1 + `retries` attempts.
+        retries : int
+            How many times to send the request again after an attempt got no response.
+        on_retry : callable(attempt, attempts, waited_s), optional
+            Called before each repeated attempt (attempt counts from 1).
 
         Raises
         ------
         ClientTimeout
-            If no server appears, or it does not answer, within `timeout_s`.
+            If no server appears, or no attempt gets a response, within `timeout_s`.
         """
-        key = (service_type, resolve_name(name))
+        deadline = time.monotonic() + timeout_s
+        key = (service_type, resolve_name(name, self.namespace))
         if key not in self._clients:
             self._clients[key] = self.node.create_client(*key)
         client = self._clients[key]
         if not self.wait_until(client.service_is_ready, timeout_s):
             raise ClientTimeout(f'no service {key[1]} within {timeout_s:g} s')
-        future = client.call_async(request)
-        if not self.spin_until(future.done, timeout_s):
+        attempts = 1 + retries
+        for attempt in range(1, attempts + 1):
+            attempt_s = (deadline - time.monotonic()) / (attempts - attempt + 1)
+            future = client.call_async(request)
+            if self.spin_until(future.done, attempt_s):
+                return future.result()
+            # A response that comes after this is dropped by rclpy (no pending request).
             client.remove_pending_request(future)
-            raise ClientTimeout(f'{key[1]} did not answer within {timeout_s:g} s')
-        return future.result()
+            if attempt < attempts:
+                self.resent_calls += 1
+                if on_retry is not None:
+                    on_retry(attempt + 1, attempts, attempt_s)
+        tries = f' ({attempts} attempts)' if attempts > 1 else ''
+        raise ClientTimeout(f'{key[1]} did not answer within {timeout_s:g} s{tries}')
 
     # --- actions -------------------------------------------------------------------------
 
     def send_goal(self, action_type, name, goal, on_feedback=None, timeout_s=DEFAULT_WAIT_S):
         """Send a goal; return its ClientGoalHandle once the server accepted or rejected it.
 
+        A goal is sent once, never again: running it twice is not the same as once.
+
         Parameters
         ----------
         action_type : an action class (OptimiseDesign)
         name : str
-            Absolute, or relative to /manip_design.
+            Absolute, or relative to the client's namespace.
         goal : action_type.Goal
         on_feedback : callable(action_type.Feedback), optional
             Called from the spin loops of `goal_result` and `cancel_goal`.
@@ -408,7 +454,7 @@ class RosClient:
         ClientTimeout
             If no server appears, or it does not answer, within `timeout_s`.
         """
-        absolute = resolve_name(name)
+        absolute = resolve_name(name, self.namespace)
         client = ActionClient(self.node, action_type, absolute)
         if not self.wait_until(client.server_is_ready, timeout_s):
             raise ClientTimeout(f'no action server {absolute} within {timeout_s:g} s')
@@ -443,7 +489,7 @@ class RosClient:
         if not self.spin_until(finished, timeout_s):
             self.cancel_goal(handle, DEFAULT_WAIT_S)
             raise ClientTimeout(f'no result within {timeout_s:g} s: the goal was cancelled')
-        if not future.done():
+        if not future.done() and not self.spin_until(future.done, LAST_RESULT_S):
             raise ClientTimeout('the action server went away before sending the result')
         return GoalOutcome(status=future.result().status, result=future.result().result)
 
@@ -476,7 +522,7 @@ class RosClient:
         Parameters
         ----------
         name : str
-            Absolute, or relative to /manip_design.
+            Absolute, or relative to the client's namespace.
         on_message : callable(message)
         count : int, optional
             Stop after this many messages; None: only the deadline stops.

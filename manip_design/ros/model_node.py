@@ -1,6 +1,6 @@
 """The model node: the arm's kinematics, dynamics and design criterion as services.
 
-Services (in the node's namespace, /manip_design by default):
+Services (in the node's namespace, /manip_design in the launch file and the bring-up):
   solve_igm        manip_design/srv/SolveIGM         X -> active and passive joints
   solve_dgm        manip_design/srv/SolveDGM         q -> X, J_man, passive joints
   solve_idm        manip_design/srv/SolveIDM         q, qd, qdd, F -> tau, B, G, C qd, J^T F
@@ -20,14 +20,13 @@ from ..model import dynamics
 from ..model.kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
 
 NODE_NAME = 'model'
-NAMESPACE = 'manip_design'
 
 
 class ModelNode(Node):
     """Serves IGM, DGM, IDM and the design criterion from the core."""
 
     def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, namespace=NAMESPACE, **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self._params = declare_model(self, on_change=self._set_params)
         self.create_service(SolveIGM, 'solve_igm', self._solve_igm)
         self.create_service(SolveDGM, 'solve_dgm', self._solve_dgm)
@@ -113,4 +112,4 @@ def evaluate(request, response, params):
 
 def main(args=None):
     """Run the model node."""
-    return run_nodes([ModelNode], args)
+    return run_nodes([ModelNode], args, [NODE_NAME])

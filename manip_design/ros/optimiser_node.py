@@ -1,6 +1,6 @@
 """The optimiser node: the design optimisation of section 5.2 as an action.
 
-In the node's namespace (/manip_design by default):
+In the node's namespace (/manip_design in the launch file and the bring-up):
   optimise_design   action manip_design/action/OptimiseDesign   grid search, local refinement
                                                                  or both, with feedback
   optimised_design  topic  manip_design/action/OptimiseDesign_Result   the latest result that
@@ -33,7 +33,6 @@ from ..optimise import load_optimise_config, Method, optimise
 from ..optimise.results import LOCAL_METHODS
 
 NODE_NAME = 'optimiser'
-NAMESPACE = 'manip_design'
 ACTION_NAME = 'optimise_design'
 RESULT_TOPIC = 'optimised_design'
 # Latched: a subscriber that comes later (the trajectory node) still gets the latest result.
@@ -100,7 +99,7 @@ class OptimiserNode(Node):
     parallel_callbacks = True
 
     def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, namespace=NAMESPACE, **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self._params = declare_model(self, on_change=self._set_params)
         self._config = load_optimise_config(declare(self, [OPTIMISE_FILE])[OPTIMISE_FILE.name]
                                             or None)
@@ -112,6 +111,8 @@ class OptimiserNode(Node):
         # outlives the action server it answers through.
         self._idle = threading.Event()
         self._idle.set()
+        # Why the process stops (runtime.run_nodes), once it does: goals end with it.
+        self._stop_reason = None
         group = ReentrantCallbackGroup()
         self._results = self.create_publisher(OptimiseDesign.Result, RESULT_TOPIC, RESULT_QOS)
         self._server = ActionServer(self, OptimiseDesign, ACTION_NAME, self._execute,
@@ -130,6 +131,15 @@ class OptimiserNode(Node):
             self.get_logger().warning('a goal did not stop in time; destroying its server')
         self._server.destroy()
         super().destroy_node()
+
+    def stop_work(self, reason):
+        """End a running goal soon, aborted with `reason`; return True if one was running."""
+        self._stop_reason = reason
+        return not self._idle.is_set()
+
+    def work_done(self):
+        """Return True once no goal runs."""
+        return self._idle.is_set()
 
     def _set_params(self, params):
         # A set that names the model's parameters without changing them changes nothing.
@@ -202,7 +212,8 @@ class OptimiserNode(Node):
 
     def _should_stop(self, goal_handle):
         # A shutdown (Ctrl-C) stops the run too, so that the executor can end.
-        return not self.context.ok() or goal_handle.is_cancel_requested
+        return (self._stop_reason is not None or not self.context.ok()
+                or goal_handle.is_cancel_requested)
 
     def _finish(self, run, result_msg):
         """Set the goal's terminal state, publish a result worth keeping; return it."""
@@ -211,18 +222,26 @@ class OptimiserNode(Node):
             return result_msg
         code = ResultCode(result_msg.code)
         goal_handle = run.goal_handle
+        # Cut short by the process's stop, not by its client: aborted, saying why.
+        stopped = (code is ResultCode.CANCELED and self._stop_reason is not None
+                   and not goal_handle.is_cancel_requested)
+        if stopped:
+            result_msg.message = (f'aborted: {self._stop_reason}; the fields hold the best '
+                                  f'design after {result_msg.evaluations} evaluations')
+            self.get_logger().warning(f'goal {run.name}: {result_msg.message}')
         if code is ResultCode.SUCCESS:
             goal_handle.succeed()
         elif code is ResultCode.CANCELED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         else:
             goal_handle.abort()
-        if code in (ResultCode.SUCCESS, ResultCode.CANCELED):
+        if code in (ResultCode.SUCCESS, ResultCode.CANCELED) and not stopped:
             self.get_logger().info(
                 f'goal {run.name}: {code.name.lower()}, tau_max {result_msg.tau_max:.2f} N m '
                 f'after {result_msg.evaluations} evaluations in {result_msg.seconds:.2f} s')
-        # A run cancelled before its first evaluation has found nothing worth switching to.
-        if code is ResultCode.SUCCESS or (code is ResultCode.CANCELED
+        # A run cancelled before its first evaluation has found nothing worth switching to;
+        # a run cut short by the shutdown has no one left to switch.
+        if code is ResultCode.SUCCESS or (code is ResultCode.CANCELED and not stopped
                                           and result_msg.evaluations > 0):
             self._results.publish(result_msg)
         return result_msg
@@ -242,4 +261,4 @@ def _accept_cancel(cancel_request):
 
 def main(args=None):
     """Run the optimiser node."""
-    return run_nodes([OptimiserNode], args)
+    return run_nodes([OptimiserNode], args, [NODE_NAME])

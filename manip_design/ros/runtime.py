@@ -1,37 +1,104 @@
-"""Running nodes: one executor, a clean shutdown on Ctrl-C or SIGTERM, an exit code."""
+"""Running nodes: one executor, one suite per namespace, a clean stop on Ctrl-C or SIGTERM.
 
+`run_nodes` is the main loop of every node process (the node executables and
+`manip-design bringup`):
+
+- Discovery follows ROS's own defaults and the environment (ROS_AUTOMATIC_DISCOVERY_RANGE,
+  ROS_STATIC_PEERS, ROS_DOMAIN_ID); nothing here changes them.
+- Before its nodes exist, the process looks at the ROS graph for nodes of the same names in
+  the same namespace, for up to DUPLICATE_WAIT_S (discovery needs that long), and refuses to
+  start (exit code 2, one line naming them) if there are any: one suite per namespace.
+- SIGINT and SIGTERM, once or repeatedly (a terminal's Ctrl-C reaches a node under
+  `ros2 launch` twice: from the terminal, then from launch), ask for one orderly stop: the
+  nodes end their running work while the executor still spins (a running goal is aborted
+  with a result that says why, and that result is delivered), then the nodes are destroyed
+  and the process exits with code 0, without a traceback.
+"""
+
+from collections import Counter
+import math
 import os
+import signal
 import sys
+import threading
+import time
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import (
     ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor)
+from rclpy.signals import SignalHandlerOptions
 
 from ..errors import ManipDesignError
 
 MIN_THREADS = 4
-DISCOVERY_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
-LOCALHOST = 'LOCALHOST'
-# How often the spin loop looks whether the context is still up.
+# How often the spin loop looks whether a stop was asked for.
 SPIN_STEP_S = 0.1
+# How long start-up looks for nodes of the same names before creating its own: Fast DDS
+# usually discovers the nodes of another process within 0.2 s, but now and then only at the
+# other participant's next announcement (every 3 s). The environment variable of that name
+# sets another wait (s; 0: no check), e.g. longer across a slow network.
+DUPLICATE_WAIT_VARIABLE = 'MANIP_DESIGN_DUPLICATE_WAIT_S'
+DUPLICATE_WAIT_S = 3.5
+GRAPH_POLL_S = 0.02
+# How long the nodes get to end their running work after a stop was asked for; a goal sees
+# the stop within one chunk of evaluations.
+STOP_WORK_S = 5.0
+# After work was stopped: time for the executor to send its last answers (a goal's result)
+# and for the middleware to deliver them before the node and its server are destroyed.
+LAST_ANSWERS_S = 0.3
+EXIT_OK, EXIT_REFUSED = 0, 2
+PROGRAM = 'manip_design'
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def keep_discovery_local():
-    """Make ROS discovery stay on this machine unless the environment already says more.
+class StopRequest:
+    """Turns the first SIGINT or SIGTERM into a request to stop; later ones are ignored.
 
-    ROS 2's default discovery range reaches the whole subnet: every process of this package
-    starts on loopback instead.
+    rclpy's own handlers would shut the context down at once (no goal could then be told
+    why it ends), and its KeyboardInterrupt reaches whatever code runs at the second
+    signal, usually a node's destroy_node.
     """
-    os.environ.setdefault(DISCOVERY_VARIABLE, LOCALHOST)
+
+    def __init__(self):
+        self._event = threading.Event()
+        self.signal_name = None
+
+    def install(self):
+        """Handle SIGINT and SIGTERM with this request (main thread only)."""
+        for number in STOP_SIGNALS:
+            signal.signal(number, self._handle)
+
+    def _handle(self, number, frame):
+        self.signal_name = signal.Signals(number).name
+        # From now on the process stops by itself within a bounded time. Later signals are
+        # ignored: one arriving during Python's finalisation, when the interpreter has put
+        # back the default handlers, would kill the process with that signal.
+        for other in STOP_SIGNALS:
+            signal.signal(other, signal.SIG_IGN)
+        self._event.set()
+
+    @property
+    def requested(self):
+        """Return True once a stop signal has arrived."""
+        return self._event.is_set()
+
+    @property
+    def reason(self):
+        """Return why the nodes stop, for logs and results."""
+        return f'the node is shutting down ({self.signal_name or "shutdown"})'
 
 
-def run_nodes(node_factories, args=None):
-    """Create the nodes, spin them in one executor, shut down cleanly.
+def run_nodes(node_factories, args=None, node_names=()):
+    """Create the nodes, spin them in one executor, stop cleanly; return the exit code.
 
     The executor is a MultiThreadedExecutor when a node's class sets
     `parallel_callbacks = True` (a node whose callbacks run long, like an action), and
     otherwise rclpy's SingleThreadedExecutor, whose dispatch costs less per callback.
+
+    A node may take part in the orderly stop with two methods: `stop_work(reason)` (end
+    the running work soon, telling its clients `reason`; return True if work was running)
+    and `work_done()` (True once it has ended).
 
     Parameters
     ----------
@@ -39,42 +106,141 @@ def run_nodes(node_factories, args=None):
         Called after rclpy.init(), in order.
     args : list of str, optional
         Command-line arguments for rclpy (--ros-args ...).
+    node_names : sequence of str
+        The names the nodes will have; start-up refuses if nodes of these names already
+        exist in the namespace of the ROS arguments. Empty: no check.
 
     Returns
     -------
     int
-        0 after a requested shutdown, 2 if a node refused its parameters.
+        0 after a requested stop, 2 if the nodes could not start (invalid parameters or
+        arguments, nodes of the same names already running).
     """
-    keep_discovery_local()
-    # rclpy's default signal handlers turn SIGINT and SIGTERM into a shutdown of the
-    # context, which ends the spin below.
+    stop = StopRequest()
+    stop.install()
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as error:  # rcl's own error: command-line arguments it cannot parse
-        print(f'manip_design: error: {error}', file=sys.stderr)
-        return 2
+        return _refuse(error)
     nodes = []
     try:
+        duplicates = existing_nodes(node_names, _duplicate_wait_s(), stop)
+        if duplicates:
+            return _refuse(duplicate_message(duplicates))
         for factory in node_factories:
+            if stop.requested:
+                return EXIT_OK
             nodes.append(factory())
+        _spin(nodes, stop)
     except (ManipDesignError, ParameterException, OSError) as error:
         # A start-up value of the wrong type or range, a parameter file that is missing.
-        print(f'manip_design: error: {error}', file=sys.stderr)
+        return _refuse(error)
+    finally:
         _destroy(nodes)
-        return 2
+    return EXIT_OK
+
+
+def _refuse(error):
+    print(f'{PROGRAM}: error: {" ".join(str(error).split())}', file=sys.stderr)
+    return EXIT_REFUSED
+
+
+def _duplicate_wait_s():
+    text = os.environ.get(DUPLICATE_WAIT_VARIABLE, '')
+    if not text:
+        return DUPLICATE_WAIT_S
+    try:
+        wait_s = float(text)
+    except ValueError:
+        wait_s = math.nan
+    if not 0.0 <= wait_s <= 60.0:
+        raise ManipDesignError(f'{DUPLICATE_WAIT_VARIABLE} must be 0 to 60 (s), got '
+                               f'{text[:20]!r}')
+    return wait_s
+
+
+def existing_nodes(node_names, wait_s, stop=None):
+    """Return the fully qualified names of nodes called `node_names` already in the graph.
+
+    A probe node (in the namespace of the context's ROS arguments) watches the graph for up
+    to `wait_s`, and returns as soon as one of the names appears.
+
+    Parameters
+    ----------
+    node_names : sequence of str
+        Node names, relative to the namespace.
+    wait_s : float
+        How long to wait for discovery (s).
+    stop : StopRequest, optional
+        Ends the wait early.
+
+    Returns
+    -------
+    list of str
+        Sorted; empty if none appeared.
+    """
+    if not node_names or wait_s <= 0.0:
+        return []
+    probe_name = f'manip_design_start_{os.getpid()}'
+    probe = rclpy.create_node(probe_name, start_parameter_services=False, enable_rosout=False)
+    try:
+        own = (probe.get_name(), probe.get_namespace())
+        if own[0] != probe_name:
+            # A __node remap names every node of the process, this probe too.
+            node_names = [own[0]]
+        wanted = [(name, own[1]) for name in node_names]
+        deadline = time.monotonic() + wait_s
+        while True:
+            counts = Counter(probe.get_node_names_and_namespaces())
+            counts[own] -= 1
+            found = [key for key in wanted if counts[key] > 0]
+            if found or time.monotonic() >= deadline or (stop is not None and stop.requested):
+                return sorted(full_name(*key) for key in found)
+            time.sleep(GRAPH_POLL_S)
+    finally:
+        probe.destroy_node()
+
+
+def full_name(name, namespace):
+    """Return the fully qualified name of a node ('model', '/cell1' -> '/cell1/model')."""
+    return f'{namespace.rstrip("/")}/{name}'
+
+
+def duplicate_message(names):
+    """Return the one-line refusal of a start-up that found `names` already running."""
+    domain = rclpy.get_default_context().get_domain_id()
+    return (f'{", ".join(names)} already running on ROS domain {domain}: one suite per '
+            'namespace; stop it, or start this one in another namespace')
+
+
+def _spin(nodes, stop):
     executor = make_executor(nodes)
     for node in nodes:
         executor.add_node(node)
     try:
         # Not executor.spin(): it can miss the wake-up of a shutdown under load and wait on.
-        while rclpy.ok():
+        while rclpy.ok() and not stop.requested:
             executor.spin_once(timeout_sec=SPIN_STEP_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if rclpy.ok():
+            _stop_work(nodes, executor, stop.reason)
+    except ExternalShutdownException:
         pass
     finally:
         executor.shutdown()
-        _destroy(nodes)
-    return 0
+
+
+def _stop_work(nodes, executor, reason):
+    """Let the nodes end their running work while the executor still serves them."""
+    stopping = [node for node in nodes
+                if hasattr(node, 'stop_work') and node.stop_work(reason)]
+    if not stopping:
+        return
+    deadline = time.monotonic() + STOP_WORK_S
+    while time.monotonic() < deadline and not all(node.work_done() for node in stopping):
+        executor.spin_once(timeout_sec=SPIN_STEP_S / 10)
+    last_answers = time.monotonic() + LAST_ANSWERS_S
+    while time.monotonic() < last_answers:
+        executor.spin_once(timeout_sec=SPIN_STEP_S / 10)
 
 
 def make_executor(nodes):

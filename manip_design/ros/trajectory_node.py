@@ -1,6 +1,6 @@
 """The trajectory node: the demo trajectory of section 6 streamed as joint states.
 
-Topics and services (in the node's namespace, /manip_design by default):
+Topics and services (in the node's namespace, /manip_design in the launch file and the bring-up):
   joint_states        sensor_msgs/JointState                  published at rate_hz (reliable,
                                                               depth 10: ROS's default)
   end_effector        geometry_msgs/PointStamped              X of each joint state (frame base)
@@ -52,7 +52,6 @@ from ..model.params import DESIGN_NAMES
 from ..motion.trajectory import load_trajectory_config, sample_trajectory
 
 NODE_NAME = 'trajectory'
-NAMESPACE = 'manip_design'
 # Reliable, keep last 10: the default of ROS 2 publishers, which every subscriber matches.
 STREAM_QUEUE_DEPTH = 10
 
@@ -105,7 +104,7 @@ class TrajectoryNode(Node):
     """Streams the demo trajectory's joint states, torques and end-effector point."""
 
     def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, namespace=NAMESPACE, **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         trajectory_file = declare(self, [TRAJECTORY_FILE])[TRAJECTORY_FILE.name]
         config = load_trajectory_config(trajectory_file or None)
         options = declare(self, stream_specs(config), on_change=self._set_options)
@@ -276,4 +275,4 @@ class TrajectoryNode(Node):
 
 def main(args=None):
     """Run the trajectory node."""
-    return run_nodes([TrajectoryNode], args)
+    return run_nodes([TrajectoryNode], args, [NODE_NAME])
