@@ -74,3 +74,31 @@ def test_one_version_string():
     version = re.search(r'<version>([^<]+)</version>', package_xml).group(1)
     assert metadata.version('manip_design') == version
     assert manip_design.__version__ == version
+
+
+def environment_writes(path):
+    """Yield the lines of `path` that change os.environ (assignments, deletions, setdefault,
+    update, pop, putenv)."""
+    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+        targets = []
+        if isinstance(node, (ast.Assign, ast.AugAssign, ast.Delete)):
+            targets = node.targets if hasattr(node, 'targets') else [node.target]
+        for target in targets:
+            if isinstance(target, ast.Subscript) and ast.unparse(target.value) == 'os.environ':
+                yield node.lineno
+        if isinstance(node, ast.Call):
+            function = ast.unparse(node.func)
+            if function in ('os.putenv', 'os.unsetenv') or (
+                    function.startswith('os.environ.') and function.split('.')[-1] in (
+                        'setdefault', 'update', 'pop', 'popitem', 'clear')):
+                yield node.lineno
+
+
+def test_the_package_leaves_the_environment_alone():
+    # Discovery (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS, ROS_DOMAIN_ID) is the
+    # user's: only the tests, scripts and benchmarks set it, for the processes they start.
+    writes = [f'{path.relative_to(PACKAGE_DIR)}:{line}'
+              for path in sorted(PACKAGE_DIR.rglob('*.py')) for line in environment_writes(path)]
+    assert writes == []
+    # The check itself finds what it looks for.
+    assert list(environment_writes(ROOT / 'test' / 'ros_helpers.py'))
