@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
+from ros_processes import node_environment, start_node, stop_processes
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from std_srvs.srv import Trigger
@@ -20,11 +21,11 @@ from manip_design.model.params import load_params
 from manip_design.model.urdf import robot_description
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.ros import conversions
-from manip_design.ros.bringup import node_environment, start_node, stop_processes
 from manip_design.ros.client import ClientTimeout, RosClient
 from manip_design.ros.message_definitions import message_definition, own_text, used_types
 from manip_design.ros.record import (
-    bag_summary, BagWriter, check_duration, check_output, qos_profiles_yaml, record)
+    bag_summary, BagWriter, check_duration, check_output, default_topic, qos_profiles_yaml,
+    record)
 from manip_design.ros.visualisation import LATCHED_QOS
 
 # A 0.01 m hop at the far top of the workspace: a 0.2 s cycle, 51 samples at 250 Hz.
@@ -197,6 +198,15 @@ def test_bag_info_of_what_is_not_a_finished_bag(capsys, tmp_path):
     assert code == 2 and len(error.splitlines()) == 1
     with pytest.raises(InputError):
         bag_summary(tmp_path / 'missing.mcap')
+
+
+def test_default_topics_are_those_of_the_namespace():
+    assert default_topic('/manip_design/joint_states')
+    assert default_topic('/cell1/joint_states', '/cell1')
+    assert default_topic('/diagnostics', '/cell1')
+    assert not default_topic('/manip_design/joint_states', '/cell1')
+    assert not default_topic('/cell10/joint_states', '/cell1')
+    assert not default_topic('/cell1/optimise_design/_action/status', '/cell1')
 
 
 # --- recording a running node --------------------------------------------------------------

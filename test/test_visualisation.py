@@ -238,7 +238,8 @@ class Harness:
 
     def __init__(self, trajectory_file):
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        # The node's namespace, as the launch file gives it.
+        rclpy.init(context=self.context, args=['test', '--ros-args', '-r', '__ns:=/manip_design'])
         self.listener = rclpy.create_node('visualisation_listener', context=self.context)
         self.received = {'robot_description': [], 'joint_trajectory': [], 'markers': []}
         for topic, kind in (('robot_description', String),

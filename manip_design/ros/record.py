@@ -34,8 +34,8 @@ QOS_METADATA_KEY = 'offered_qos_profiles'
 NAMESPACE = '/manip_design'
 # Recorded by default beside the suite's namespace, when published.
 EXTRA_TOPICS = ('/diagnostics',)
-# The suite is up once its stream appears.
-READY_TOPIC = NAMESPACE + '/joint_states'
+# The suite is up once its stream appears (in its namespace).
+READY_TOPIC = 'joint_states'
 DEFAULT_WAIT_S = 10.0
 # How often the graph is searched for topics that appeared since (s).
 DISCOVERY_PERIOD_S = 0.5
@@ -206,18 +206,19 @@ class _Recorder:
                 self.add(name, types[0])
 
 
-def default_topic(name):
+def default_topic(name, namespace=NAMESPACE):
     """Return whether a topic is recorded by default: the suite's namespace, /diagnostics.
 
     Hidden topics (a name part starting with '_', such as an action's feedback and status)
     are left out, as `ros2 bag record` leaves them.
     """
     hidden = any(part.startswith('_') for part in name.split('/'))
-    return not hidden and (name.startswith(NAMESPACE + '/') or name in EXTRA_TOPICS)
+    inside = name.startswith(namespace.rstrip('/') + '/')
+    return not hidden and (inside or name in EXTRA_TOPICS)
 
 
 def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=None,
-           library='manip_design'):
+           library='manip_design', namespace=NAMESPACE):
     """Record topics into a new MCAP file; return its BagSummary.
 
     Parameters
@@ -228,14 +229,16 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
         How long to record after the topics are found (s); None: until `should_stop` or
         Ctrl-C (KeyboardInterrupt), which end the recording with a complete file.
     topics : sequence of str
-        Topics (absolute, or relative to /manip_design); each must appear within `wait_s`.
-        Empty: the suite's topics (/manip_design/... and /diagnostics), once its
+        Topics (absolute, or relative to `namespace`); each must appear within `wait_s`.
+        Empty: the suite's topics (those in `namespace` and /diagnostics), once its
         joint_states stream appears, and any that appear later.
     wait_s : float
         Deadline for the topics to appear (s).
     should_stop : callable() -> bool, optional
     library : str
         The writer's name in the file's header.
+    namespace : str
+        The suite's namespace (absolute).
 
     Raises
     ------
@@ -248,7 +251,7 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
     """
     duration_s = check_duration(duration_s)
     path = check_output(out)
-    names = [resolve_name(name, NAMESPACE) for name in topics]
+    names = [resolve_name(name, namespace) for name in topics]
     # A hidden name of this process's own beside the output: renamed at the end, atomically.
     temporary = path.with_name(f'.{path.name}.{os.getpid()}.part')
     try:
@@ -256,12 +259,12 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
     except OSError as error:
         raise InputError(f'cannot write {path}: {error.strerror}') from None
     try:
-        with stream, RosClient() as client:
+        with stream, RosClient(namespace=namespace) as client:
             writer = BagWriter(stream, library)
             recorder = _Recorder(client, writer)
             _subscribe(client, recorder, names, wait_s)
             _spin(client, recorder, duration_s, should_stop, wanted=(
-                None if names else default_topic))
+                None if names else lambda name: default_topic(name, namespace)))
             writer.finish()
         os.replace(temporary, path)
     except BaseException:
@@ -277,7 +280,7 @@ def _subscribe(client, recorder, names, wait_s):
             recorder.add(endpoint.name, endpoint.type_name)
         return
     client.find(READY_TOPIC, [Kind.TOPIC], wait_s)
-    recorder.discover(default_topic)
+    recorder.discover(lambda name: default_topic(name, client.namespace))
 
 
 def _spin(client, recorder, duration_s, should_stop, wanted):

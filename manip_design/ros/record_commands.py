@@ -12,6 +12,7 @@ import signal
 from ..cli.common import finite_float
 
 DEFAULT_WAIT_S = 10.0
+DEFAULT_NAMESPACE = 'manip_design'
 
 
 def positive_seconds(text):
@@ -33,9 +34,11 @@ def register(subparsers):
                         help='record for S seconds after the topics are found (default: '
                              'until Ctrl-C or SIGTERM)')
     parser.add_argument('--topic', action='append', default=[], metavar='T',
-                        help='record this topic (absolute or relative to /manip_design); '
-                             'repeat for more. Default: every topic under /manip_design and '
+                        help='record this topic (absolute or relative to --namespace); '
+                             'repeat for more. Default: every topic in the namespace and '
                              '/diagnostics, also those that appear later')
+    parser.add_argument('--namespace', default=DEFAULT_NAMESPACE, metavar='NS',
+                        help=f"the suite's namespace (default {DEFAULT_NAMESPACE})")
     parser.add_argument('--wait', type=positive_seconds, default=DEFAULT_WAIT_S, metavar='S',
                         help=f'deadline for the topics to appear (s, default '
                              f'{DEFAULT_WAIT_S:g})')
@@ -49,6 +52,7 @@ def register(subparsers):
 
 def _run_record(args):
     from .. import __version__
+    from .cli_commands import namespace_path
     from .record import record, summary_text
     stopping = []
     # SIGTERM ends the recording like Ctrl-C: the file is finished, not left half written.
@@ -56,7 +60,8 @@ def _run_record(args):
     try:
         summary = record(args.out, args.duration, args.topic, args.wait,
                          should_stop=lambda: bool(stopping),
-                         library=f'manip_design {__version__}')
+                         library=f'manip_design {__version__}',
+                         namespace=namespace_path(args.namespace))
     finally:
         signal.signal(signal.SIGTERM, previous)
     print(summary_text(summary))
