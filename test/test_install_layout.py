@@ -172,11 +172,14 @@ def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
     # The ROS 2 wheels of the virtual environment are the underlay.
     env.update(AMENT_PREFIX_PATH=sys.prefix, CMAKE_PREFIX_PATH=sys.prefix)
     colcon = Path(sys.prefix) / 'bin' / 'colcon'
+    # As scripts/setup_ros.sh: Ninja where it is installed.
+    generator = ['-G', 'Ninja'] if shutil.which('ninja') else []
     log = tmp_path / 'colcon.log'
     with open(log, 'w', encoding='utf-8') as stream:
         result = subprocess.run(
             [str(colcon), 'build', '--base-paths', 'src', '--event-handlers', 'console_direct+',
-             '--cmake-args', f'-DPython3_EXECUTABLE={Path(sys.prefix) / "bin" / "python3"}',
+             '--cmake-args', *generator,
+             f'-DPython3_EXECUTABLE={Path(sys.prefix) / "bin" / "python3"}',
              '-DBUILD_TESTING=OFF'],
             cwd=tmp_path, env=env, stdout=stream, stderr=subprocess.STDOUT,
             timeout=COLCON_DEADLINE_S)
