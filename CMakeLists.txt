@@ -104,11 +104,21 @@ else()
 endif()
 function(manip_design_script name module destination)
   set(_script "${CMAKE_CURRENT_BINARY_DIR}/scripts/${name}")
+  # Until main() handles SIGINT and SIGTERM itself, the first of them ends the start-up
+  # quietly and later ones are ignored (a terminal's Ctrl-C under ros2 launch while the
+  # modules still import).
   file(WRITE "${_script}"
     "${_shebang}\n"
     "\"\"\"${name}: ${module}.main() of ${PROJECT_NAME}.\"\"\"\n"
-    "import sys\n\n"
-    "from ${module} import main\n\n"
+    "import signal\n"
+    "import sys\n\n\n"
+    "def _stop_starting(number, frame):\n"
+    "    for other in (signal.SIGINT, signal.SIGTERM):\n"
+    "        signal.signal(other, signal.SIG_IGN)\n"
+    "    sys.exit(0)\n\n\n"
+    "for _number in (signal.SIGINT, signal.SIGTERM):\n"
+    "    signal.signal(_number, _stop_starting)\n\n"
+    "from ${module} import main  # noqa: E402\n\n"
     "sys.exit(main())\n")
   install(PROGRAMS "${_script}" DESTINATION "${destination}")
 endfunction()

@@ -176,6 +176,26 @@ def test_signals_without_a_goal_stop_every_node_with_exit_0(suites, how, signals
     assert_clean(*suite.wait())
 
 
+@pytest.mark.parametrize('delay_s', [0.3, 0.8, 1.5])
+def test_ctrl_c_while_a_node_starts_is_quiet_too(tmp_path, delay_s):
+    """Ctrl-C while the modules import, while the node looks for duplicates, or once it runs:
+    whichever it hits, exit code 0 and nothing on stderr but log lines."""
+    log = tmp_path / 'node.log'
+    with open(log, 'wb') as stream:
+        process = subprocess.Popen(node_command('trajectory'), env=node_environment(),
+                                   stdout=stream, stderr=subprocess.STDOUT, process_group=0)
+    try:
+        time.sleep(delay_s)
+        os.killpg(process.pid, signal.SIGINT)
+        time.sleep(FORWARD_DELAY_S)
+        process.send_signal(signal.SIGINT)
+        code = process.wait(timeout=STOP_DEADLINE_S)
+    finally:
+        stop_processes([process], STOP_DEADLINE_S)
+    assert_clean({'trajectory': code}, {'trajectory': log.read_text()})
+    assert 'Exception' not in log.read_text()
+
+
 def test_a_second_suite_in_the_same_namespace_refuses_to_start(suites):
     first = suites('bringup')
     wait_for_suite()
