@@ -206,4 +206,5 @@ def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
     for line in lines[:4]:
         assert Path(line).is_relative_to(prefix), line
     assert json.loads(lines[4])['x'] == pytest.approx(dgm([0.5, 1.2], Design())[0])
-    assert lines[5] == 'exit 2' and 'L1 must be positive' in result.stderr
+    assert lines[5] == 'exit 2'
+    assert result.stderr.startswith('manip_design: error: L1 ') and result.stderr.count('\n') == 1

@@ -14,6 +14,7 @@ import signal
 import subprocess
 import time
 
+from conftest import arm
 import pytest
 from rcl_interfaces.srv import GetParameters
 from ros_processes import (
@@ -265,7 +266,7 @@ def test_a_pushed_namespace_keeps_the_parameter_files(suites, tmp_path):
         physical = MassModel.from_mu(params.mass.mu, gravity=params.mass.gravity,
                                      inertia=InertiaReading.PHYSICAL)
         assert call_idm(client) == pytest.approx(list(inverse_dynamics(
-            [1.0, 1.3], [0.4, -0.2], [1.5, 0.5], params.design, physical)), rel=1e-12)
+            *arm(params.design, physical), [1.0, 1.3], [0.4, -0.2], [1.5, 0.5])), rel=1e-12)
         services = dict(client.node.get_service_names_and_types())
         assert '/cell1/solve_idm' in services and '/manip_design/solve_idm' not in services
     # The command line's names are relative to --namespace.
