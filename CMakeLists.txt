@@ -34,6 +34,7 @@ endif()
 rosidl_generate_interfaces(${PROJECT_NAME}
   msg/CriterionPoint.msg
   msg/Design.msg
+  msg/OptimisationResult.msg
   srv/EvaluateDesign.srv
   srv/PlanTrajectory.srv
   srv/SolveDGM.srv

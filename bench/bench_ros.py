@@ -8,9 +8,14 @@ Prints a table and writes bench/results/ros.json:
    in the same run with the calls interleaved: median, p99 and their ratio to Trigger
    (target: within 1.5x). A second Trigger server on a MultiThreadedExecutor (as in the
    bring-up process, for the optimiser's action) shows what that executor costs.
-2. The joint-state stream of the trajectory node (a process, rate_hz set) at 100 Hz and
-   1 kHz: achieved rate, jitter of the arrival intervals here and of the header stamps,
-   and the samples lost (each message is matched to the core's sample it carries).
+2. The joint-state stream of the trajectory node at 100 Hz and 1 kHz, standalone (the node
+   in a process of its own) and in the bring-up (manip-design bringup: the three nodes in
+   one process and one MultiThreadedExecutor), idle and with an optimisation goal running
+   beside the stream: achieved rate, the ticks the node skipped
+   (from its /diagnostics), the samples missing here (each message is matched to the
+   core's sample it carries), p99 jitter of the arrival intervals, and the speed of the
+   motion against the wall clock (header stamps over arrival times: 1.0 when the motion
+   plays in real time).
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; counts and durations are
 fixed, so the benchmark ends by itself. Run: python bench/bench_ros.py [--calls N]
@@ -25,12 +30,14 @@ import subprocess
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from manip_design.action import OptimiseDesign
 from manip_design.model.params import load_params
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.ros.client import Kind, RosClient
@@ -50,7 +57,11 @@ CALL_DEADLINE_S = 5.0
 STOP_DEADLINE_S = 10.0
 TARGET_RATIO = 1.5
 STREAM_RATES_HZ = (100.0, 1000.0)
+STREAM_MODES = ('standalone', 'bring-up', 'bring-up+goal')
+# The busy bring-up: a brute force over 41^4 designs runs while the stream is measured.
+LONG_GOAL = OptimiseDesign.Goal(method='brute', n_min=[20], n_max=[20], step=[0.001])
 STREAM_SECONDS = 4.0
+STREAM_STATUS = 'manip_design/trajectory: stream'
 # The first messages are left out: the stream settles after the subscription matched.
 STREAM_SETTLE_S = 0.5
 TRIGGER_NAMESPACE = 'manip_design_bench'
@@ -129,34 +140,50 @@ def service_rows(times):
             for label, (median, p99) in stats.items()]
 
 
-def stream(client, rate_hz, samples):
+def stream(client, rate_hz, samples, mode):
     """Measure the joint-state stream of a trajectory node at `rate_hz`; return its row."""
-    arrivals, stamps, positions = [], [], []
+    arrivals, stamps, positions, statuses = [], [], [], []
 
     def on_message(state):
         arrivals.append(time.perf_counter())
         stamps.append(state.header.stamp.sec + 1e-9 * state.header.stamp.nanosec)
         positions.append(state.position[:2])
 
+    def on_diagnostics(array):
+        statuses.extend((time.perf_counter(), {pair.key: pair.value for pair in status.values})
+                        for status in array.status if status.name == STREAM_STATUS)
+
     settle, measured = (int(rate_hz * seconds) for seconds in (STREAM_SETTLE_S, STREAM_SECONDS))
-    client.echo('joint_states', on_message, settle + measured,
-                START_DEADLINE_S + STREAM_SETTLE_S + STREAM_SECONDS)
+    diagnostics = client.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                                  on_diagnostics, 10)
+    try:
+        client.echo('joint_states', on_message, settle + measured,
+                    START_DEADLINE_S + STREAM_SETTLE_S + STREAM_SECONDS)
+    finally:
+        client.node.destroy_subscription(diagnostics)
+    window_start = arrivals[settle]
     del arrivals[:settle], stamps[:settle], positions[:settle]
     sample_index = [int(np.argmin(np.linalg.norm(samples.q_active - q, axis=1)))
                     for q in np.array(positions)]
     steps = np.diff(sample_index) % len(samples.t_s)
     intervals = np.diff(arrivals)
-    stamp_intervals = np.diff(stamps)
     period = 1.0 / rate_hz
+    # The node's own count of skipped ticks, between its first and last report in the window.
+    reports = [(t, values) for t, values in statuses if t >= window_start]
+    skipped = published = 0
+    if len(reports) >= 2:
+        (_, first), (_, last) = reports[0], reports[-1]
+        skipped = int(last['ticks skipped in all']) - int(first['ticks skipped in all'])
+        published = int(last['samples published']) - int(first['samples published'])
     return {
-        'rate_hz': rate_hz, 'seconds': STREAM_SECONDS, 'received': len(arrivals),
-        'lost': int(np.sum(steps - 1)),
+        'mode': mode, 'rate_hz': rate_hz, 'seconds': STREAM_SECONDS, 'received': len(arrivals),
         'achieved_hz': (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]),
-        'interval_mean_ms': float(np.mean(intervals)) * 1e3,
+        'skipped_ticks': skipped, 'skipped_share': skipped / max(skipped + published, 1),
+        'missing_samples': int(np.sum(steps - 1)),
         'jitter_std_ms': float(np.std(intervals)) * 1e3,
         'jitter_p99_ms': float(np.percentile(np.abs(intervals - period), 99)) * 1e3,
-        'stamp_jitter_std_ms': float(np.std(stamp_intervals)) * 1e3,
         'max_interval_ms': float(np.max(intervals)) * 1e3,
+        'motion_speed': (stamps[-1] - stamps[0]) / (arrivals[-1] - arrivals[0]),
     }
 
 
@@ -176,43 +203,65 @@ def format_table(service_table, stream_table):
                      f'{row["p99_ms"]:>9.3f}{row["ratio_median"]:>10.2f}'
                      f'{row["ratio_p99"]:>8.2f}')
     lines += ['', f'JointState stream of the trajectory node ({STREAM_SECONDS:g} s each)',
-              f'  {"rate (Hz)":<11}{"received":>9}{"lost":>6}{"achieved (Hz)":>15}'
-              f'{"jitter std (ms)":>17}{"p99 |dt-T| (ms)":>17}{"stamp std (ms)":>16}'
-              f'{"max dt (ms)":>13}']
+              f'  {"mode":<15}{"rate (Hz)":>10}{"achieved":>10}{"skipped":>9}{"missing":>9}'
+              f'{"p99 |dt-T| (ms)":>17}{"max dt (ms)":>13}{"speed":>8}']
     for row in stream_table:
-        lines.append(f'  {row["rate_hz"]:<11g}{row["received"]:>9}{row["lost"]:>6}'
-                     f'{row["achieved_hz"]:>15.1f}{row["jitter_std_ms"]:>17.3f}'
-                     f'{row["jitter_p99_ms"]:>17.3f}{row["stamp_jitter_std_ms"]:>16.3f}'
-                     f'{row["max_interval_ms"]:>13.2f}')
+        lines.append(f'  {row["mode"]:<15}{row["rate_hz"]:>10g}{row["achieved_hz"]:>10.1f}'
+                     f'{row["skipped_ticks"]:>9}{row["missing_samples"]:>9}'
+                     f'{row["jitter_p99_ms"]:>17.3f}{row["max_interval_ms"]:>13.2f}'
+                     f'{row["motion_speed"]:>8.3f}')
+    lines.append('  skipped: ticks the node skipped (its /diagnostics); missing: samples not '
+                 'received here; speed: stamps over arrival times (1: real time)')
     return '\n'.join(lines)
 
 
-def run_servers_and_measure(calls, logs):
-    """Start the servers, measure, stop them; return (service rows, stream rows, codes)."""
+def start_stream(mode, rate_hz, logs):
+    """Start a trajectory node at `rate_hz` alone, or the whole bring-up; return the Popen."""
+    if mode == 'standalone':
+        return start_node('trajectory', {'rate_hz': rate_hz}, stdout=logs,
+                          stderr=subprocess.STDOUT)
+    command = [sys.executable, str(Path(sys.executable).parent / 'manip-design'), 'bringup',
+               '--ros-args', '-p', f'rate_hz:={rate_hz}']
+    return subprocess.Popen(command, env=node_environment(LOCALHOST), stdout=logs,
+                            stderr=subprocess.STDOUT)
+
+
+def measure_services(client, calls, logs):
+    """Start the servers, measure the round trips, stop them; return (rows, exit codes)."""
     processes = []
-    codes = []
     try:
         processes.append(start_node('model', stdout=logs, stderr=subprocess.STDOUT))
         processes += [subprocess.Popen(
             [sys.executable, __file__, '--trigger-server', executor],
             env=node_environment(LOCALHOST), stdout=logs, stderr=subprocess.STDOUT)
             for executor in TRIGGER_EXECUTORS]
-        with RosClient() as client:
-            for name in ['solve_idm'] + [trigger_service(e) for e in TRIGGER_EXECUTORS]:
-                client.find(name, [Kind.SERVICE], START_DEADLINE_S)
-            services = service_rows(round_trips(client, calls))
-            print('  measured the services', file=sys.stderr)
-            codes += stop_processes(processes, STOP_DEADLINE_S)
-            streams = []
-            for rate_hz in STREAM_RATES_HZ:
-                processes = [start_node('trajectory', {'rate_hz': rate_hz}, stdout=logs,
-                                        stderr=subprocess.STDOUT)]
-                streams.append(stream(client, rate_hz, trajectory_samples(rate_hz)))
-                print(f'  measured the stream at {rate_hz:g} Hz', file=sys.stderr)
-                codes += stop_processes(processes, STOP_DEADLINE_S)
+        for name in ['solve_idm'] + [trigger_service(e) for e in TRIGGER_EXECUTORS]:
+            client.find(name, [Kind.SERVICE], START_DEADLINE_S)
+        rows = service_rows(round_trips(client, calls))
+        print('  measured the services', file=sys.stderr)
+        return rows, stop_processes(processes, STOP_DEADLINE_S)
     finally:
         stop_processes(processes, STOP_DEADLINE_S)
-    return services, streams, codes
+
+
+def measure_streams(client, logs):
+    """Measure the stream in every mode at every rate; return (rows, exit codes)."""
+    rows, codes = [], []
+    for mode in STREAM_MODES:
+        for rate_hz in STREAM_RATES_HZ:
+            processes = [start_stream(mode, rate_hz, logs)]
+            try:
+                goal = None
+                if mode.endswith('+goal'):
+                    goal = client.send_goal(OptimiseDesign, 'optimise_design', LONG_GOAL,
+                                            timeout_s=START_DEADLINE_S)
+                rows.append(stream(client, rate_hz, trajectory_samples(rate_hz), mode))
+                if goal is not None:
+                    client.cancel_goal(goal, CALL_DEADLINE_S)
+                print(f'  measured the stream at {rate_hz:g} Hz, {mode}', file=sys.stderr)
+            finally:
+                codes += stop_processes(processes, STOP_DEADLINE_S)
+    return rows, codes
 
 
 def main():
@@ -220,6 +269,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--calls', type=int, default=DEFAULT_CALLS,
                         help=f'measured calls per service (default {DEFAULT_CALLS})')
+    parser.add_argument('--streams-only', action='store_true',
+                        help='measure the stream only, not the service round trips')
     parser.add_argument('--trigger-server', choices=TRIGGER_EXECUTORS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.trigger_server == 'nodes':
@@ -233,12 +284,17 @@ def main():
     log_path = RESULTS.with_suffix('.log')
     started = time.perf_counter()
     with open(log_path, 'wb') as logs:
-        services, streams, codes = run_servers_and_measure(args.calls, logs)
+        with RosClient() as client:
+            services, codes = ([], []) if args.streams_only else measure_services(
+                client, args.calls, logs)
+            streams, stream_codes = measure_streams(client, logs)
+            codes += stream_codes
     within = all(row['ratio_median'] <= TARGET_RATIO for row in services
                  if row['service'].startswith('Solve'))
     print(format_table(services, streams))
-    print(f'\nTarget: SolveIGM and SolveIDM within {TARGET_RATIO:g}x of Trigger (median): '
-          f'{"met" if within else "MISSED"}')
+    if services:
+        print(f'\nTarget: SolveIGM and SolveIDM within {TARGET_RATIO:g}x of Trigger (median): '
+              f'{"met" if within else "MISSED"}')
     print(f'Server processes ended with codes {codes} (0: a clean stop on SIGTERM)')
     total_s = time.perf_counter() - started
     print(f'Total benchmark time: {total_s:.1f} s')

@@ -111,12 +111,12 @@ design="$("${MD}" echo optimised_design --count 1 --json | json_field design)"
 echo "  design ${design}"
 l1="$(echo "${design}" | "${PY}" -c 'import json, sys; print(json.load(sys.stdin)["l1"])')"
 for _ in $(seq 50); do
-  streamed="$("${MD}" call trajectory/get_parameters '{names: [design.L1]}' --json \
+  streamed="$("${MD}" call trajectory/get_parameters '{names: [design.l1]}' --json \
     | json_field values | "${PY}" -c 'import json, sys; print(json.load(sys.stdin)[0]["double_value"])')"
   [ "${streamed}" = "${l1}" ] && break
   sleep 0.1
 done
-echo "  trajectory node design.L1 = ${streamed} m (the optimised design's: ${l1} m)"
+echo "  trajectory node design.l1 = ${streamed} m (the optimised design's: ${l1} m)"
 "${MD}" call restart_trajectory
 
 section 'The trajectory stream, optimised design: three joint states, then one whole cycle'

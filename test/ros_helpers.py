@@ -3,6 +3,7 @@
 import os
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import MultiThreadedExecutor
 
@@ -43,6 +44,22 @@ class RosHarness:
         future = client.call_async(request)
         self.spin_until(future.done)
         return future.result()
+
+    def diagnostics(self, name, accept=lambda status: True, deadline_s=DEADLINE_S):
+        """Return the first status named `name` on /diagnostics for which accept() holds."""
+        found = []
+
+        def on_array(array):
+            found.extend(status for status in array.status
+                         if status.name == name and accept(status))
+
+        subscription = self.client_node.create_subscription(
+            DiagnosticArray, '/diagnostics', on_array, 10)
+        try:
+            self.spin_until(lambda: found, deadline_s)
+        finally:
+            self.client_node.destroy_subscription(subscription)
+        return found[0]
 
     def close(self):
         """Destroy everything and shut the context down."""

@@ -9,7 +9,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from manip_design.action import OptimiseDesign
-from manip_design.msg import CriterionPoint, Design
+from manip_design.msg import CriterionPoint, Design, OptimisationResult
 from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
 
 # One value, one meaning, in every interface of the package.
@@ -22,6 +22,7 @@ CODES = {
     'CANCELED': 5,
     'BUSY': 6,
     'OUTSIDE_LIMITS': 7,
+    'SINGULAR': 8,
     'INTERNAL_ERROR': 255,
 }
 RESPONSES = {
@@ -29,10 +30,10 @@ RESPONSES = {
                         'INTERNAL_ERROR'},
     SolveDGM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INTERNAL_ERROR'},
     SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INTERNAL_ERROR'},
-    EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN',
-                              'INTERNAL_ERROR'},
-    OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INVALID_GRID',
-                            'CANCELED', 'BUSY', 'INTERNAL_ERROR'},
+    EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
+                              'SINGULAR', 'INTERNAL_ERROR'},
+    OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
+                            'INVALID_GRID', 'CANCELED', 'BUSY', 'SINGULAR', 'INTERNAL_ERROR'},
     PlanTrajectory.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
                               'OUTSIDE_LIMITS', 'INTERNAL_ERROR'},
 }
@@ -92,6 +93,21 @@ def test_goal_defaults_ask_for_the_reports_problem():
     assert (list(goal.optimise), list(goal.step), list(goal.n_min), list(goal.n_max)) == (
         [], [], [], [])
     assert (goal.bounds, goal.inertia) == ('', '')
+
+
+def test_the_optimisation_outcome_is_a_message_of_its_own():
+    # A topic's type must be a msg/ type: ros2cli and rosbag2 cannot look up an action's
+    # inner types.
+    assert OptimisationResult.__module__.startswith('manip_design.msg')
+    assert OptimiseDesign.Result.get_fields_and_field_types() == {
+        'code': 'uint8', 'message': 'string', 'outcome': 'manip_design/OptimisationResult'}
+    fields = OptimisationResult.get_fields_and_field_types()
+    assert list(fields) == ['complete', 'method', 'optimised', 'design', 'min_j', 'tau_max',
+                            'feasible', 'min_margin', 'evaluations', 'seconds']
+    # One naming convention: every field of every interface is lowercase snake_case.
+    for message_type in (OptimisationResult, Design, CriterionPoint, OptimiseDesign.Goal,
+                         EvaluateDesign.Request, SolveIDM.Request):
+        assert all(name == name.lower() for name in message_type.get_fields_and_field_types())
 
 
 def test_response_arrays():

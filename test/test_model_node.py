@@ -3,6 +3,7 @@
 import math
 
 from conftest import arm
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -123,7 +124,7 @@ def test_invalid_design_override(ros):
     request.design.l3 = -0.2
     response = ros.call(EvaluateDesign, PREFIX + 'evaluate_design', request)
     assert response.code == ResultCode.INVALID_DESIGN
-    assert 'L3' in response.message
+    assert 'design.l3' in response.message
 
 
 def set_parameters(ros, *parameters):
@@ -132,12 +133,175 @@ def set_parameters(ros, *parameters):
 
 
 def test_live_design_change_and_refusal(ros):
-    results = set_parameters(ros, Parameter('design.L1', value=0.62))
+    results = set_parameters(ros, Parameter('design.l1', value=0.62))
     assert results[0].successful
     response = ros.call(SolveDGM, PREFIX + 'solve_dgm', SolveDGM.Request(q=[1.1, 1.9]))
     np.testing.assert_allclose([response.x, response.y], dgm([1.1, 1.9], Design(L1=0.62)))
-    refused = set_parameters(ros, Parameter('design.L3', value=-1.0))
-    assert not refused[0].successful and 'L3' in refused[0].reason
+    refused = set_parameters(ros, Parameter('design.l3', value=-1.0))
+    assert not refused[0].successful and 'design.l3' in refused[0].reason
     refused = set_parameters(ros, Parameter('inertia', value='exact'))
     assert not refused[0].successful
-    assert set_parameters(ros, Parameter('design.L1', value=0.6))[0].successful
+    assert set_parameters(ros, Parameter('design.l1', value=0.6))[0].successful
+
+
+# --- issue: every bad input refused, SUCCESS only with finite numbers ------------------------
+
+def design_request(service_type, **design):
+    """A request of `service_type` with the design override `design` (message field names)."""
+    request = service_type.Request(use_design=True)
+    for name, value in design.items():
+        setattr(request.design, name, value)
+    return request
+
+
+@pytest.mark.parametrize('service_type, name, request_of, code, named', [
+    # The inputs of the issue that were answered SUCCESS with NaN or inf, or with 255.
+    (SolveIDM, 'solve_idm', lambda: SolveIDM.Request(q=[0.5, 1.2], qdd=[1e308, -1e308]),
+     ResultCode.INVALID_INPUT, 'qdd[0]'),
+    (SolveIDM, 'solve_idm', lambda: SolveIDM.Request(q=[0.5, 1.2], qdd=[1e308, 1e308]),
+     ResultCode.INVALID_INPUT, 'qdd[0]'),
+    (SolveIDM, 'solve_idm', lambda: SolveIDM.Request(q=[1e308, 1e308]),
+     ResultCode.INVALID_INPUT, 'q[0]'),
+    (SolveDGM, 'solve_dgm', lambda: SolveDGM.Request(q=[1e308, 1e308]),
+     ResultCode.INVALID_INPUT, 'q[0]'),
+    (SolveIGM, 'solve_igm', lambda: with_point(design_request(SolveIGM, l1=1e-200, l2=1e-200)),
+     ResultCode.INVALID_DESIGN, 'design.l1'),
+    (SolveIDM, 'solve_idm', lambda: with_q(design_request(SolveIDM, l1=1e155)),
+     ResultCode.INVALID_DESIGN, 'design.l1'),
+    (EvaluateDesign, 'evaluate_design', lambda: design_request(EvaluateDesign, alpha=1.6),
+     ResultCode.INVALID_DESIGN, 'design.alpha'),
+])
+def test_absurd_inputs_are_refused_naming_the_field(ros, service_type, name, request_of,
+                                                    code, named):
+    response = ros.call(service_type, PREFIX + name, request_of())
+    assert response.code == code
+    assert named in response.message
+    assert igm_call(ros, x=-0.5, y=0.4).code == ResultCode.SUCCESS
+
+
+def with_point(request):
+    request.x, request.y = -0.5, 0.4
+    return request
+
+
+def with_q(request):
+    request.q = [0.5, 1.2]
+    return request
+
+
+def test_a_non_finite_result_is_never_a_success(ros, monkeypatch):
+    # The request checks leave nothing that overflows: break the core to see the guard.
+    from manip_design.ros import model_node
+    monkeypatch.setattr(model_node, 'dgm', lambda q, design: (math.nan, 0.4))
+    response = ros.call(SolveDGM, PREFIX + 'solve_dgm', SolveDGM.Request(q=[1.1, 1.9]))
+    assert response.code == ResultCode.INVALID_INPUT
+    assert 'x = nan' in response.message
+    monkeypatch.undo()
+    assert ros.call(SolveDGM, PREFIX + 'solve_dgm',
+                    SolveDGM.Request(q=[1.1, 1.9])).code == ResultCode.SUCCESS
+
+
+def test_a_fault_is_an_internal_error(ros, monkeypatch):
+    from manip_design.ros import model_node
+
+    def broken(*args):
+        raise RuntimeError('a fault')
+
+    monkeypatch.setattr(model_node, 'igm_point', broken)
+    response = igm_call(ros, x=-0.5, y=0.4)
+    assert response.code == ResultCode.INTERNAL_ERROR
+    assert 'a fault' in response.message
+    monkeypatch.undo()
+    assert igm_call(ros, x=-0.5, y=0.4).code == ResultCode.SUCCESS
+
+
+def test_a_design_that_misses_the_workspace_is_unreachable(ros):
+    # Links 0.2 + 0.5 m long: the far half of the workspace is out of reach.
+    response = ros.call(EvaluateDesign, PREFIX + 'evaluate_design',
+                        design_request(EvaluateDesign, l1=0.2))
+    assert response.code == ResultCode.UNREACHABLE
+    assert 'out of reach' in response.message
+    assert response.min_j == 0.0 and not response.feasible
+    reachable = [point.reachable for point in response.points]
+    assert len(reachable) == 45 and 0 < sum(reachable) < 45
+    first = reachable.index(False)
+    assert f'point {first} ' in response.message
+
+
+def test_long_text_is_quoted_short(ros):
+    text = 'x' * 10_000
+    for service_type, name, request in (
+            (SolveIGM, 'solve_igm', SolveIGM.Request(x=-0.5, y=0.4, branch=text)),
+            (SolveIDM, 'solve_idm', SolveIDM.Request(q=[0.5, 1.2], inertia=text)),
+            (EvaluateDesign, 'evaluate_design', EvaluateDesign.Request(inertia=text))):
+        response = ros.call(service_type, PREFIX + name, request)
+        assert response.code == ResultCode.INVALID_INPUT
+        assert '10000 characters' in response.message
+        assert len(response.message) < 100
+
+
+def test_a_long_array_is_refused_by_its_length(ros):
+    response = ros.call(SolveIDM, PREFIX + 'solve_idm', SolveIDM.Request(q=[0.5] * 100_000))
+    assert response.code == ResultCode.INVALID_INPUT
+    assert response.message == 'q must hold 2 values, got 100000'
+
+
+def test_out_of_range_parameters_are_refused_by_rcl(ros):
+    # design.l1 = 1e308 was accepted, after which IDM answered NaN as a success.
+    for name, value in (('design.l1', 1e308), ('mass.m', -1.0), ('mass.rho', math.inf),
+                        ('workspace.dx', 0.0)):
+        [result] = set_parameters(ros, Parameter(name, value=value))
+        assert not result.successful
+        assert 'out of range' in result.reason
+    response = ros.call(SolveIDM, PREFIX + 'solve_idm', SolveIDM.Request(q=[1.0, 1.3]))
+    assert response.code == ResultCode.SUCCESS
+    np.testing.assert_allclose(response.tau, inverse_dynamics(
+        *arm(Design(), MassModel()), [1.0, 1.3], [0, 0], [0, 0]))
+
+
+def test_mass_and_workspace_are_parameters(ros, report_params):
+    heavier = MassModel(M=80.0)
+    assert set_parameters(ros, Parameter('mass.m', value=80.0))[0].successful
+    try:
+        response = ros.call(SolveIDM, PREFIX + 'solve_idm', SolveIDM.Request(q=[1.0, 1.3]))
+        np.testing.assert_allclose(response.tau, inverse_dynamics(
+            *arm(Design(), heavier), [1.0, 1.3], [0, 0], [0, 0]), rtol=1e-12)
+    finally:
+        assert set_parameters(ros, Parameter('mass.m', value=50.0))[0].successful
+    # A workspace of 2 x 3 points at the rectangle's lower left corner.
+    narrow = [Parameter('workspace.x_max', value=-0.97 + 0.10625),
+              Parameter('workspace.y_max', value=0.2 + 2 * 0.125)]
+    assert all(result.successful for result in set_parameters(ros, *narrow))
+    try:
+        response = ros.call(EvaluateDesign, PREFIX + 'evaluate_design',
+                            EvaluateDesign.Request())
+        assert len(response.points) == 6
+        np.testing.assert_allclose([(p.x, p.y) for p in response.points],
+                                   report_params.criterion.workspace.points()[[0, 1, 2, 5, 6, 7]])
+    finally:
+        restore = [Parameter('workspace.x_max', value=-0.12),
+                   Parameter('workspace.y_max', value=0.7)]
+        assert all(result.successful for result in set_parameters(ros, *restore))
+    # More points than a criterion evaluation takes: refused by the core's check.
+    assert set_parameters(ros, Parameter('workspace.dy', value=0.001))[0].successful
+    try:
+        [refused] = set_parameters(ros, Parameter('workspace.dx', value=0.001))
+        assert not refused.successful and 'points' in refused.reason
+    finally:
+        assert set_parameters(ros, Parameter('workspace.dy', value=0.125))[0].successful
+
+
+def test_diagnostics_report_the_last_error(ros):
+    assert igm_call(ros, x=3.0, y=0.4).code == ResultCode.UNREACHABLE
+    status = ros.diagnostics('manip_design/model: services',
+                             lambda status: 'solve_igm' in values_of(status)['last error'])
+    values = values_of(status)
+    assert status.level == DiagnosticStatus.OK
+    assert 'UNREACHABLE' in values['last error']
+    assert int(values['requests answered with SUCCESS']) > 0
+    assert int(values['requests answered with an error code']) > 0
+    assert values['design'] == str(Design().xi.tolist())
+
+
+def values_of(status):
+    return {pair.key: pair.value for pair in status.values}

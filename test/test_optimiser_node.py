@@ -5,6 +5,7 @@ import functools
 import math
 
 from action_msgs.msg import GoalStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 import rclpy
@@ -15,7 +16,7 @@ from ros_helpers import RosHarness
 from manip_design.action import OptimiseDesign
 from manip_design.errors import ParameterError
 from manip_design.model.params import Design, load_params
-from manip_design.msg import Design as DesignMsg
+from manip_design.msg import Design as DesignMsg, OptimisationResult
 from manip_design.optimise import Bounds, load_optimise_config, Method, optimise
 from manip_design.optimise.results import summarise_design
 from manip_design.ros import optimiser_node
@@ -84,7 +85,7 @@ def latched_result(ros):
     """Return the result a subscriber that comes now receives on the result topic."""
     received = []
     subscription = ros.client_node.create_subscription(
-        OptimiseDesign.Result, RESULT_TOPIC, received.append, RESULT_QOS)
+        OptimisationResult, RESULT_TOPIC, received.append, RESULT_QOS)
     try:
         ros.spin_until(lambda: received)
     finally:
@@ -110,21 +111,20 @@ def test_default_goal_is_the_reports_problem(ros, core):
     status, result = run_goal(ros, feedback)
 
     assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
-    assert round(result.tau_max, 1) == round(expected.tau_max, 1)
-    np.testing.assert_allclose(xi_of(result.design), expected.xi_full, rtol=0.0, atol=1e-9)
-    assert result.min_j == pytest.approx(1.0 / result.tau_max, rel=1e-12)
-    assert (result.method, list(result.optimised)) == ('pipeline', ['L1', 'L2', 'L3', 'alpha'])
-    assert result.evaluations == expected.evaluations
-    assert result.feasible and result.min_margin >= 0.0
+    outcome = result.outcome
+    assert round(outcome.tau_max, 1) == round(expected.tau_max, 1)
+    np.testing.assert_allclose(xi_of(outcome.design), expected.xi_full, rtol=0.0, atol=1e-9)
+    assert outcome.min_j == pytest.approx(1.0 / outcome.tau_max, rel=1e-12)
+    assert (outcome.method, list(outcome.optimised)) == ('pipeline', ['l1', 'l2', 'l3', 'alpha'])
+    assert outcome.evaluations == expected.evaluations
+    assert outcome.complete and outcome.feasible and outcome.min_margin >= 0.0
     # The run may end within one feedback period; the long goal of the cancel test is the
     # one that must get feedback.
     evaluations = [message.evaluations for message in feedback]
     assert evaluations == sorted(evaluations)
-    assert all(0 < count <= result.evaluations for count in evaluations)
+    assert all(0 < count <= outcome.evaluations for count in evaluations)
 
-    latched = latched_result(ros)
-    assert (latched.code, latched.tau_max, latched.evaluations) == (
-        ResultCode.SUCCESS, result.tau_max, result.evaluations)
+    assert latched_result(ros) == outcome
 
 
 def test_local_method_starts_from_the_goals_centre(ros, core):
@@ -137,14 +137,16 @@ def test_local_method_starts_from_the_goals_centre(ros, core):
                               bounds='grid')
 
     assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
-    assert round(result.tau_max, 1) == round(expected.tau_max, 1)
-    np.testing.assert_allclose(xi_of(result.design), expected.xi_full, rtol=0.0, atol=1e-9)
-    assert np.all(grid.lower - 1e-12 <= grid.optimised_part(xi_of(result.design)))
-    assert np.all(grid.optimised_part(xi_of(result.design)) <= grid.upper + 1e-12)
+    outcome = result.outcome
+    assert round(outcome.tau_max, 1) == round(expected.tau_max, 1)
+    np.testing.assert_allclose(xi_of(outcome.design), expected.xi_full, rtol=0.0, atol=1e-9)
+    assert np.all(grid.lower - 1e-12 <= grid.optimised_part(xi_of(outcome.design)))
+    assert np.all(grid.optimised_part(xi_of(outcome.design)) <= grid.upper + 1e-12)
 
 
 def test_cancel_ends_with_the_best_design_so_far(ros, core):
     params, _ = core
+    latched = latched_result(ros)
     feedback = []
     handle = send(ros, feedback, **LONG_GOAL)
     # Feedback arrives at a steady rate while the search runs; wait until it shows progress.
@@ -160,19 +162,22 @@ def test_cancel_ends_with_the_best_design_so_far(ros, core):
 
     assert (status, result.code) == (GoalStatus.STATUS_CANCELED, ResultCode.CANCELED)
     assert result.message.startswith('stopped')
-    assert feedback[-1].evaluations <= result.evaluations < LONG_GOAL_EVALUATIONS // 10
+    outcome = result.outcome
+    assert not outcome.complete
+    assert feedback[-1].evaluations <= outcome.evaluations < LONG_GOAL_EVALUATIONS // 10
     evaluations = [message.evaluations for message in feedback]
     assert evaluations == sorted(evaluations)
-    xi = xi_of(result.design)
+    xi = xi_of(outcome.design)
     nominal = Design().xi
     assert np.all(np.abs(xi - nominal) <= 20 * 0.001 + 1e-12)
     assert xi[3] == nominal[3]
     summary = summarise_design(xi, params)
-    assert result.feasible and summary.feasible
-    assert result.tau_max == pytest.approx(summary.tau_max, rel=1e-12)
+    assert outcome.feasible and summary.feasible
+    assert outcome.tau_max == pytest.approx(summary.tau_max, rel=1e-12)
     # The best so far only improves: the result is at least as good as the last feedback.
-    assert result.tau_max <= feedback[-1].best_tau_max
-    assert latched_result(ros).code == ResultCode.CANCELED
+    assert outcome.tau_max <= feedback[-1].best_tau_max
+    # A cancelled run's best is less than a complete run's answer: the latch keeps that.
+    assert latched.complete and latched_result(ros) == latched
     assert_serves(ros)
 
 
@@ -196,20 +201,25 @@ def test_second_goal_while_one_runs_is_busy(ros):
 @pytest.mark.parametrize('fields, code, named', [
     ({'method': 'bogus'}, ResultCode.INVALID_INPUT, 'bogus'),
     ({'optimise': ['L9']}, ResultCode.INVALID_INPUT, 'L9'),
+    ({'optimise': ['l1'], 'step': [300.0], 'n_min': [0]}, ResultCode.INVALID_GRID, 'domain'),
+    ({'n_min': [1000], 'n_max': [1000]}, ResultCode.INVALID_GRID, '1.603e+13 designs'),
+    ({'method': 'x' * 10_000}, ResultCode.INVALID_INPUT, '10000 characters'),
     ({'bounds': 'box'}, ResultCode.INVALID_INPUT, 'box'),
     ({'inertia': 'bogus'}, ResultCode.INVALID_INPUT, 'bogus'),
     ({'step': [-0.02]}, ResultCode.INVALID_GRID, '-0.02'),
     ({'step': [math.nan]}, ResultCode.INVALID_GRID, 'finite'),
     ({'n_min': [1, 2]}, ResultCode.INVALID_GRID, '4'),
-    ({'use_centre': True, 'centre': DesignMsg(l3=-1.0)}, ResultCode.INVALID_DESIGN, 'L3'),
+    ({'use_centre': True, 'centre': DesignMsg(l3=-1.0)}, ResultCode.INVALID_DESIGN,
+     'centre.l3'),
 ])
 def test_bad_goal_is_aborted_with_its_code(ros, fields, code, named):
     served = assert_serves(ros)
     status, result = run_goal(ros, **fields)
     assert (status, result.code) == (GoalStatus.STATUS_ABORTED, code)
     assert named in result.message
+    assert len(result.message) <= 300
     # A failed goal is not published: the topic keeps the last good result.
-    assert latched_result(ros).evaluations == served.evaluations
+    assert latched_result(ros) == served.outcome
     assert_serves(ros)
 
 
@@ -233,10 +243,10 @@ def test_run_stopped_before_any_evaluation_is_not_published(ros, monkeypatch):
 
     monkeypatch.setattr(optimiser_node, 'optimise', stopped_at_once)
     status, result = run_goal(ros, **SMALL_GOAL)
-    assert (result.code, result.evaluations) == (ResultCode.CANCELED, 0)
+    assert (result.code, result.outcome.evaluations) == (ResultCode.CANCELED, 0)
     # Not cancelled by the client: the goal ends aborted, its result says why.
     assert status == GoalStatus.STATUS_ABORTED
-    assert latched_result(ros).evaluations == served.evaluations
+    assert latched_result(ros) == served.outcome
 
 
 def test_local_method_parameter(ros, core):
@@ -257,8 +267,8 @@ def test_local_method_parameter(ros, core):
                         replace(config, pipeline_local=Method.NELDER_MEAD))
     assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
     assert 'nelder-mead' in result.message
-    assert round(result.tau_max, 1) == round(expected.tau_max, 1)
-    assert result.evaluations == expected.evaluations
+    assert round(result.outcome.tau_max, 1) == round(expected.tau_max, 1)
+    assert result.outcome.evaluations == expected.evaluations
 
 
 @pytest.mark.parametrize('name, value', [('feedback_rate_hz', 0.0),
@@ -272,3 +282,42 @@ def test_invalid_start_parameters_are_refused(monkeypatch, name, value):
             OptimiserNode(context=context, parameter_overrides=[Parameter(name, value=value)])
     finally:
         context.try_shutdown()
+
+
+def values_of(status):
+    return {pair.key: pair.value for pair in status.values}
+
+
+def test_cancel_at_once_keeps_the_latched_result(ros):
+    # Cancelling a brute-force goal at once latched a result with tau_max inf over the
+    # previous good one.
+    served = assert_serves(ros)
+    handle = send(ros, **LONG_GOAL)
+    cancel = handle.cancel_goal_async()
+    ros.spin_until(cancel.done)
+    status, result = result_of(ros, handle)
+    assert (status, result.code) == (GoalStatus.STATUS_CANCELED, ResultCode.CANCELED)
+    assert latched_result(ros) == served.outcome
+
+
+def test_diagnostics_show_the_state_and_the_last_result(ros):
+    name = 'manip_design/optimiser: optimiser'
+    served = assert_serves(ros)
+    idle = values_of(ros.diagnostics(name, lambda s: values_of(s)['state'] == 'idle'))
+    assert idle['last result code'] == 'SUCCESS (0)'
+    assert idle['last result message'] == served.message
+    assert idle['latched result'] == 'a complete run'
+    feedback = []
+    handle = send(ros, feedback, **LONG_GOAL)
+    try:
+        running = ros.diagnostics(name, lambda s: values_of(s)['state'] == 'running')
+        assert values_of(running)['goal'] == goal_name(handle.goal_id)
+        assert running.message.startswith('running goal')
+    finally:
+        cancel = handle.cancel_goal_async()
+        ros.spin_until(cancel.done)
+        result_of(ros, handle)
+    _, bad = run_goal(ros, method='bogus')
+    after = ros.diagnostics(name, lambda s: 'INVALID_INPUT' in values_of(s)['last result code'])
+    assert 'bogus' in values_of(after)['last error']
+    assert after.level == DiagnosticStatus.OK

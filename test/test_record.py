@@ -119,9 +119,10 @@ def test_written_bag_reads_back_with_an_independent_reader(tmp_path, demo):
         states = writer.add_topic('/manip_design/joint_states', 'sensor_msgs/msg/JointState')
         description = writer.add_topic('/manip_design/robot_description', 'std_msgs/msg/String',
                                        qos_profiles_yaml([LATCHED_QOS]))
+        frames = conversions.stream_frames(samples)
         for index, t_s in enumerate(samples.t_s):
             time_ns = int(round(t_s * 1e9)) + 1
-            msg = conversions.joint_state(samples, index, stamp)
+            msg = conversions.joint_state(frames, index, stamp)
             writer.write(states, serialize_message(msg), time_ns, time_ns, index)
         text = robot_description(params.design, params.mass, params.criterion)
         writer.write(description, serialize_message(conversions.robot_description_msg(text)),

@@ -208,10 +208,10 @@ def test_action_goal_with_feedback_then_the_latched_result(nodes, capsys):
     assert objects[0] == {'goal': 'accepted'}
     assert objects[-2] == {'status': 'succeeded'}
     result = objects[-1]['result']
-    assert result['code'] == 0 and result['method'] == 'culling'
-    # The latched topic hands the same result to a subscriber that comes later.
+    assert result['code'] == 0 and result['outcome']['method'] == 'culling'
+    # The latched topic, a msg/ type, hands the same outcome to a subscriber that comes later.
     code, lines, _ = run_cli(capsys, 'echo', 'optimised_design', '--count', '1', '--json')
-    assert code == 0 and json.loads(lines[0]) == result
+    assert code == 0 and json.loads(lines[0]) == result['outcome']
 
 
 def test_ctrl_c_cancels_the_goal(nodes):
@@ -235,4 +235,5 @@ def test_ctrl_c_cancels_the_goal(nodes):
     assert 'cancelling the goal' in err
     assert out.splitlines()[0] == 'status: canceled'
     result = yaml.safe_load('\n'.join(out.splitlines()[1:]))['result']
-    assert result['code'] == OptimiseDesign.Result.CANCELED and result['evaluations'] > 0
+    assert result['code'] == OptimiseDesign.Result.CANCELED
+    assert result['outcome']['evaluations'] > 0

@@ -172,7 +172,8 @@ def test_optimisation_goal_then_the_stream_switches(client, model):
     grid = make_grid(GRID['names'], model.design.xi, Design().xi[[0, 1, 2, 4]], GRID['step'],
                      GRID['n_min'], GRID['n_max'])
     expected = optimise(Method.BRUTE, grid, model, load_optimise_config())
-    result = outcome.result
+    result = outcome.result.outcome
+    assert result.complete
     assert result.evaluations == expected.evaluations == 3 ** 4 * 45
     design = Design(L1=result.design.l1, L2=result.design.l2, L3=result.design.l3,
                     l=result.design.l, alpha=result.design.alpha)
@@ -182,7 +183,7 @@ def test_optimisation_goal_then_the_stream_switches(client, model):
 
     # The trajectory node takes the latched result into its design parameters, then streams
     # it from the next cycle on; a restart starts that cycle now.
-    names = [f'design.{name}' for name in DESIGN_NAMES]
+    names = [f'design.{name.lower()}' for name in DESIGN_NAMES]
 
     def trajectory_design():
         values = call_parameters(client, names)

@@ -5,6 +5,7 @@ import time
 
 from builtin_interfaces.msg import Time
 from conftest import arm
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 import numpy as np
 import pytest
@@ -16,14 +17,13 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 import yaml
 
-from manip_design.action import OptimiseDesign
 from manip_design.model.dynamics import inverse_dynamics
 from manip_design.model.kinematics import dgm, PASSIVE_JACOBIAN
 from manip_design.model.params import Design, load_params
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
+from manip_design.msg import OptimisationResult
 from manip_design.ros import conversions
-from manip_design.ros.conversions import ResultCode
-from manip_design.ros.trajectory_node import next_tick_s, TrajectoryNode
+from manip_design.ros.trajectory_node import tick_due, TrajectoryNode
 
 PREFIX = '/manip_design/'
 JOINT_NAMES = ['q1', 'q2', 'q3', 'q1b', 'q2b', 'q3b', 'q4b']
@@ -62,7 +62,10 @@ class StreamHarness:
         self.listener.create_subscription(PointStamped, PREFIX + 'end_effector',
                                           self.points.append, LISTEN_DEPTH)
         self.results = self.listener.create_publisher(
-            OptimiseDesign.Result, PREFIX + 'optimised_design', RESULT_QOS)
+            OptimisationResult, PREFIX + 'optimised_design', RESULT_QOS)
+        self.diagnostics = []
+        self.listener.create_subscription(DiagnosticArray, '/diagnostics',
+                                          self.diagnostics.append, 10)
         self.restart_client = self.listener.create_client(Trigger,
                                                           PREFIX + 'restart_trajectory')
         self.node = TrajectoryNode(context=self.context, parameter_overrides=[
@@ -93,12 +96,20 @@ class StreamHarness:
         self.wait_until(future.done)
         return future.result()
 
-    def publish_result(self, design, code=ResultCode.SUCCESS):
-        """Publish an optimiser result for `design` (a Design or xi) on optimised_design."""
+    def publish_result(self, design, complete=True):
+        """Publish an optimiser outcome for `design` (a Design or xi) on optimised_design."""
         self.wait_until(lambda: self.results.get_subscription_count() > 0)
-        result = OptimiseDesign.Result(code=int(code), message='from the test',
-                                       design=conversions.design_to_msg(design))
+        result = OptimisationResult(complete=complete, method='brute',
+                                    design=conversions.design_to_msg(design))
         self.results.publish(result)
+
+    def stream_status(self, accept=lambda status: True):
+        """Wait for the node's stream status on /diagnostics for which accept() holds."""
+        def found():
+            return [status for array in list(self.diagnostics) for status in array.status
+                    if status.name == 'manip_design/trajectory: stream' and accept(status)]
+        self.wait_until(found, DEADLINE_S)
+        return found()[-1]
 
     def close(self):
         """Stop spinning, destroy the nodes, shut the context down."""
@@ -164,6 +175,17 @@ def stamp_s(msg):
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def check_stamps(messages, indices, samples):
+    """Assert that within one cycle each message is stamped with its sample's time (1 ns)."""
+    first_ns, first_t = stamp_ns(messages[0]), samples.t_s[indices[0]]
+    for msg, index in zip(messages, indices):
+        assert abs(stamp_ns(msg) - first_ns - round((samples.t_s[index] - first_t) * 1e9)) <= 1
+
+
 def classify(messages, samples_by_design):
     """Return (design, index) of each message; each must match one design's samples."""
     labels = []
@@ -180,20 +202,27 @@ def test_conversions_of_a_sample():
     samples = core_samples(NOMINAL, 100.0)
     index = 123
     stamp = Time(sec=17, nanosec=250)
-    msg = conversions.joint_state(samples, index, stamp)
+    frames = conversions.stream_frames(samples)
+    assert len(frames) == len(samples.t_s)
+    assert frames.t_ns[index] == round(samples.t_s[index] * 1e9)
+    msg = conversions.joint_state(frames, index, stamp)
     check_against_core(msg, samples, index, NOMINAL)
     assert msg.header.stamp == stamp
-    point = conversions.end_effector_point(samples, index, stamp)
+    assert conversions.stamp_of(17_000_000_250) == stamp
+    point = conversions.end_effector_point(frames, index, stamp)
     assert point.header.frame_id == 'base'
     assert point.header.stamp == stamp
     np.testing.assert_allclose([point.point.x, point.point.y, point.point.z],
                                [*dgm(msg.position[:2], NOMINAL), 0.0], atol=MATCH_TOLERANCE)
 
 
-def test_next_tick_skips_the_ticks_a_stall_missed():
-    assert next_tick_s(1.0, 0.01, 1.005) == pytest.approx(1.01)
-    # 35 ms late: the ticks at 1.01, 1.02, 1.03 are gone; the next is on the grid.
-    assert next_tick_s(1.0, 0.01, 1.035) == pytest.approx(1.04)
+def test_the_tick_due_is_the_latest_whose_time_has_come():
+    assert tick_due(1.0, 0.01, 1.0) == 0
+    assert tick_due(1.0, 0.01, 1.0099) == 0
+    # On time to the float: 1.0 + 3 x 0.01 is 1.0299999999999998.
+    assert tick_due(1.0, 0.01, 1.03) == 3
+    # 35 ms late: ticks 1 to 2 were missed, tick 3 is published for its own time.
+    assert tick_due(1.0, 0.01, 1.035) == 3
 
 
 def test_stream_matches_the_core(harness):
@@ -222,8 +251,11 @@ def test_stream_matches_the_core(harness):
 
     samples = core_samples(NOMINAL, rate_hz)
     indices = [sample_index(samples, msg) for msg in messages]
-    # Every tick publishes the next sample, from the first one on.
-    assert indices == list(range(len(messages)))
+    # The stream plays the motion in real time from its first sample: each message is the
+    # sample of its stamp, and a tick the machine missed is skipped, never played late.
+    assert indices[0] == 0
+    assert np.all(np.diff(indices) >= 1)
+    check_stamps(messages, indices, samples)
     for msg, index in zip(messages, indices):
         check_against_core(msg, samples, index, NOMINAL)
 
@@ -247,15 +279,25 @@ def test_one_shot_stops_after_one_cycle(harness, short_path_file):
     cycle = len(samples.t_s)
     ros.wait_for_listener()
 
+    def ends():
+        return [k for k, msg in enumerate(ros.joint_states)
+                if sample_index(samples, msg) == cycle - 1]
+
     for cycles in (1, 2):
         assert ros.restart().success
-        ros.wait_until(lambda: len(ros.joint_states) >= cycles * cycle)
+        ros.wait_until(lambda: len(ends()) >= cycles)
         # Half a cycle more: nothing comes after the last sample.
         time.sleep(0.5 * cycle / rate_hz + 0.1)
-        assert len(ros.joint_states) == cycles * cycle
-    indices = [sample_index(samples, msg) for msg in ros.joint_states]
-    assert indices == 2 * list(range(cycle))
-    last = ros.joint_states[cycle - 1]
+        assert ends()[-1] == len(ros.joint_states) - 1
+    first_end = ends()[0]
+    for messages in (ros.joint_states[:first_end + 1], ros.joint_states[first_end + 1:]):
+        indices = [sample_index(samples, msg) for msg in messages]
+        # From the first sample to the last, in real time: a tick the machine missed is
+        # skipped, never played later.
+        assert indices[0] == 0 and indices[-1] == cycle - 1
+        assert np.all(np.diff(indices) >= 1)
+        check_stamps(messages, indices, samples)
+    last = ros.joint_states[first_end]
     check_against_core(last, samples, cycle - 1, NOMINAL)
     np.testing.assert_allclose(last.velocity, 0.0, atol=MATCH_TOLERANCE)
 
@@ -268,8 +310,8 @@ def test_switch_to_an_optimised_design_at_the_next_cycle(harness, short_path_fil
     cycle = len(samples[NOMINAL].t_s)
     ros.wait_until(lambda: len(ros.joint_states) >= cycle // 2)
     ros.publish_result(OPTIMUM)
-    ros.wait_until(lambda: sum(
-        sample_index(samples[OPTIMUM], msg) is not None for msg in ros.joint_states) >= cycle)
+    ros.wait_until(lambda: sum(sample_index(samples[OPTIMUM], msg) is not None
+                               for msg in ros.joint_states) >= 0.8 * cycle)
     labels = classify(list(ros.joint_states), samples)
 
     designs = [design for design, _ in labels]
@@ -285,7 +327,7 @@ def test_switch_to_an_optimised_design_at_the_next_cycle(harness, short_path_fil
     # than 60 N m at q1 and 20 N m at q2.
     gap_nm = np.min(np.abs(samples[OPTIMUM].tau_nm - samples[NOMINAL].tau_nm), axis=0)
     assert np.all(gap_nm > [60.0, 20.0])
-    assert ros.node.get_parameter('design.L1').value == pytest.approx(OPTIMUM.L1)
+    assert ros.node.get_parameter('design.l1').value == pytest.approx(OPTIMUM.L1)
     assert ros.node.get_parameter('design.alpha').value == pytest.approx(OPTIMUM.alpha)
 
 
@@ -297,9 +339,9 @@ def test_unusable_designs_are_refused(harness, short_path_file):
     two_cycles_s = 2.0 * len(samples[NOMINAL].t_s) / rate_hz
     ros.wait_until(lambda: len(ros.joint_states) > 0)
 
-    refused = ros.node.set_parameters_atomically([Parameter('design.L1', value=SHORT_L1.L1)])
+    refused = ros.node.set_parameters_atomically([Parameter('design.l1', value=SHORT_L1.L1)])
     assert not refused.successful
-    assert 'outside the reach' in refused.reason
+    assert 'is out of reach' in refused.reason
     # A design that is no mechanism at all (L1 < 0), then one that cannot reach the path;
     # the subscription keeps one result, so the node takes each before the next comes.
     ros.publish_result([-0.5, 0.46, 0.28, 0.15, -0.1])
@@ -307,19 +349,19 @@ def test_unusable_designs_are_refused(harness, short_path_file):
     ros.publish_result(SHORT_L1)
     time.sleep(two_cycles_s)
     # A cancelled optimisation's best design is not followed.
-    ros.publish_result(OPTIMUM, code=ResultCode.CANCELED)
+    ros.publish_result(OPTIMUM, complete=False)
     time.sleep(two_cycles_s)
     assert ros.node.set_parameters_atomically(
         [Parameter('follow_optimiser', value=False)]).successful
     ros.publish_result(OPTIMUM)
     time.sleep(two_cycles_s)
     before = len(ros.joint_states)
-    assert ros.node.get_parameter('design.L1').value == NOMINAL.L1
+    assert ros.node.get_parameter('design.l1').value == NOMINAL.L1
     assert {design for design, _ in classify(ros.joint_states[:before], samples)} == {NOMINAL}
 
     # A design change through the parameters that can follow the path is taken.
     accepted = ros.node.set_parameters_atomically(
-        [Parameter(f'design.{name}', value=float(getattr(OPTIMUM, name)))
+        [Parameter(f'design.{name.lower()}', value=float(getattr(OPTIMUM, name)))
          for name in ('L1', 'L2', 'L3', 'alpha')])
     assert accepted.successful
     ros.wait_until(lambda: sample_index(samples[OPTIMUM], ros.joint_states[-1]) is not None)
@@ -327,3 +369,74 @@ def test_unusable_designs_are_refused(harness, short_path_file):
     switch = [design for design, _ in labels].index(OPTIMUM)
     assert switch >= before
     assert labels[switch] == (OPTIMUM, 0)
+
+
+def values_of(status):
+    return {pair.key: pair.value for pair in status.values}
+
+
+def test_a_stall_skips_ticks_and_never_slows_the_motion(harness, monkeypatch):
+    rate_hz, stall_s = 200.0, 0.1
+    ros = harness(rate_hz=rate_hz)
+    ros.wait_until(lambda: len(ros.joint_states) >= 40)
+    stalled = threading.Event()
+    publish = conversions.joint_state
+
+    def once_late(*args):
+        # The stream thread stops as a loaded process would, in the middle of a cycle.
+        if not stalled.is_set():
+            stalled.set()
+            time.sleep(stall_s)
+        return publish(*args)
+
+    monkeypatch.setattr(conversions, 'joint_state', once_late)
+    ros.wait_until(stalled.is_set)
+    count = len(ros.joint_states)
+    ros.wait_until(lambda: len(ros.joint_states) >= count + 60)
+    monkeypatch.undo()
+    messages = list(ros.joint_states)
+    samples = core_samples(NOMINAL, rate_hz)
+    indices = [sample_index(samples, msg) for msg in messages]
+    steps = np.diff(indices)
+    # A jump over the stalled ticks: the sample after the stall is that of its real time,
+    # stamped with that time, and the motion went on from there.
+    assert np.all(steps >= 1)
+    assert steps.max() >= 0.8 * stall_s * rate_hz
+    check_stamps(messages, indices, samples)
+    status = ros.stream_status(lambda s: int(values_of(s)['ticks skipped in all']) >= 15)
+    assert int(values_of(status)['ticks skipped in all']) >= int(np.sum(steps - 1)) - 2
+
+
+def test_an_infeasible_optimised_design_is_refused_and_reported(harness):
+    ros = harness()
+    ros.wait_until(lambda: len(ros.joint_states) > 0)
+    # A loaded machine may miss ticks in a window (WARN): one window at the rate is enough.
+    healthy = ros.stream_status(lambda s: s.level == DiagnosticStatus.OK)
+    values = values_of(healthy)
+    assert float(values['rate achieved (Hz)']) >= 90.0
+    assert values['rate requested (Hz)'] == '100'
+    assert values['design'] == str(NOMINAL.xi.tolist())
+    assert values['design feasible'] == 'true'
+    assert values['last error'] == 'none'
+    # The issue's result: a brute force over L3 around alpha = 1.2 "succeeded" with
+    # feasible false, and the node streamed this design, whose path breaks the angle limits
+    # on 188 of its 476 samples.
+    infeasible = Design(0.6, 0.5, 0.14, 0.15, 1.2)
+    assert np.sum(core_samples(infeasible, 100.0).angle_margin < 0.0) == 188
+    ros.publish_result(infeasible)
+    status = ros.stream_status(lambda s: 'angle limits' in s.message)
+    assert status.level == DiagnosticStatus.WARN
+    assert 'segment 2' in values_of(status)['last refused design']
+    assert values_of(status)['design'] == str(NOMINAL.xi.tolist())
+    assert ros.node.get_parameter('design.alpha').value == 0.0
+    samples = core_samples(NOMINAL, 100.0)
+    count = len(ros.joint_states)
+    ros.wait_until(lambda: len(ros.joint_states) >= count + 20)
+    assert all(sample_index(samples, msg) is not None for msg in ros.joint_states[count:])
+
+
+def test_the_rate_is_bounded(harness):
+    ros = harness(autostart=False)
+    [descriptor] = ros.node.describe_parameters(['rate_hz'])
+    assert descriptor.floating_point_range[0].to_value == 1000.0
+    assert descriptor.read_only

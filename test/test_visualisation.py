@@ -317,7 +317,7 @@ def test_a_new_design_is_described_when_the_stream_switches(node, params):
     refused = ros.node.set_parameters_atomically([Parameter('design.alpha', value=1.6)])
     assert not refused.successful
     accepted = ros.node.set_parameters_atomically(
-        [Parameter(f'design.{name}', value=float(getattr(OPTIMUM, name)))
+        [Parameter(f'design.{name.lower()}', value=float(getattr(OPTIMUM, name)))
          for name in ('L1', 'L2', 'L3', 'alpha')])
     assert accepted.successful
     optimum = params.with_design(OPTIMUM)

@@ -1,16 +1,19 @@
-"""Every conversion between ROS messages and the core's types, and the result codes.
+"""Every conversion between ROS messages and the core's types.
 
 Requests become core inputs (raising RequestError with the code to answer), core results
-fill responses. Nothing here needs rclpy.init(): the functions only build and read
+fill responses. Every array field's length and every string field's size is checked before
+its values are converted, and every number against the physical domain
+(parameters.DOMAIN), so that nothing a client sends can make the core overflow or the node
+copy a huge input. Nothing here needs rclpy.init(): the functions only build and read
 messages, so they are tested without a ROS context.
 """
 
 from dataclasses import dataclass, replace
-import enum
 import math
+from typing import Any, List, Optional, Sequence, Tuple, Type, Union
 import uuid
 
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PointStamped
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -19,104 +22,113 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from manip_design.action import OptimiseDesign
-from manip_design.msg import CriterionPoint, Design as DesignMsg
+from manip_design.msg import CriterionPoint, Design as DesignMsg, OptimisationResult
 from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
-from ..errors import AngleLimitError, ManipDesignError, PathSegmentError, UnreachableError
+from .codes import fail, guard, RequestError, ResultCode
+from .parameters import core_design_names, DOMAIN, require_in_domain, ros_design_name
+from ..criteria.criterion import DesignEvaluation
+from ..errors import (
+    AngleLimitError, ParameterError, PathSegmentError, SingularityError, UnreachableError)
 from ..model.domain import bounded_floats, FORCE_N
 from ..model.kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
-from ..model.params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
+from ..model.params import Design, DESIGN_NAMES, MassModel, ModelParams, parse_inertia_reading
 from ..model.urdf import base_link_points
-from ..motion.trajectory import plan_trajectory
-from ..optimise import Bounds, GridSpec, make_grid, Method
+from ..motion.trajectory import (
+    plan_trajectory, TrajectoryConfig, TrajectoryPlan, TrajectorySamples)
+from ..optimise import Bounds, DesignGrid, GridSpec, Method, OptimisationResult as CoreResult
+from ..optimise.grid import MAX_SEARCH_GRID_DESIGNS
+from ..optimise.results import Progress
 from ..validation import parse_choice
+
+__all__ = ['fail', 'RequestError', 'ResultCode']
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')
 JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
 BASE_FRAME_ID = 'base'
-# 41^4 designs: a culling run over it needs well under 1 GiB.
-MAX_GRID_DESIGNS = 3_000_000
+# The node's own limit on a goal's grid, below the core's MAX_SEARCH_GRID_DESIGNS: 41^4,
+# for which a culling run needs well under 1 GiB in a process that keeps serving.
+DEFAULT_MAX_GOAL_DESIGNS = 3_000_000
+MAX_GOAL_DESIGNS_LIMIT = MAX_SEARCH_GRID_DESIGNS
+NANOSECONDS_PER_SECOND = 1_000_000_000
+# The longest text a choice field (method, branch, inertia, bounds) can sensibly hold.
+MAX_CHOICE_CHARS = 32
 
-
-class ResultCode(enum.IntEnum):
-    """Result codes: the same values as the constants of every interface file."""
-
-    SUCCESS = 0
-    INVALID_INPUT = 1
-    UNREACHABLE = 2
-    INVALID_DESIGN = 3
-    INVALID_GRID = 4
-    CANCELED = 5
-    BUSY = 6
-    OUTSIDE_LIMITS = 7
-    INTERNAL_ERROR = 255
-
-
-class RequestError(Exception):
-    """A request the core cannot serve, with the code and message to answer it with."""
-
-    def __init__(self, code, message):
-        super().__init__(message)
-        self.code = ResultCode(code)
-
-
-def _guard(code, convert, *args):
-    """Return convert(*args); a core error becomes RequestError(code, its message)."""
-    try:
-        return convert(*args)
-    except ManipDesignError as error:
-        raise RequestError(code, str(error)) from None
-
-
-def fail(response, error):
-    """Fill `response` (any response or result) with the code and message of `error`."""
-    response.code = int(error.code)
-    response.message = str(error)
-    return response
+Number = Union[int, float]
+Pair = Tuple[float, float]
 
 
 # --- designs, mass models, joint vectors -------------------------------------------------
 
 
-def design_from_msg(msg):
-    """Return the Design of a manip_design/Design message (raises ParameterError)."""
-    return Design(L1=msg.l1, L2=msg.l2, L3=msg.l3, l=msg.l, alpha=msg.alpha)
+def design_from_msg(msg: DesignMsg, field: str = 'design') -> Design:
+    """Return the Design of a manip_design/Design message.
+
+    Raises
+    ------
+    ParameterError
+        Naming the field (`field`.l1, ...) outside the physical domain, or the rule of
+        assembly the design breaks.
+    """
+    for name in DESIGN_NAMES:
+        ros_name = ros_design_name(name)
+        require_in_domain(f'{field}.{ros_name}', getattr(msg, ros_name), DOMAIN[name])
+    return Design(**{name: getattr(msg, ros_design_name(name)) for name in DESIGN_NAMES})
 
 
-def design_to_msg(design):
+def design_to_msg(design: Union[Design, Sequence[float], np.ndarray]) -> DesignMsg:
     """Return the manip_design/Design message of a Design or of xi, shape (5,)."""
     xi = design.xi if isinstance(design, Design) else np.asarray(design, dtype=float)
-    return DesignMsg(**dict(zip(('l1', 'l2', 'l3', 'l', 'alpha'), map(float, xi))))
+    return DesignMsg(**{ros_design_name(name): float(value)
+                        for name, value in zip(DESIGN_NAMES, xi)})
 
 
-def requested_design(request, default):
+def requested_design(request: Any, default: Design) -> Design:
     """Return the request's design override if it asks for one, else `default`."""
     if not request.use_design:
         return default
-    return _guard(ResultCode.INVALID_DESIGN, design_from_msg, request.design)
+    return guard(ResultCode.INVALID_DESIGN, design_from_msg, request.design)
 
 
-def requested_mass(inertia, default):
+def choice_text(name: str, value: str) -> str:
+    """Return a choice field's text; refuse one far longer than any choice."""
+    if len(value) > MAX_CHOICE_CHARS:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'{name} holds {len(value)} characters: it takes a short name')
+    return value
+
+
+def requested_mass(inertia: str, default: MassModel) -> MassModel:
     """Return `default` with the inertia reading `inertia` ('' keeps the default's)."""
-    if not inertia:
+    if not choice_text('inertia', inertia):
         return default
-    reading = _guard(ResultCode.INVALID_INPUT, parse_inertia_reading, inertia)
+    reading = guard(ResultCode.INVALID_INPUT, parse_inertia_reading, inertia)
     return replace(default, inertia=reading)
 
 
-def joint_vector(name, values, empty_means_zero=False):
-    """Return a float64[] field as a tuple of 2 finite floats (raises RequestError)."""
-    values = tuple(float(v) for v in values)
-    if empty_means_zero and not values:
+def joint_vector(name: str, values: Sequence[float], domain_name: Optional[str] = None,
+                 empty_means_zero: bool = False) -> Pair:
+    """Return a float64[] field as 2 floats, finite and in the domain (raises RequestError).
+
+    The length is checked first: a huge array is refused without being copied.
+    """
+    if empty_means_zero and len(values) == 0:
         return (0.0, 0.0)
     if len(values) != 2:
         raise RequestError(ResultCode.INVALID_INPUT,
                            f'{name} must hold 2 values, got {len(values)}')
-    if not all(math.isfinite(v) for v in values):
-        raise RequestError(ResultCode.INVALID_INPUT, f'{name} must be finite, got {list(values)}')
-    return values
+    first, second = float(values[0]), float(values[1])
+    if not (math.isfinite(first) and math.isfinite(second)):
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'{name} must be finite, got [{first}, {second}]')
+    interval = DOMAIN[domain_name or name]
+    if not (interval.contains(first) and interval.contains(second)):
+        for index, value in enumerate((first, second)):
+            guard(ResultCode.INVALID_INPUT, require_in_domain, f'{name}[{index}]', value,
+                  interval)
+    return first, second
 
 
-def _require_finite_point(x, y):
+def _require_finite_point(x: float, y: float) -> None:
     if not (math.isfinite(x) and math.isfinite(y)):
         raise RequestError(ResultCode.INVALID_INPUT, f'x and y must be finite, got {x}, {y}')
 
@@ -134,10 +146,10 @@ class IgmRequest:
     branch: Branch
 
 
-def igm_request(request, default_design):
+def igm_request(request: SolveIGM.Request, default_design: Design) -> IgmRequest:
     """Convert a SolveIGM request (raises RequestError)."""
     _require_finite_point(request.x, request.y)
-    branch = request.branch or Branch.REPORT.value
+    branch = choice_text('branch', request.branch) or Branch.REPORT.value
     if branch not in {b.value for b in Branch}:
         raise RequestError(ResultCode.INVALID_INPUT,
                            f"branch must be 'report' or 'other', got {request.branch!r}")
@@ -145,7 +157,8 @@ def igm_request(request, default_design):
                       Branch(branch))
 
 
-def fill_igm_response(response, q_active, q_passive, margin):
+def fill_igm_response(response: SolveIGM.Response, q_active: Pair, q_passive: Sequence[float],
+                      margin: float) -> SolveIGM.Response:
     """Fill a SolveIGM response with a solution and its angle margin."""
     response.code = int(ResultCode.SUCCESS)
     response.reachable = True
@@ -157,18 +170,19 @@ def fill_igm_response(response, q_active, q_passive, margin):
     return response
 
 
-def unreachable(x, y):
+def unreachable(x: float, y: float) -> RequestError:
     """Return the RequestError answering a point X = (x, y) out of reach."""
     return RequestError(ResultCode.UNREACHABLE,
                         f'X = [{x:g}, {y:g}] m is out of reach: no IGM solution')
 
 
-def dgm_request(request, default_design):
+def dgm_request(request: SolveDGM.Request, default_design: Design) -> Tuple[Pair, Design]:
     """Convert a SolveDGM request to (q_active (2,), design)."""
     return joint_vector('q', request.q), requested_design(request, default_design)
 
 
-def fill_dgm_response(response, x_ee, jacobian, q_passive):
+def fill_dgm_response(response: SolveDGM.Response, x_ee: Sequence[float], jacobian: Any,
+                      q_passive: Sequence[float]) -> SolveDGM.Response:
     """Fill a SolveDGM response."""
     response.code = int(ResultCode.SUCCESS)
     response.message = 'ok'
@@ -182,15 +196,16 @@ def fill_dgm_response(response, x_ee, jacobian, q_passive):
 class IdmRequest:
     """A SolveIDM request in core terms."""
 
-    q_active: tuple
-    qd_active: tuple
-    qdd_active: tuple
+    q_active: Pair
+    qd_active: Pair
+    qdd_active: Pair
     design: Design
     mass: MassModel
-    f_ee_n: tuple = None
+    f_ee_n: Optional[Tuple[float, ...]] = None
 
 
-def idm_request(request, default_design, default_mass):
+def idm_request(request: SolveIDM.Request, default_design: Design,
+                default_mass: MassModel) -> IdmRequest:
     """Convert a SolveIDM request (raises RequestError)."""
     return IdmRequest(
         q_active=joint_vector('q', request.q),
@@ -202,14 +217,15 @@ def idm_request(request, default_design, default_mass):
     )
 
 
-def end_effector_force(values):
+def end_effector_force(values: Sequence[float]) -> Optional[Tuple[float, ...]]:
     """Return a force field [Fx, Fy] (N) as 2 floats in the domain, None if empty."""
     if len(values) == 0:
         return None
-    return _guard(ResultCode.INVALID_INPUT, bounded_floats, 'force', values, 2, FORCE_N)
+    return guard(ResultCode.INVALID_INPUT, bounded_floats, 'force', values, 2, FORCE_N)
 
 
-def fill_idm_response(response, tau_nm, terms):
+def fill_idm_response(response: SolveIDM.Response, tau_nm: Sequence[float],
+                      terms: Any) -> SolveIDM.Response:
     """Fill a SolveIDM response with the torques and the dynamics.ArmData they came from."""
     response.code = int(ResultCode.SUCCESS)
     response.message = 'ok'
@@ -221,13 +237,14 @@ def fill_idm_response(response, tau_nm, terms):
     return response
 
 
-def evaluate_request(request, default_design, default_mass):
+def evaluate_request(request: EvaluateDesign.Request, default_design: Design,
+                     default_mass: MassModel) -> Tuple[Design, MassModel]:
     """Convert an EvaluateDesign request to (design, mass model)."""
     return (requested_design(request, default_design),
             requested_mass(request.inertia, default_mass))
 
 
-def criterion_point(evaluation, index):
+def criterion_point(evaluation: DesignEvaluation, index: int) -> CriterionPoint:
     """Return the CriterionPoint message of point `index` of a DesignEvaluation."""
     values = evaluation.values
     reachable = bool(values.reachable[index])
@@ -239,18 +256,37 @@ def criterion_point(evaluation, index):
         criterion=float(values.J[index]))
 
 
-def fill_evaluate_response(response, evaluation):
-    """Fill an EvaluateDesign response with a DesignEvaluation."""
-    response.code = int(ResultCode.SUCCESS)
-    response.message = ('feasible' if evaluation.feasible
-                        else 'infeasible: a point is out of reach or outside the angle limits')
+def fill_evaluate_response(response: EvaluateDesign.Response,
+                           evaluation: DesignEvaluation) -> EvaluateDesign.Response:
+    """Fill an EvaluateDesign response with a DesignEvaluation.
+
+    A design that fails a workspace point (out of reach, or singular there) has no finite
+    torque bound: its answer is UNREACHABLE or SINGULAR, naming the first such point, with
+    every point's values as computed.
+    """
+    values = evaluation.values
     response.min_j = evaluation.min_J
     response.tau_max = evaluation.tau_max
     response.feasible = evaluation.feasible
     response.min_margin = evaluation.min_margin
     response.worst = criterion_point(evaluation, evaluation.worst_index)
     response.points = [criterion_point(evaluation, k) for k in range(len(evaluation.points))]
-    return response
+    unreachable_points = np.flatnonzero(~values.reachable)
+    singular_points = np.flatnonzero(values.reachable & ~np.isfinite(values.J_obj))
+    if unreachable_points.size:
+        code, index, what = ResultCode.UNREACHABLE, unreachable_points[0], 'is out of reach'
+    elif singular_points.size:
+        code, index, what = ResultCode.SINGULAR, singular_points[0], 'is a singular configuration'
+    else:
+        response.code = int(ResultCode.SUCCESS)
+        response.message = ('feasible' if evaluation.feasible
+                            else 'infeasible: a point is outside the angle limits')
+        return response
+    x, y = evaluation.points[index]
+    count = max(unreachable_points.size, singular_points.size)
+    return fail(response, RequestError(
+        code, f'workspace point {index} X = [{x:g}, {y:g}] m {what} of the design '
+              f'({count} of {len(evaluation.points)} points fail): min_j 0, tau_max inf'))
 
 
 # --- the optimisation action ----------------------------------------------------------------
@@ -277,8 +313,8 @@ class OptimiserDefaults:
     design: Design
     mass: MassModel
     grid: GridSpec
-    bounds: Bounds = None
-    max_designs: int = MAX_GRID_DESIGNS
+    bounds: Optional[Bounds] = None
+    max_designs: int = DEFAULT_MAX_GOAL_DESIGNS
 
 
 @dataclass(frozen=True)
@@ -286,16 +322,14 @@ class OptimiseRequest:
     """An OptimiseDesign goal in core terms (`bounds` None: the configured ones)."""
 
     method: Method
-    grid: object
+    grid: DesignGrid
     base_design: Design
     mass: MassModel
-    bounds: Bounds
+    bounds: Optional[Bounds]
 
 
-_NAME_OF = {name.lower(): name for name in DESIGN_NAMES}
-
-
-def optimise_request(goal, defaults):
+def optimise_request(goal: OptimiseDesign.Goal,
+                     defaults: OptimiserDefaults) -> OptimiseRequest:
     """Convert an OptimiseDesign goal (raises RequestError).
 
     Parameters
@@ -306,73 +340,117 @@ def optimise_request(goal, defaults):
     """
     method = _choice('method', goal.method or Method.PIPELINE.value, Method)
     bounds = _choice('bounds', goal.bounds, Bounds) if goal.bounds else defaults.bounds
-    names = tuple(_parameter_name(name) for name in goal.optimise) or defaults.grid.optimise
-    base = (_guard(ResultCode.INVALID_DESIGN, design_from_msg, goal.centre)
+    if len(goal.optimise) > len(DESIGN_NAMES):
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'optimise names {len(goal.optimise)} parameters; there are '
+                           f'{len(DESIGN_NAMES)}')
+    names = (guard(ResultCode.INVALID_INPUT, core_design_names, goal.optimise)
+             or defaults.grid.optimise)
+    base = (guard(ResultCode.INVALID_DESIGN, design_from_msg, goal.centre, 'centre')
             if goal.use_centre else defaults.design)
-    spec = defaults.grid
-    center = None if goal.use_centre else [spec.center.get(name, base.xi[
-        DESIGN_NAMES.index(name)]) for name in _in_design_order(names)]
-    grid = _guard(
-        ResultCode.INVALID_GRID, make_grid, names, base.xi, center,
-        _per_parameter('step', goal.step, names, spec.step),
-        _per_parameter('n_min', goal.n_min, names, spec.n_min),
-        _per_parameter('n_max', goal.n_max, names, spec.n_max))
-    if grid.size > defaults.max_designs:
-        raise RequestError(ResultCode.INVALID_GRID,
-                           f'the grid holds {grid.size} designs, more than the '
-                           f'{defaults.max_designs} this node accepts')
+    # The goal's centre replaces the configured one; the parameters not optimised keep it.
+    center = ([base.xi[DESIGN_NAMES.index(name)] for name in DESIGN_NAMES if name in names]
+              if goal.use_centre else None)
+    grid = guard(ResultCode.INVALID_GRID, lambda: defaults.grid.grid(
+        base.xi, optimise=names, center=center,
+        step=_per_parameter('step', goal.step, names),
+        n_min=_per_parameter('n_min', goal.n_min, names),
+        n_max=_per_parameter('n_max', goal.n_max, names)))
+    require_grid_size(grid, defaults.max_designs)
+    guard(ResultCode.INVALID_GRID, require_grid_in_domain, grid)
     return OptimiseRequest(method=method, grid=grid, base_design=base,
                            mass=requested_mass(goal.inertia, defaults.mass), bounds=bounds)
 
 
-def _choice(name, value, enum_type):
-    return _guard(ResultCode.INVALID_INPUT, parse_choice, name, value, enum_type)
+def require_grid_size(grid: DesignGrid, max_designs: int) -> None:
+    """Raise RequestError (INVALID_GRID) if `grid` holds more than `max_designs` designs."""
+    if grid.size > max_designs:
+        raise RequestError(ResultCode.INVALID_GRID,
+                           f'the grid holds {grid.size} designs, more than the '
+                           f'{max_designs} this node accepts (max_grid_designs)')
 
 
-def _parameter_name(name):
-    try:
-        return _NAME_OF[name.lower()]
-    except KeyError:
-        raise RequestError(ResultCode.INVALID_INPUT,
-                           f'unknown design parameter {name!r}: use L1 L2 L3 l alpha') from None
+def require_grid_in_domain(grid: DesignGrid) -> None:
+    """Raise ParameterError if the box of `grid` leaves the physical domain."""
+    for name, low, high in zip(grid.names, grid.lower, grid.upper):
+        if not (DOMAIN[name].contains(low) and DOMAIN[name].contains(high)):
+            raise ParameterError(f'the grid of {ros_design_name(name)} spans [{low:g}, '
+                                 f'{high:g}], beyond its domain {DOMAIN[name]}')
 
 
-def _in_design_order(names):
-    return sorted(names, key=DESIGN_NAMES.index)
+def _choice(name: str, value: str, enum_type: Type[Any]) -> Any:
+    return guard(ResultCode.INVALID_INPUT, parse_choice, name, choice_text(name, value),
+                 enum_type)
 
 
-def _per_parameter(label, values, names, defaults_by_name):
-    values = list(values)
-    if not values:
-        ordered = _in_design_order(names)
-        missing = [name for name in ordered if name not in defaults_by_name]
-        if missing:
-            raise RequestError(ResultCode.INVALID_GRID,
-                               f'no {label} configured for {" ".join(missing)}: give it')
-        return [defaults_by_name[name] for name in ordered]
-    if len(values) in (1, len(names)):
-        return values[0] if len(values) == 1 else values
+def _per_parameter(label: str, values: Sequence[Number], names: Sequence[str]
+                   ) -> Union[None, Number, list]:
+    """Return a goal's per-parameter field for GridSpec.grid: None, one value or a list."""
+    if len(values) == 0:
+        return None
+    if len(values) == 1:
+        return values[0]
+    if len(values) == len(names):
+        return list(values)
     raise RequestError(ResultCode.INVALID_GRID,
-                       f'give one value or {len(names)} (one per parameter), got {len(values)}')
+                       f'{label}: give one value or {len(names)} (one per parameter), '
+                       f'got {len(values)}')
 
 
-def fill_optimise_result(result_msg, result, cancelled):
-    """Fill an OptimiseDesign result with an OptimisationResult."""
-    result_msg.code = int(ResultCode.CANCELED if cancelled else ResultCode.SUCCESS)
-    result_msg.message = result.message or ('cancelled' if cancelled else 'done')
-    result_msg.method = result.method.value
-    result_msg.optimised = list(result.names)
-    result_msg.design = design_to_msg(result.xi_full)
-    result_msg.min_j = float(result.min_J)
-    result_msg.tau_max = float(result.tau_max)
-    result_msg.feasible = bool(result.feasible)
-    result_msg.min_margin = float(result.min_margin)
-    result_msg.evaluations = int(result.evaluations)
-    result_msg.seconds = float(result.seconds)
+def optimisation_outcome(result: CoreResult) -> OptimisationResult:
+    """Return the OptimisationResult message of the core's OptimisationResult."""
+    return OptimisationResult(
+        complete=not result.cancelled,
+        method=result.method.value,
+        optimised=[ros_design_name(name) for name in result.names],
+        design=design_to_msg(result.xi_full),
+        min_j=float(result.min_J),
+        tau_max=float(result.tau_max),
+        feasible=bool(result.feasible),
+        min_margin=float(result.min_margin),
+        evaluations=int(result.evaluations),
+        seconds=float(result.seconds))
+
+
+def fill_optimise_result(result_msg: OptimiseDesign.Result,
+                         result: CoreResult) -> OptimiseDesign.Result:
+    """Fill an OptimiseDesign result with the core's OptimisationResult.
+
+    A complete run whose best design fails a workspace point (every design of the search
+    did) has no finite torque bound: it ends UNREACHABLE or SINGULAR, not SUCCESS.
+    """
+    result_msg.outcome = optimisation_outcome(result)
+    result_msg.message = result.message or ('cancelled' if result.cancelled else 'done')
+    if result.cancelled:
+        result_msg.code = int(ResultCode.CANCELED)
+    elif result.min_J > 0.0:
+        result_msg.code = int(ResultCode.SUCCESS)
+    else:
+        unreachable_point = math.isnan(result.min_margin)
+        code = ResultCode.UNREACHABLE if unreachable_point else ResultCode.SINGULAR
+        what = 'out of reach of' if unreachable_point else 'singular for'
+        fail(result_msg, RequestError(
+            code, f'no design found keeps every workspace point regular and in reach: a '
+                  f'point is {what} the best one, {list(result.xi_full)}'))
     return result_msg
 
 
-def optimise_feedback(progress, grid, seconds):
+def latch_rank(result_msg: OptimiseDesign.Result) -> int:
+    """Return how meaningful a result is to latch: 2 complete, 1 cancelled with a design, 0.
+
+    A complete run (SUCCESS) answers the question asked; a cancelled one is worth keeping
+    only if it had fully evaluated a design in reach of the whole workspace (min_j > 0);
+    anything else (a refusal, a run stopped before its first design) holds nothing.
+    """
+    if result_msg.code == ResultCode.SUCCESS:
+        return 2
+    if result_msg.code == ResultCode.CANCELED and result_msg.outcome.min_j > 0.0:
+        return 1
+    return 0
+
+
+def optimise_feedback(progress: Progress, grid: DesignGrid,
+                      seconds: float) -> OptimiseDesign.Feedback:
     """Return the OptimiseDesign feedback of a Progress report."""
     feedback = OptimiseDesign.Feedback()
     feedback.phase = progress.phase.value
@@ -385,12 +463,12 @@ def optimise_feedback(progress, grid, seconds):
     return feedback
 
 
-def goal_name(goal_id):
+def goal_name(goal_id: Any) -> str:
     """Return the text form of a goal's unique_identifier_msgs/UUID ('1b4e28ba-2fa1-...')."""
     return str(uuid.UUID(bytes=bytes(goal_id.uuid)))
 
 
-def busy(running_goal, seconds):
+def busy(running_goal: str, seconds: float) -> RequestError:
     """Return the RequestError refusing a goal while goal `running_goal` runs."""
     return RequestError(ResultCode.BUSY,
                         f'busy: goal {running_goal} has been running for {seconds:.1f} s; '
@@ -400,30 +478,68 @@ def busy(running_goal, seconds):
 # --- the trajectory stream ------------------------------------------------------------------
 
 
-def joint_state(samples, index, stamp):
-    """Return the JointState of sample `index` of TrajectorySamples.
+@dataclass(frozen=True)
+class StreamFrames:
+    """One cycle's samples as the plain values the stream publishes, computed once.
+
+    Attributes
+    ----------
+    t_ns : list of int
+        Sample times from the cycle's start (ns).
+    position, velocity, effort : list of list of float
+        Per sample, the JointState fields over JOINT_NAMES (rad, rad/s, N m).
+    x_ee : list of list of float
+        Per sample, the end-effector point X (m, F0).
+    """
+
+    t_ns: List[int]
+    position: List[List[float]]
+    velocity: List[List[float]]
+    effort: List[List[float]]
+    x_ee: List[List[float]]
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+def stream_frames(samples: TrajectorySamples) -> StreamFrames:
+    """Return the StreamFrames of TrajectorySamples.
 
     Positions and velocities of all seven joints; effort holds the actuator torques of q1
     and q2 (N m) and 0 for the passive joints, which no actuator drives.
     """
-    msg = JointState()
+    count = len(samples.t_s)
+    return StreamFrames(
+        t_ns=[int(round(t_s * NANOSECONDS_PER_SECOND)) for t_s in samples.t_s.tolist()],
+        position=np.hstack([samples.q_active, samples.q_passive]).tolist(),
+        # The passive joints' rates follow from eq. (37), a constant map.
+        velocity=np.hstack([samples.qd_active, samples.qd_active @ PASSIVE_JACOBIAN.T]).tolist(),
+        effort=np.hstack([samples.tau_nm,
+                          np.zeros((count, len(PASSIVE_JOINT_NAMES)))]).tolist(),
+        x_ee=samples.x_ee.tolist())
+
+
+def stamp_of(nanoseconds: int) -> Time:
+    """Return the builtin_interfaces/Time of a clock reading in ns."""
+    seconds, nanosec = divmod(nanoseconds, NANOSECONDS_PER_SECOND)
+    return Time(sec=seconds, nanosec=nanosec)
+
+
+def joint_state(frames: StreamFrames, index: int, stamp: Time) -> JointState:
+    """Return the JointState of sample `index` (the seven joints, in JOINT_NAMES order)."""
+    msg = JointState(name=list(JOINT_NAMES), position=frames.position[index],
+                     velocity=frames.velocity[index], effort=frames.effort[index])
     msg.header.stamp = stamp
     msg.header.frame_id = BASE_FRAME_ID
-    msg.name = list(JOINT_NAMES)
-    # The passive joints' rates follow from eq. (37), a constant map.
-    q_passive_rate = PASSIVE_JACOBIAN @ samples.qd_active[index]
-    msg.position = [float(v) for v in (*samples.q_active[index], *samples.q_passive[index])]
-    msg.velocity = [float(v) for v in (*samples.qd_active[index], *q_passive_rate)]
-    msg.effort = [float(v) for v in samples.tau_nm[index]] + [0.0] * len(PASSIVE_JOINT_NAMES)
     return msg
 
 
-def end_effector_point(samples, index, stamp):
+def end_effector_point(frames: StreamFrames, index: int, stamp: Time) -> PointStamped:
     """Return the end-effector point X of sample `index` as a PointStamped (m, F0)."""
     msg = PointStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = BASE_FRAME_ID
-    msg.point.x, msg.point.y = (float(v) for v in samples.x_ee[index])
+    msg.point.x, msg.point.y = frames.x_ee[index]
     return msg
 
 
@@ -433,7 +549,6 @@ RESPONSE_TYPES = (SolveIGM.Response, SolveDGM.Response, SolveIDM.Response,
 
 # --- the robot description, the joint trajectory and the markers ----------------------------
 
-NANOSECONDS_PER_SECOND = 1_000_000_000
 # The frame of the markers: REP-103's z-up base of the robot description.
 MARKER_FRAME_ID = 'base_link'
 # Marker sizes, as multiples of what they show: a grid point's sphere against the grid's
@@ -452,19 +567,20 @@ PATH_RGBA = (0.05, 0.05, 0.05, 1.0)
 LABEL_RGBA = (1.0, 1.0, 1.0, 1.0)
 
 
-def robot_description_msg(text):
+def robot_description_msg(text: str) -> String:
     """Return the std_msgs/String of a URDF text, as robot_state_publisher publishes it."""
     return String(data=text)
 
 
-def duration_msg(t_s):
+def duration_msg(t_s: float) -> Duration:
     """Return a builtin_interfaces/Duration of `t_s` >= 0 seconds, to the nanosecond."""
     nanoseconds = int(round(float(t_s) * NANOSECONDS_PER_SECOND))
     seconds, remainder = divmod(nanoseconds, NANOSECONDS_PER_SECOND)
     return Duration(sec=seconds, nanosec=remainder)
 
 
-def joint_trajectory(samples, stamp=None):
+def joint_trajectory(samples: TrajectorySamples, stamp: Optional[Time] = None
+                     ) -> JointTrajectory:
     """Return the trajectory_msgs/JointTrajectory of the actuators along TrajectorySamples.
 
     One point per sample, for the joints q1 and q2: positions (rad), velocities (rad/s),
@@ -507,7 +623,7 @@ class JointTrajectoryArrays:
     tau_nm: np.ndarray
 
 
-def joint_trajectory_arrays(msg):
+def joint_trajectory_arrays(msg: JointTrajectory) -> JointTrajectoryArrays:
     """Read a JointTrajectory of the joints q1 and q2 (in any order) into arrays.
 
     Raises
@@ -536,6 +652,12 @@ def joint_trajectory_arrays(msg):
         tau_nm=column('effort'))
 
 
+# A planned path's points, and its trajectory's points: a JointTrajectory of 100000 points
+# is about 10 MB, as much as one answer should carry.
+MAX_PLAN_POINTS = 1000
+MAX_PLAN_SAMPLES = 100_000
+
+
 @dataclass(frozen=True)
 class PlanRequest:
     """A PlanTrajectory request in core terms.
@@ -549,12 +671,13 @@ class PlanRequest:
         The node's model with the request's design and inertia reading.
     """
 
-    plan: object
+    plan: TrajectoryPlan
     rate_hz: float
-    params: object
+    params: ModelParams
 
 
-def plan_request(request, params, config):
+def plan_request(request: PlanTrajectory.Request, params: ModelParams,
+                 config: TrajectoryConfig) -> PlanRequest:
     """Convert a PlanTrajectory request (raises RequestError).
 
     Parameters
@@ -565,6 +688,14 @@ def plan_request(request, params, config):
     config : trajectory.TrajectoryConfig
         The node's demo path, limits and rate, for the fields left at 0 or empty.
     """
+    if len(request.points) > MAX_PLAN_POINTS:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'points holds {len(request.points)} points, more than the '
+                           f'{MAX_PLAN_POINTS} a plan takes')
+    for index, point in enumerate(request.points):
+        for axis in ('x', 'y'):
+            guard(ResultCode.INVALID_INPUT, require_in_domain, f'points[{index}].{axis}',
+                  getattr(point, axis), DOMAIN['workspace'])
     points = ([(point.x, point.y) for point in request.points] if request.points
               else config.points)
     v_max = request.v_max or config.v_max_mps
@@ -576,30 +707,36 @@ def plan_request(request, params, config):
                            f'{rate_hz}')
     design = requested_design(request, params.design)
     mass = requested_mass(request.inertia, params.mass)
-    plan = _guard(ResultCode.INVALID_INPUT, plan_trajectory, np.array(points, dtype=float),
-                  v_max, a_max)
+    plan = guard(ResultCode.INVALID_INPUT, plan_trajectory, np.array(points, dtype=float),
+                 v_max, a_max)
+    if rate_hz > 0.0 and plan.duration_s * rate_hz > MAX_PLAN_SAMPLES:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'the trajectory would hold {plan.duration_s * rate_hz:.0f} points '
+                           f'({plan.duration_s:.4g} s at {rate_hz:g} Hz), more than '
+                           f'{MAX_PLAN_SAMPLES}: lower rate_hz or raise v_max and a_max')
     return PlanRequest(plan=plan, rate_hz=float(rate_hz),
                        params=replace(params, design=design, mass=mass))
 
 
-def plan_error(error):
+def plan_error(error: Exception) -> RequestError:
     """Return the RequestError answering a core error of a plan, with its segment.
 
-    A segment out of reach is UNREACHABLE, one outside the angle limits OUTSIDE_LIMITS;
-    any other core error (a rate out of range) is INVALID_INPUT.
+    A segment out of reach (or at the singular boundary) is UNREACHABLE, one outside the
+    angle limits OUTSIDE_LIMITS; any other core error (a rate out of range) is
+    INVALID_INPUT.
     """
     if isinstance(error, AngleLimitError):
         code = ResultCode.OUTSIDE_LIMITS
-    elif isinstance(error, UnreachableError):
+    elif isinstance(error, (UnreachableError, SingularityError)):
         code = ResultCode.UNREACHABLE
     else:
         code = ResultCode.INVALID_INPUT
-    answer = RequestError(code, str(error))
-    answer.segment = error.segment if isinstance(error, PathSegmentError) else 0
-    return answer
+    return RequestError(code, str(error),
+                        error.segment if isinstance(error, PathSegmentError) else 0)
 
 
-def fill_plan_response(response, plan, samples):
+def fill_plan_response(response: PlanTrajectory.Response, plan: TrajectoryPlan,
+                       samples: TrajectorySamples) -> PlanTrajectory.Response:
     """Fill a PlanTrajectory response with a checked trajectory's samples."""
     response.code = int(ResultCode.SUCCESS)
     response.message = (f'{len(samples.t_s)} points over {plan.duration_s:.3f} s through '
@@ -611,23 +748,17 @@ def fill_plan_response(response, plan, samples):
     return response
 
 
-def fail_plan(response, error):
-    """Fill a PlanTrajectory response with a RequestError and the segment it names."""
-    fail(response, error)
-    response.segment = int(getattr(error, 'segment', 0))
-    return response
-
-
-def _colour(rgba):
+def _colour(rgba: Sequence[float]) -> ColorRGBA:
     return ColorRGBA(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(rgba[3]))
 
 
-def _points(points_f0):
+def _points(points_f0: Any) -> List[Point]:
     return [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in
             base_link_points(np.asarray(points_f0, dtype=float).reshape(-1, 2))]
 
 
-def _marker(namespace, marker_id, kind, stamp, width, rgba, points=()):
+def _marker(namespace: str, marker_id: int, kind: int, stamp: Time, width: float,
+            rgba: Sequence[float], points: Any = ()) -> Marker:
     marker = Marker()
     marker.header.frame_id = MARKER_FRAME_ID
     marker.header.stamp = stamp
@@ -642,7 +773,7 @@ def _marker(namespace, marker_id, kind, stamp, width, rgba, points=()):
     return marker
 
 
-def marker_array(scene, stamp):
+def marker_array(scene: Any, stamp: Time) -> MarkerArray:
     """Return the visualization_msgs/MarkerArray of an ArmScene, in the frame base_link.
 
     Namespaces: 'arm' (links 1 and 4 as one line as thick as the rods, links 2, 5 and the

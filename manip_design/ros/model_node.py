@@ -5,17 +5,25 @@ Services (in the node's namespace, /manip_design in the launch file and the brin
   solve_dgm        manip_design/srv/SolveDGM         q -> X, J_man, passive joints
   solve_idm        manip_design/srv/SolveIDM         q, qd, qdd, F -> tau, B, G, C qd, J^T F
   evaluate_design  manip_design/srv/EvaluateDesign   design -> the criterion over the workspace
+Topic /diagnostics (diagnostic_msgs/DiagnosticArray, 1 Hz): requests served and refused,
+the model served, the last error.
+
+Every answer goes through codes.answer: a typed code for whatever the core refuses, and
+SUCCESS only with finite numbers.
 """
+
+import threading
 
 from rclpy.node import Node
 
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 from . import conversions
-from .conversions import RequestError, ResultCode
+from .codes import answer, ResultCode
+from .health import Health, OK, Report
+from .names import EVALUATE_DESIGN, SOLVE_DGM, SOLVE_IDM, SOLVE_IGM
 from .parameters import declare_model
 from .runtime import run_nodes
 from ..criteria.criterion import angle_margin_point, evaluate_design
-from ..errors import ManipDesignError
 from ..model import dynamics
 from ..model.kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
 
@@ -28,10 +36,14 @@ class ModelNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._params = declare_model(self, on_change=self._set_params)
-        self.create_service(SolveIGM, 'solve_igm', self._solve_igm)
-        self.create_service(SolveDGM, 'solve_dgm', self._solve_dgm)
-        self.create_service(SolveIDM, 'solve_idm', self._solve_idm)
-        self.create_service(EvaluateDesign, 'evaluate_design', self._evaluate_design)
+        self._counts_lock = threading.Lock()
+        self._served = 0
+        self._refused = 0
+        self._health = Health(self, 'services', self._report)
+        for service_type, name, handler in (
+                (SolveIGM, SOLVE_IGM, solve_igm), (SolveDGM, SOLVE_DGM, solve_dgm),
+                (SolveIDM, SOLVE_IDM, solve_idm), (EvaluateDesign, EVALUATE_DESIGN, evaluate)):
+            self.create_service(service_type, name, self._server(name, handler))
         self.get_logger().info(
             f'serving the model of design {self._params.design.xi.tolist()} '
             f'({self._params.mass.inertia.value} inertias)')
@@ -39,39 +51,34 @@ class ModelNode(Node):
     def _set_params(self, params):
         # One assignment: a callback running meanwhile sees the old or the new model whole.
         self._params = params
-        self.get_logger().info(f'design now {params.design.xi.tolist()}, '
-                               f'{params.mass.inertia.value} inertias')
+        self.get_logger().info(f'model now: design {params.design.xi.tolist()}, mass model '
+                               f'{params.mass.mu.tolist()}, {params.mass.inertia.value} '
+                               'inertias')
 
-    def _answer(self, service, handler, request, response):
-        try:
-            return handler(request, response, self._params)
-        except RequestError as error:
-            self.get_logger().warning(f'{service}: {error}')
-            return conversions.fail(response, error)
-        except ManipDesignError as error:
-            self.get_logger().warning(f'{service}: {error}')
-            return conversions.fail(response, RequestError(ResultCode.INVALID_INPUT, str(error)))
-        except OverflowError:
-            # Finite but absurd inputs (1e200 m): nothing a robot can be asked.
-            error = RequestError(ResultCode.INVALID_INPUT, 'a value is too large to compute with')
-            self.get_logger().warning(f'{service}: {error}')
-            return conversions.fail(response, error)
-        except Exception as error:  # noqa: B902 (a bug must not take the node down)
-            self.get_logger().error(f'{service}: internal error: {error!r}')
-            return conversions.fail(
-                response, RequestError(ResultCode.INTERNAL_ERROR, f'internal error: {error!r}'))
+    def _server(self, name, handler):
+        """Return the service callback answering with handler(request, response, params)."""
+        def serve(request, response):
+            params = self._params
+            answered = answer(response, lambda: handler(request, response, params),
+                              self.get_logger(), name, self._health.record_error)
+            with self._counts_lock:
+                if answered.code == ResultCode.SUCCESS:
+                    self._served += 1
+                else:
+                    self._refused += 1
+            return answered
+        return serve
 
-    def _solve_igm(self, request, response):
-        return self._answer('solve_igm', solve_igm, request, response)
-
-    def _solve_dgm(self, request, response):
-        return self._answer('solve_dgm', solve_dgm, request, response)
-
-    def _solve_idm(self, request, response):
-        return self._answer('solve_idm', solve_idm, request, response)
-
-    def _evaluate_design(self, request, response):
-        return self._answer('evaluate_design', evaluate, request, response)
+    def _report(self) -> Report:
+        with self._counts_lock:
+            served, refused = self._served, self._refused
+        params = self._params
+        return Report(OK, f'serving design {params.design.xi.tolist()}', [
+            ('design', str(params.design.xi.tolist())),
+            ('inertia', params.mass.inertia.value),
+            ('requests answered with SUCCESS', str(served)),
+            ('requests answered with an error code', str(refused)),
+        ])
 
 
 def solve_igm(request, response, params):

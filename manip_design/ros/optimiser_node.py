@@ -3,42 +3,54 @@
 In the node's namespace (/manip_design in the launch file and the bring-up):
   optimise_design   action manip_design/action/OptimiseDesign   grid search, local refinement
                                                                  or both, with feedback
-  optimised_design  topic  manip_design/action/OptimiseDesign_Result   the latest result that
-                                                                 succeeded, or was cancelled
-                                                                 after some evaluations
-                                                                 (transient local, depth 1)
+  optimised_design  topic  manip_design/msg/OptimisationResult   the latest outcome worth
+                                                                 keeping (transient local,
+                                                                 depth 1)
+  /diagnostics      topic  diagnostic_msgs/DiagnosticArray       idle or running, the last
+                                                                 result, the last error (1 Hz)
 
 One goal at a time: a goal sent while another runs is accepted and ends at once, aborted
 with code BUSY and a message naming the running goal. The optimisation runs in a reentrant
 callback group, so under a MultiThreadedExecutor the cancel requests, the feedback timer
 and the other nodes' callbacks keep being served meanwhile.
+
+The latched outcome is replaced only by one at least as meaningful (conversions.latch_rank):
+a complete run's by the next complete run's, never by a cancelled run's; a cancelled run's
+only if it had fully evaluated a design in reach of the whole workspace. The default goal
+(an empty one) must be servable: a configuration whose default grid is malformed, beyond the
+physical domain or larger than max_grid_designs refuses the node's start-up, and a live
+change that would make it so is refused.
 """
 
 from dataclasses import replace
 import threading
 import time
+from typing import Optional, Tuple
 
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from manip_design.action import OptimiseDesign
+from manip_design.msg import OptimisationResult
 from . import conversions
-from .conversions import OptimiserDefaults, RequestError, ResultCode
-from .parameters import declare, declare_model, one_of, ParameterSpec, positive
+from .codes import answer, fail, RequestError, ResultCode
+from .conversions import (
+    DEFAULT_MAX_GOAL_DESIGNS, latch_rank, MAX_GOAL_DESIGNS_LIMIT, OptimiserDefaults)
+from .health import Health, OK, Report
+from .names import OPTIMISE_ACTION, RESULT_QOS, RESULT_TOPIC
+from .parameters import declare, declare_model, Interval, ParameterSpec
 from .runtime import run_nodes
-from ..errors import ManipDesignError
-from ..optimise import load_optimise_config, Method, optimise
+from ..errors import ParameterError
+from ..model.params import ModelParams
+from ..optimise import load_optimise_config, Method, optimise, OptimiseConfig
 from ..optimise.results import LOCAL_METHODS
 
 NODE_NAME = 'optimiser'
-ACTION_NAME = 'optimise_design'
-RESULT_TOPIC = 'optimised_design'
-# Latched: a subscriber that comes later (the trajectory node) still gets the latest result.
-RESULT_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                        reliability=ReliabilityPolicy.RELIABLE)
 DEFAULT_FEEDBACK_RATE_HZ = 10.0
+# Slower feedback leaves a client guessing; faster only costs the idle node its CPU.
+FEEDBACK_RATE_INTERVAL = Interval(0.1, 100.0, 'Hz')
+MAX_GOAL_DESIGNS_INTERVAL = Interval(1, MAX_GOAL_DESIGNS_LIMIT, 'designs')
 # A goal sees a shutdown within one chunk of evaluations; this bounds the wait for it.
 GOAL_STOP_WAIT_S = 10.0
 
@@ -47,33 +59,47 @@ OPTIMISE_FILE = ParameterSpec(
     'searches, local methods); empty: the packaged defaults', read_only=True)
 
 
-def option_specs(config):
+def option_specs(config: OptimiseConfig) -> list:
     """Return the specs of the node's optimiser options, defaults from `config`."""
     local_names = tuple(method.value for method in LOCAL_METHODS)
     return [
         ParameterSpec(
             'local_method', config.pipeline_local.value,
             "the pipeline's local method after culling: 'epigraph' (SLSQP on the epigraph "
-            "form) or 'nelder-mead' (the report's Algorithm 3)",
-            validate=one_of(*local_names)),
+            "form) or 'nelder-mead' (the report's Algorithm 3)", choices=local_names),
         ParameterSpec(
             'feedback_rate_hz', DEFAULT_FEEDBACK_RATE_HZ,
             'rate of the action feedback while a goal runs (Hz)', read_only=True,
-            validate=positive),
+            interval=FEEDBACK_RATE_INTERVAL),
+        ParameterSpec(
+            'max_grid_designs', DEFAULT_MAX_GOAL_DESIGNS,
+            'the largest grid a goal may search (designs): a culling run keeps a few bytes '
+            'per design in this process', interval=MAX_GOAL_DESIGNS_INTERVAL),
     ]
 
 
-def with_local_method(config, name):
+def with_local_method(config: OptimiseConfig, name: str) -> OptimiseConfig:
     """Return `config` with the pipeline's local method `name`."""
     return replace(config, pipeline_local=Method(name))
 
 
-def with_bounds(config, bounds):
+def with_bounds(config: OptimiseConfig, bounds) -> OptimiseConfig:
     """Return `config` with `bounds` for both local methods; None leaves it unchanged."""
     if bounds is None:
         return config
     return replace(config, nelder_mead=replace(config.nelder_mead, bounds=bounds),
                    epigraph=replace(config.epigraph, bounds=bounds))
+
+
+def require_default_goal(params: ModelParams, config: OptimiseConfig,
+                         max_designs: int) -> None:
+    """Raise ParameterError unless an empty goal could run with these settings."""
+    defaults = OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid,
+                                 max_designs=max_designs)
+    try:
+        conversions.optimise_request(OptimiseDesign.Goal(), defaults)
+    except RequestError as error:
+        raise ParameterError(f'the default goal could not run: {error}') from None
 
 
 class _Run:
@@ -100,25 +126,35 @@ class OptimiserNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self._params = declare_model(self, on_change=self._set_params)
+        self._params: Optional[ModelParams] = None
         self._config = load_optimise_config(declare(self, [OPTIMISE_FILE])[OPTIMISE_FILE.name]
                                             or None)
-        options = declare(self, option_specs(self._config), on_change=self._set_options)
+        options = declare(self, option_specs(self._config), check_values=self._check_options,
+                          on_change=self._set_options)
         self._config = with_local_method(self._config, options['local_method'])
+        self._max_designs = options['max_grid_designs']
+        self._params = declare_model(
+            self, on_change=self._set_params,
+            check_params=lambda params: require_default_goal(params, self._config,
+                                                             self._max_designs))
         self._lock = threading.Lock()
-        self._running = None
+        self._running: Optional[_Run] = None
+        # (goal, code, message) of the last goal that ended, and the latched result's rank.
+        self._last: Optional[Tuple[str, ResultCode, str]] = None
+        self._latched_rank = 0
         # Set while no goal runs: destroy_node waits for it, so that a goal's thread never
         # outlives the action server it answers through.
         self._idle = threading.Event()
         self._idle.set()
         # Why the process stops (runtime.run_nodes), once it does: goals end with it.
-        self._stop_reason = None
+        self._stop_reason: Optional[str] = None
         group = ReentrantCallbackGroup()
-        self._results = self.create_publisher(OptimiseDesign.Result, RESULT_TOPIC, RESULT_QOS)
-        self._server = ActionServer(self, OptimiseDesign, ACTION_NAME, self._execute,
+        self._results = self.create_publisher(OptimisationResult, RESULT_TOPIC, RESULT_QOS)
+        self._server = ActionServer(self, OptimiseDesign, OPTIMISE_ACTION, self._execute,
                                     callback_group=group, cancel_callback=_accept_cancel)
         self.create_timer(1.0 / options['feedback_rate_hz'], self._publish_feedback,
                           callback_group=group)
+        self._health = Health(self, 'optimiser', self._report)
         self.get_logger().info(
             f'optimising designs around {self._params.design.xi.tolist()} '
             f'({self._params.mass.inertia.value} inertias), pipeline local method '
@@ -132,16 +168,22 @@ class OptimiserNode(Node):
         self._server.destroy()
         super().destroy_node()
 
-    def stop_work(self, reason):
+    def stop_work(self, reason: str) -> bool:
         """End a running goal soon, aborted with `reason`; return True if one was running."""
         self._stop_reason = reason
         return not self._idle.is_set()
 
-    def work_done(self):
+    def work_done(self) -> bool:
         """Return True once no goal runs."""
         return self._idle.is_set()
 
-    def _set_params(self, params):
+    def _check_options(self, values) -> None:
+        # At start-up the model is not declared yet; declare_model checks the default goal.
+        if self._params is not None:
+            require_default_goal(self._params, with_local_method(
+                self._config, values['local_method']), values['max_grid_designs'])
+
+    def _set_params(self, params: ModelParams) -> None:
         # A set that names the model's parameters without changing them changes nothing.
         if params == self._params:
             return
@@ -150,7 +192,8 @@ class OptimiserNode(Node):
         self.get_logger().info(f'design now {params.design.xi.tolist()}, '
                                f'{params.mass.inertia.value} inertias')
 
-    def _set_options(self, values):
+    def _set_options(self, values) -> None:
+        self._max_designs = values['max_grid_designs']
         config = with_local_method(self._config, values['local_method'])
         if config == self._config:
             return
@@ -168,9 +211,10 @@ class OptimiserNode(Node):
         if running is not None:
             error = conversions.busy(running.name, time.monotonic() - running.started)
             self.get_logger().warning(f'goal {run.name}: {error}')
-            return self._finish(run, conversions.fail(OptimiseDesign.Result(), error))
+            return self._finish(run, fail(OptimiseDesign.Result(), error))
         try:
-            result = self._optimise(run)
+            result = answer(OptimiseDesign.Result(), lambda: self._optimise(run),
+                            self.get_logger(), f'goal {run.name}', self._health.record_error)
         finally:
             # Under the lock: no feedback of this goal is published after its result.
             with self._lock:
@@ -180,54 +224,43 @@ class OptimiserNode(Node):
         finally:
             self._idle.set()
 
-    def _optimise(self, run):
-        """Run the goal of `run`; return its result message, whatever happens."""
+    def _optimise(self, run: _Run) -> OptimiseDesign.Result:
+        """Run the goal of `run`; return its result message (raises RequestError)."""
         params, config = self._params, self._config
-        result_msg = OptimiseDesign.Result()
-        try:
-            request = conversions.optimise_request(
-                run.goal_handle.request,
-                OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid))
-            run.grid = request.grid
-            self.get_logger().info(
-                f'goal {run.name}: {request.method.value} over {" ".join(request.grid.names)}, '
-                f'a grid of {request.grid.size} designs')
-            result = optimise(
-                request.method, request.grid,
-                replace(params, design=request.base_design, mass=request.mass),
-                with_bounds(config, request.bounds), run.store,
-                lambda: self._should_stop(run.goal_handle))
-            return conversions.fill_optimise_result(result_msg, result, result.cancelled)
-        except RequestError as error:
-            self.get_logger().warning(f'goal {run.name}: {error}')
-            return conversions.fail(result_msg, error)
-        except ManipDesignError as error:
-            self.get_logger().warning(f'goal {run.name}: {error}')
-            return conversions.fail(result_msg, RequestError(ResultCode.INVALID_INPUT,
-                                                             str(error)))
-        except Exception as error:  # noqa: B902 (a bug must not take the node down)
-            self.get_logger().error(f'goal {run.name}: internal error: {error!r}')
-            return conversions.fail(
-                result_msg, RequestError(ResultCode.INTERNAL_ERROR, f'internal error: {error!r}'))
+        request = conversions.optimise_request(
+            run.goal_handle.request,
+            OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid,
+                              max_designs=self._max_designs))
+        run.grid = request.grid
+        self.get_logger().info(
+            f'goal {run.name}: {request.method.value} over {" ".join(request.grid.names)}, '
+            f'a grid of {request.grid.size} designs')
+        result = optimise(
+            request.method, request.grid,
+            replace(params, design=request.base_design, mass=request.mass),
+            with_bounds(config, request.bounds), run.store,
+            lambda: self._should_stop(run.goal_handle))
+        return conversions.fill_optimise_result(OptimiseDesign.Result(), result)
 
-    def _should_stop(self, goal_handle):
+    def _should_stop(self, goal_handle) -> bool:
         # A shutdown (Ctrl-C) stops the run too, so that the executor can end.
         return (self._stop_reason is not None or not self.context.ok()
                 or goal_handle.is_cancel_requested)
 
-    def _finish(self, run, result_msg):
-        """Set the goal's terminal state, publish a result worth keeping; return it."""
+    def _finish(self, run: _Run, result_msg: OptimiseDesign.Result) -> OptimiseDesign.Result:
+        """Set the goal's terminal state, latch a result worth keeping; return it."""
         if not self.context.ok():
             # Shutting down: no one is left to tell.
             return result_msg
         code = ResultCode(result_msg.code)
         goal_handle = run.goal_handle
+        outcome = result_msg.outcome
         # Cut short by the process's stop, not by its client: aborted, saying why.
         stopped = (code is ResultCode.CANCELED and self._stop_reason is not None
                    and not goal_handle.is_cancel_requested)
         if stopped:
-            result_msg.message = (f'aborted: {self._stop_reason}; the fields hold the best '
-                                  f'design after {result_msg.evaluations} evaluations')
+            result_msg.message = (f'aborted: {self._stop_reason}; the outcome holds the best '
+                                  f'design after {outcome.evaluations} evaluations')
             self.get_logger().warning(f'goal {run.name}: {result_msg.message}')
         if code is ResultCode.SUCCESS:
             goal_handle.succeed()
@@ -237,13 +270,17 @@ class OptimiserNode(Node):
             goal_handle.abort()
         if code in (ResultCode.SUCCESS, ResultCode.CANCELED) and not stopped:
             self.get_logger().info(
-                f'goal {run.name}: {code.name.lower()}, tau_max {result_msg.tau_max:.2f} N m '
-                f'after {result_msg.evaluations} evaluations in {result_msg.seconds:.2f} s')
-        # A run cancelled before its first evaluation has found nothing worth switching to;
-        # a run cut short by the shutdown has no one left to switch.
-        if code is ResultCode.SUCCESS or (code is ResultCode.CANCELED and not stopped
-                                          and result_msg.evaluations > 0):
-            self._results.publish(result_msg)
+                f'goal {run.name}: {code.name.lower()}, tau_max {outcome.tau_max:.2f} N m '
+                f'after {outcome.evaluations} evaluations in {outcome.seconds:.2f} s')
+        # A run cut short by the shutdown has no one left to switch.
+        rank = 0 if stopped else latch_rank(result_msg)
+        with self._lock:
+            self._last = (run.name, code, result_msg.message)
+            latch = rank > 0 and rank >= self._latched_rank
+            if latch:
+                self._latched_rank = rank
+        if latch:
+            self._results.publish(outcome)
         return result_msg
 
     def _publish_feedback(self):
@@ -253,6 +290,37 @@ class OptimiserNode(Node):
                 return
             run.goal_handle.publish_feedback(conversions.optimise_feedback(
                 run.progress, run.grid, time.monotonic() - run.started))
+
+    def _report(self) -> Report:
+        with self._lock:
+            run, last, latched_rank = self._running, self._last, self._latched_rank
+        if run is None:
+            state = 'idle'
+            values = [('state', state)]
+        else:
+            progress = run.progress
+            elapsed_s = time.monotonic() - run.started
+            state = f'running goal {run.name} for {elapsed_s:.1f} s'
+            values = [('state', 'running'), ('goal', run.name),
+                      ('seconds', f'{elapsed_s:.1f}')]
+            if progress is not None:
+                values += [('phase', progress.phase.value),
+                           ('evaluations', str(progress.evaluations)),
+                           ('best tau_max (N m)', f'{progress.tau_max:.6g}')]
+        if last is None:
+            values += [('last goal', 'none'), ('last result code', 'none'),
+                       ('last result message', 'none')]
+            message = f'{state}; no goal yet'
+        else:
+            name, code, text = last
+            values += [('last goal', name), ('last result code', f'{code.name} ({int(code)})'),
+                       ('last result message', text)]
+            message = f'{state}; last goal {code.name}'
+        values += [('latched result', {0: 'none', 1: 'a cancelled run', 2: 'a complete run'}[
+                       latched_rank]),
+                   ('local method', self._config.pipeline_local.value),
+                   ('max grid designs', str(self._max_designs))]
+        return Report(OK, message, values)
 
 
 def _accept_cancel(cancel_request):

@@ -1,7 +1,7 @@
 """The arm visible and drivable: robot description, markers, JointTrajectory, planning service.
 
 `ArmVisualisation` is composed into the trajectory node; its topics and service are the
-node's (in its namespace, /manip_design by default):
+node's (in its namespace, /manip_design in the launch file and the bring-up):
 
   robot_description  std_msgs/String                   the URDF of the streamed design
                                                        (transient local, depth 1: what
@@ -31,7 +31,7 @@ from visualization_msgs.msg import MarkerArray
 
 from manip_design.srv import PlanTrajectory
 from . import conversions
-from .conversions import RequestError, ResultCode
+from .codes import answer, RequestError, ResultCode
 from ..criteria.criterion import evaluate_design
 from ..errors import ManipDesignError
 from ..model.urdf import load_actuator_limits, robot_description
@@ -144,20 +144,16 @@ class ArmVisualisation:
         self._markers.publish(conversions.marker_array(scene, stamp))
 
     def _plan(self, request, response):
+        return answer(response, lambda: self._planned(request, response),
+                      self._node.get_logger(), PLAN_SERVICE)
+
+    def _planned(self, request, response):
         shown = self._shown
+        if shown is None:
+            raise RequestError(ResultCode.INTERNAL_ERROR, 'no design is streamed yet')
+        query = conversions.plan_request(request, shown.params, self._config)
         try:
-            if shown is None:
-                raise RequestError(ResultCode.INTERNAL_ERROR, 'no design is streamed yet')
-            query = conversions.plan_request(request, shown.params, self._config)
-            try:
-                samples = checked_trajectory(query.plan, query.params, query.rate_hz)
-            except ManipDesignError as error:
-                raise conversions.plan_error(error) from None
-            return conversions.fill_plan_response(response, query.plan, samples)
-        except RequestError as error:
-            self._node.get_logger().warning(f'{PLAN_SERVICE}: {error}')
-            return conversions.fail_plan(response, error)
-        except Exception as error:  # noqa: B902 (a bug must not take the node down)
-            self._node.get_logger().error(f'{PLAN_SERVICE}: internal error: {error!r}')
-            return conversions.fail_plan(
-                response, RequestError(ResultCode.INTERNAL_ERROR, f'internal error: {error!r}'))
+            samples = checked_trajectory(query.plan, query.params, query.rate_hz)
+        except ManipDesignError as error:
+            raise conversions.plan_error(error) from None
+        return conversions.fill_plan_response(response, query.plan, samples)

@@ -1,0 +1,34 @@
+"""The names and QoS profiles of every topic, service and action of the nodes.
+
+One place, so that a publisher and its subscribers (in other nodes, the client, the tests
+and the benchmarks) cannot disagree. Names are relative: they resolve in the node's
+namespace (given by the launch file or the bring-up, never by node code), except the
+diagnostics topic, which is absolute as in every ROS 2 package.
+"""
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+# The model node.
+SOLVE_IGM = 'solve_igm'
+SOLVE_DGM = 'solve_dgm'
+SOLVE_IDM = 'solve_idm'
+EVALUATE_DESIGN = 'evaluate_design'
+
+# The optimiser node.
+OPTIMISE_ACTION = 'optimise_design'
+RESULT_TOPIC = 'optimised_design'
+# Latched: a subscriber that comes later (the trajectory node) still gets the latest result.
+RESULT_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+# The trajectory node.
+JOINT_STATES_TOPIC = 'joint_states'
+END_EFFECTOR_TOPIC = 'end_effector'
+RESTART_SERVICE = 'restart_trajectory'
+# Reliable, keep last 10: the default of ROS 2 publishers, which every subscriber matches.
+STREAM_QUEUE_DEPTH = 10
+
+# Every node: diagnostic_msgs/DiagnosticArray, as diagnostic_updater publishes it
+# (reliable, volatile, the aggregator's and rqt's default).
+DIAGNOSTICS_TOPIC = '/diagnostics'
+DIAGNOSTICS_QUEUE_DEPTH = 10
