@@ -143,7 +143,7 @@ def test_parameter_file_sections_hold_in_any_namespace():
 
 def run_refused(command, env):
     """Run a node executable with an invalid parameter; return its stderr (exit code 2)."""
-    result = subprocess.run(command + ['--ros-args', '-p', 'design.L1:=-1.0'], env=env,
+    result = subprocess.run(command + ['--ros-args', '-p', 'design.l1:=-1.0'], env=env,
                             capture_output=True, text=True, timeout=NODE_DEADLINE_S)
     assert result.returncode == 2, result.stderr
     return result.stderr
@@ -155,7 +155,7 @@ def test_installed_node_executables_run():
     env = node_environment('OFF', duplicate_wait_s=0)
     for executable in launch_executables():
         error = run_refused([str(Path(sys.prefix) / 'lib' / PACKAGE / executable)], env)
-        assert error.startswith('manip_design: error: ') and 'L1' in error
+        assert error.startswith('manip_design: error: ') and 'design.l1' in error
         assert error.count('\n') == 1 and 'Traceback' not in error
 
 
@@ -198,7 +198,7 @@ def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
     script = (f'. install/setup.bash && {python} -c "{imports}" && command -v manip-design && '
               'manip-design dgm 0.5 1.2 --json && '
               f'{prefix / "lib" / PACKAGE / "manip-design-model-node"} --ros-args '
-              '-p design.L1:=-1.0; echo "exit $?"')
+              '-p design.l1:=-1.0; echo "exit $?"')
     result = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env, capture_output=True,
                             text=True, timeout=NODE_DEADLINE_S)
     lines = result.stdout.splitlines()
@@ -207,4 +207,5 @@ def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
         assert Path(line).is_relative_to(prefix), line
     assert json.loads(lines[4])['x'] == pytest.approx(dgm([0.5, 1.2], Design())[0])
     assert lines[5] == 'exit 2'
-    assert result.stderr.startswith('manip_design: error: L1 ') and result.stderr.count('\n') == 1
+    assert result.stderr.startswith('manip_design: error: design.l1 ')
+    assert result.stderr.count('\n') == 1

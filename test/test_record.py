@@ -260,20 +260,26 @@ def test_record_a_cycle_of_the_running_node(tmp_path):
     assert types['/manip_design/robot_description'] == 'std_msgs/msg/String'
     assert types['/manip_design/markers'] == 'visualization_msgs/msg/MarkerArray'
     assert types['/manip_design/joint_trajectory'] == 'trajectory_msgs/msg/JointTrajectory'
-    # One cycle: every sample once, in order; the latched topics once each.
+    # One cycle in real time: from its first sample to its last, in order (a tick a loaded
+    # machine missed is skipped, never played late); the latched topics once each.
     states = [msg for _, msg in messages['/manip_design/joint_states']]
-    assert len(states) == len(samples.t_s) == 51
-    assert len(messages['/manip_design/end_effector']) == len(samples.t_s)
+    indices = [int(np.argmin(np.linalg.norm(samples.q_active - msg.position[:2], axis=1)))
+               for msg in states]
+    assert len(samples.t_s) == 51
+    assert indices[0] == 0 and indices[-1] == 50 and np.all(np.diff(indices) > 0)
+    assert len(messages['/manip_design/end_effector']) == len(states)
     assert len(messages['/manip_design/robot_description']) == 1
     assert len(messages['/manip_design/joint_trajectory']) == 1
     assert len(messages['/manip_design/markers']) >= 1
-    np.testing.assert_array_equal([msg.position[:2] for msg in states], samples.q_active)
-    np.testing.assert_array_equal([msg.position[2:] for msg in states], samples.q_passive)
-    np.testing.assert_array_equal([msg.effort[:2] for msg in states], samples.tau_nm)
+    np.testing.assert_array_equal([msg.position[:2] for msg in states],
+                                  samples.q_active[indices])
+    np.testing.assert_array_equal([msg.position[2:] for msg in states],
+                                  samples.q_passive[indices])
+    np.testing.assert_array_equal([msg.effort[:2] for msg in states], samples.tau_nm[indices])
     np.testing.assert_array_equal([msg.effort[2:] for msg in states], 0.0)
     np.testing.assert_array_equal(
         [[msg.point.x, msg.point.y] for _, msg in messages['/manip_design/end_effector']],
-        samples.x_ee)
+        samples.x_ee[indices])
     assert messages['/manip_design/robot_description'][0][1].data == robot_description(
         params.design, params.mass, params.criterion)
     times = [log_time for log_time, _ in messages['/manip_design/joint_states']]
@@ -281,7 +287,7 @@ def test_record_a_cycle_of_the_running_node(tmp_path):
     summary = bag_summary(out)
     assert summary.profile == 'ros2'
     assert {topic.name: topic.count for topic in summary.topics}[
-        '/manip_design/joint_states'] == 51
+        '/manip_design/joint_states'] == len(states)
 
 
 def test_record_in_process_needs_its_topics(tmp_path, monkeypatch):

@@ -164,7 +164,7 @@ def test_ctrl_c_mid_goal_aborts_it_and_every_node_exits_0(suites, how):
     result = yaml.safe_load('\n'.join(lines[1:]))['result']
     assert result['code'] == OptimiseDesign.Result.CANCELED
     assert result['message'].startswith('aborted: the node is shutting down (SIGINT)')
-    assert result['evaluations'] > 0 and result['tau_max'] > 0.0
+    assert result['outcome']['evaluations'] > 0 and result['outcome']['tau_max'] > 0.0
     assert 'Traceback' not in err
 
 
