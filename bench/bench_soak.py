@@ -450,11 +450,11 @@ def optimum_problem(outcome, expected):
     result = outcome.result
     if outcome.status_text != 'succeeded' or result.code != 0:
         return f'{outcome.status_text}, code {result.code}: {result.message}'
-    xi = [getattr(result.design, name) for name in ('l1', 'l2', 'l3', 'l', 'alpha')]
+    xi = [getattr(result.outcome.design, name) for name in ('l1', 'l2', 'l3', 'l', 'alpha')]
     if not np.allclose(xi, expected.xi_full, rtol=0.0, atol=1e-12):
         return f'design {xi}, the core: {expected.xi_full.tolist()}'
-    if not math.isclose(result.tau_max, expected.tau_max, rel_tol=RTOL):
-        return f'tau_max {result.tau_max}, the core: {expected.tau_max}'
+    if not math.isclose(result.outcome.tau_max, expected.tau_max, rel_tol=RTOL):
+        return f'tau_max {result.outcome.tau_max}, the core: {expected.tau_max}'
     return None
 
 
@@ -493,7 +493,8 @@ def run_goals(ros, clients, pid, expected, deadline):
                 row['cancel_to_result_s'] = time.perf_counter() - cancel_sent
                 row['problem'] = (None if outcome.status_text == 'canceled'
                                   else f'{outcome.status_text} instead of canceled')
-            row.update(status=outcome.status_text, evaluations=int(outcome.result.evaluations))
+            row.update(status=outcome.status_text,
+                       evaluations=int(outcome.result.outcome.evaluations))
         except ClientTimeout as error:
             row.update(status='no answer', problem=str(error))
         row.update(seconds=time.perf_counter() - started, feedback=len(feedback),
