@@ -15,10 +15,10 @@ grid:
   n_min: 5
   n_max: 5
 search:
-  # Criterion evaluations per vectorised call of brute force and of a culling row sweep:
-  # large enough to amortise numpy's per-call overhead, small enough to stay in cache
-  # (about 20 float arrays of this length). Bounds the memory of a search.
-  chunk_evaluations: 32768
+  # Criterion evaluations per call of the grid kernel by brute force and by a culling row
+  # sweep (the kernel works through them in cache-sized blocks, so this bounds the memory of
+  # a search only loosely); between two calls a search reports progress and checks for a stop.
+  chunk_evaluations: 262144
 nelder_mead:
   # Matlab fminsearch's defaults (TolX, TolFun, MaxFunEvals = 200 per parameter), the
   # report's Algorithm 3; scipy also starts from fminsearch's initial simplex.

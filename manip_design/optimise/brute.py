@@ -8,13 +8,14 @@ import time
 import numpy as np
 
 from .grid import DesignGrid
-from .matrix import CriterionMatrix, JMatrix
+from .grid_matrix import GridMatrix
+from .matrix import JMatrix
 from .results import (GridSearch, ignore_progress, make_result, Method, never_stop,
                       OptimisationResult, Phase, Progress, ProgressCallback, StopRequest)
 from .settings import SearchSettings
 from ..model.params import ModelParams
 
-# Criterion evaluations computed in one vectorised call (config/optimise.yaml).
+# Criterion evaluations computed in one call of the grid kernel (config/optimise.yaml).
 DEFAULT_CHUNK_EVALUATIONS = SearchSettings().chunk_evaluations
 
 
@@ -52,7 +53,7 @@ def brute_force(matrix: JMatrix, chunk_evaluations: int = DEFAULT_CHUNK_EVALUATI
         if should_stop():
             return GridSearch(best_index, best_value, evaluations, cancelled=True)
         designs = np.arange(start, min(start + designs_per_chunk, n_designs))
-        minima = matrix.values(designs, all_points).min(axis=1)
+        minima = row_minima(matrix, designs, all_points)
         evaluations += designs.size * n_points
         local = int(np.argmax(minima))
         # Strictly greater: an equal value found later has a higher index and loses the tie.
@@ -61,6 +62,15 @@ def brute_force(matrix: JMatrix, chunk_evaluations: int = DEFAULT_CHUNK_EVALUATI
         on_progress(Progress(Phase.BRUTE_FORCE, evaluations, matrix.design(best_index),
                              best_value))
     return GridSearch(best_index, best_value, evaluations, cancelled=False)
+
+
+def row_minima(matrix: JMatrix, designs: np.ndarray, all_points: np.ndarray) -> np.ndarray:
+    """Return min over the points of J for `designs`, shape (K,), from any J matrix."""
+    # A GridMatrix computes the minimum directly, faster than J and then its minimum.
+    minima = getattr(matrix, 'minima', None)
+    if minima is not None:
+        return np.asarray(minima(designs))
+    return matrix.values(designs, all_points).min(axis=1)
 
 
 def optimise_brute_force(grid: DesignGrid, params: ModelParams,
@@ -82,7 +92,7 @@ def optimise_brute_force(grid: DesignGrid, params: ModelParams,
     OptimisationResult
     """
     started = time.perf_counter()
-    search = brute_force(CriterionMatrix(grid, params), chunk_evaluations, on_progress,
+    search = brute_force(GridMatrix(grid, params), chunk_evaluations, on_progress,
                          should_stop, first_guess=grid.center_index)
     return grid_search_result(Method.BRUTE, grid, params, search, time.perf_counter() - started)
 

@@ -30,7 +30,8 @@ import numpy as np
 
 from .brute import DEFAULT_CHUNK_EVALUATIONS, grid_search_result
 from .grid import DesignGrid
-from .matrix import CriterionMatrix, JMatrix
+from .grid_matrix import GridMatrix
+from .matrix import JMatrix
 from .results import (GridSearch, ignore_progress, Method, never_stop, OptimisationResult,
                       Phase, Progress, ProgressCallback, StopRequest)
 from ..errors import ParameterError
@@ -197,7 +198,7 @@ def optimise_culling(grid: DesignGrid, params: ModelParams,
     OptimisationResult
     """
     started = time.perf_counter()
-    search = cull(CriterionMatrix(grid, params), grid.center_index, chunk_evaluations,
-                  on_progress, should_stop)
+    search = cull(GridMatrix(grid, params), grid.center_index,
+                  chunk_evaluations, on_progress, should_stop)
     return grid_search_result(Method.CULLING, grid, params, search,
                               time.perf_counter() - started)

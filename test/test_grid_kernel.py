@@ -1,0 +1,179 @@
+"""The grid kernel equals the criterion of point_values to the bit, and the searches with it."""
+
+from dataclasses import replace
+
+from conftest import random_designs
+import numpy as np
+import pytest
+
+from manip_design.criteria.criterion import min_criterion, point_values
+from manip_design.criteria.grid_kernel import design_terms, grid_minima, grid_values
+from manip_design.errors import InputError
+from manip_design.model.params import InertiaReading, load_params, MassModel
+from manip_design.optimise import (brute_force, CriterionMatrix, cull, load_optimise_config,
+                                   optimise_brute_force, optimise_culling)
+from manip_design.optimise.grid_matrix import GridMatrix, GridTerms
+
+# Table 3 and the culling count on the report's grid, as computed before the grid kernel.
+REPORT_GRID_OPTIMUM = (0.62, 0.46, 0.28, -0.1)
+REPORT_GRID_TAU_MAX = 676.73
+REPORT_CULLING_EVALUATIONS = 27032
+
+
+@pytest.fixture(scope='module')
+def params():
+    return load_params()
+
+
+@pytest.fixture(scope='module')
+def config():
+    return load_optimise_config()
+
+
+def _edge_designs(rng, count):
+    """Designs of every kind the criterion distinguishes, in runs of shared lengths."""
+    lengths = random_designs(rng, count)[:, :3]
+    lengths[0] = [0.1, 0.1, 0.2]      # unreachable everywhere
+    lengths[1] = [0.3, 0.3, 0.2]      # some points out of reach
+    lengths[2] = [0.5, 0.5, 0.25]     # the wrist of point (0.75, 0) at full stretch: singular
+    runs = []
+    for length in lengths:
+        n = int(rng.integers(1, 5))
+        tail = np.column_stack([rng.uniform(0.05, 0.3, n), rng.uniform(-1.2, 1.2, n)])
+        runs.append(np.column_stack([np.tile(length, (n, 1)), tail]))
+    xi = np.concatenate(runs)
+    xi[3] = [0.6, 0.5, 0.05, 0.15, 1.2]   # cannot be assembled: L3 < l sin(alpha)
+    xi[4] = [0.6, 0.5, 0.2, 0.15, 1.6]    # cannot be assembled: alpha beyond pi/2
+    return xi
+
+
+def _points(params):
+    # The report's workspace, a point where the singular design is stretched straight, and
+    # points beyond every design's reach.
+    return np.vstack([params.criterion.workspace.points(), [[0.75, 0.0], [3.0, 0.0]]])
+
+
+def _settings_and_masses(params):
+    settings = params.criterion
+    return [
+        (settings, params.mass),
+        (settings, MassModel(inertia=InertiaReading.PHYSICAL)),
+        (replace(settings, a_nom=2.5, K2=0.0, K3=3.0e5), params.mass),
+        (replace(settings, gamma_min=np.radians(40.0)), MassModel(M=0.0, Mmot=5.0)),
+    ]
+
+
+def test_values_equal_point_values_bit_for_bit(rng, params):
+    xi = _edge_designs(rng, 60)
+    points = _points(params)
+    for settings, mass_model in _settings_and_masses(params):
+        expected = point_values(points, xi[:, None, :], mass_model, settings)
+        # The edge cases are really there.
+        assert np.any(~expected.reachable) and np.any(np.isinf(expected.J_obj))
+        assert np.any(expected.J_pen[expected.reachable] > 0.0)
+        assert np.all(expected.J[3:5] == 0.0)
+        values = grid_values(xi, points, mass_model, settings)
+        np.testing.assert_array_equal(values, expected.J)
+        # Over the workspace alone, some designs have a positive minimum.
+        for some in (points, points[:-2]):
+            minima = grid_minima(xi, some, mass_model, settings)
+            np.testing.assert_array_equal(minima, min_criterion(xi, mass_model, settings, some))
+        assert np.any(minima > 0.0) and np.any(minima == 0.0)
+
+
+def test_designs_in_any_order_and_grouping(rng, params):
+    xi = _edge_designs(rng, 30)
+    points = params.criterion.workspace.points()
+    expected = point_values(points, xi[:, None, :], params.mass, params.criterion).J
+    shuffled = rng.permutation(len(xi))
+    labels = np.unique(xi[:, :3], axis=0, return_inverse=True)[1].reshape(-1)
+    for order, group in ((shuffled, None), (shuffled, labels[shuffled] * 7 - 3),
+                         (np.arange(len(xi)), np.arange(len(xi)))):
+        np.testing.assert_array_equal(
+            grid_values(xi[order], points, params.mass, params.criterion, group),
+            expected[order])
+        np.testing.assert_array_equal(
+            grid_minima(xi[order], points, params.mass, params.criterion, group),
+            expected[order].min(axis=1))
+
+
+def test_ties_and_near_ties_of_the_worst_point(params):
+    # Repeated points tie exactly: the minimum is the same whichever of them it is taken at.
+    points = np.repeat(params.criterion.workspace.points()[:5], 3, axis=0)
+    xi = np.array([[0.62, 0.46, 0.28, 0.15, -0.1], [0.6, 0.5, 0.2, 0.15, 0.0]])
+    np.testing.assert_array_equal(grid_minima(xi, points, params.mass, params.criterion),
+                                  min_criterion(xi, params.mass, params.criterion, points))
+
+
+def test_bad_input(params):
+    points = params.criterion.workspace.points()
+    with pytest.raises(InputError, match='xi'):
+        grid_values(np.ones((3, 4)), points, params.mass, params.criterion)
+    with pytest.raises(InputError, match='finite'):
+        grid_minima([[0.6, 0.5, 0.2, 0.15, np.nan]], points, params.mass, params.criterion)
+    with pytest.raises(InputError, match='group'):
+        grid_values(np.ones((3, 5)), points, params.mass, params.criterion, group=[1, 2])
+
+
+@pytest.mark.parametrize('names, step, count', [
+    (('L1', 'L2', 'L3', 'alpha'), 0.05, 5),
+    (('L1', 'L2', 'L3', 'l', 'alpha'), 0.03, 3),
+    (('L3', 'alpha'), 0.09, 5),          # alpha up to 0.18 rad: angle limits violated
+    (('L1', 'L2'), 0.1, 7),              # reach lost at the short end
+    (('l', 'alpha'), 0.04, 5),           # one kinematic design
+])
+def test_grid_matrix_equals_the_criterion_matrix(params, config, names, step, count):
+    grid = config.grid.grid(params.design.xi, optimise=names, step=step, count=count)
+    old, new = CriterionMatrix(grid, params), GridMatrix(grid, params)
+    designs, points = np.arange(grid.size), np.arange(old.shape[1])
+    expected = old.values(designs, points)
+    np.testing.assert_array_equal(new.values(designs, points), expected)
+    np.testing.assert_array_equal(new.minima(designs), expected.min(axis=1))
+    rng = np.random.default_rng(len(names))
+    for _ in range(3):
+        some = np.sort(rng.choice(grid.size, size=min(grid.size, 17), replace=False))
+        rows = rng.choice(old.shape[1], size=4, replace=False)
+        np.testing.assert_array_equal(new.values(some, rows), expected[np.ix_(some, rows)])
+    assert new.design(3) == old.design(3)
+
+
+@pytest.mark.parametrize('names', [('L1', 'L2', 'L3', 'l', 'alpha'), ('L3', 'alpha'), ('l',),
+                                   ('L1', 'L2')])
+def test_grid_terms_equal_the_coefficients_of_every_design(params, config, names):
+    rng = np.random.default_rng(len(names))
+    grid = config.grid.grid(params.design.xi, optimise=names, step=0.07, count=5)
+    designs = rng.permutation(grid.size)
+    for mass_model in (params.mass, MassModel(inertia=InertiaReading.PHYSICAL),
+                       MassModel(r1=0.04, r2=0.02, rho=7800.0, M=12.5, Mmot=3.0,
+                                 gravity=9.80665)):
+        expected = design_terms(grid.designs(designs), mass_model)
+        terms = GridTerms(grid, mass_model).terms(designs)
+        for name in ('alpha', 'k0', 'k1', 'k2', 'g1', 'g2'):
+            np.testing.assert_array_equal(getattr(terms, name), getattr(expected, name))
+
+
+def test_searches_find_table_3_as_before(params, config):
+    grid = config.grid.grid(params.design.xi)
+    old, new = CriterionMatrix(grid, params), GridMatrix(grid, params)
+    brute_old, brute_new = brute_force(old), brute_force(new)
+    assert brute_new == brute_old
+    np.testing.assert_allclose(grid.optimised_values(brute_new.index), REPORT_GRID_OPTIMUM,
+                               atol=1e-12)
+    assert 1.0 / brute_new.min_J == pytest.approx(REPORT_GRID_TAU_MAX, abs=0.005)
+    culling_old = cull(old, grid.center_index)
+    culling_new = cull(new, grid.center_index)
+    assert culling_new == culling_old
+    assert culling_new.evaluations == REPORT_CULLING_EVALUATIONS
+    assert (culling_new.index, culling_new.min_J) == (brute_new.index, brute_new.min_J)
+
+
+def test_the_optimisers_use_the_grid_kernel(params, config):
+    grid = config.grid.grid(params.design.xi, optimise=['L1', 'L2', 'L3', 'l', 'alpha'],
+                            step=0.03, count=3)
+    old = CriterionMatrix(grid, params)
+    expected = brute_force(old)
+    brute = optimise_brute_force(grid, params, chunk_evaluations=1000)
+    culling = optimise_culling(grid, params, chunk_evaluations=50)
+    assert brute.xi == culling.xi == tuple(grid.optimised_values(expected.index).tolist())
+    assert brute.min_J == culling.min_J == expected.min_J
+    assert culling.evaluations == cull(old, grid.center_index, 50).evaluations
