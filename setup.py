@@ -24,6 +24,8 @@ setup(
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml') + glob.glob('config/*.rviz')),
     ],
     install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib'],
+    # Brute force on a Dask cluster: pip install 'manip_design[distributed]'.
+    extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0']},
     zip_safe=True,
     maintainer='manip_design maintainers',
     maintainer_email='maintainers@manip-design.org',

@@ -49,3 +49,7 @@ class SegmentUnreachableError(PathSegmentError, UnreachableError):
 
 class AngleLimitError(PathSegmentError):
     """A segment of the path leaves the parallelogram angle limits (gamma_min)."""
+
+
+class ClusterError(ManipDesignError):
+    """A compute cluster cannot be started or reached, or it failed during a run."""

@@ -23,6 +23,7 @@ CODES = {
     'BUSY': 6,
     'OUTSIDE_LIMITS': 7,
     'SINGULAR': 8,
+    'CLUSTER_UNAVAILABLE': 9,
     'INTERNAL_ERROR': 255,
 }
 RESPONSES = {
@@ -33,7 +34,8 @@ RESPONSES = {
     EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
                               'SINGULAR', 'INTERNAL_ERROR'},
     OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
-                            'INVALID_GRID', 'CANCELED', 'BUSY', 'SINGULAR', 'INTERNAL_ERROR'},
+                            'INVALID_GRID', 'CANCELED', 'BUSY', 'SINGULAR', 'CLUSTER_UNAVAILABLE',
+                            'INTERNAL_ERROR'},
     PlanTrajectory.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
                               'OUTSIDE_LIMITS', 'INTERNAL_ERROR'},
 }

@@ -131,7 +131,7 @@ def test_ctrl_c_becomes_a_stop_request(monkeypatch, capsys):
 
     original_should_stop = None
 
-    def run(method, grid, params, config, on_progress=None, should_stop=None):
+    def run(method, grid, params, config, on_progress=None, should_stop=None, cluster=None):
         nonlocal original_should_stop
         original_should_stop = should_stop
         return optimise(method, grid, params, config, on_progress,

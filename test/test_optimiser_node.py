@@ -238,7 +238,7 @@ def test_fault_is_an_internal_error(ros, monkeypatch):
 def test_run_stopped_before_any_evaluation_is_not_published(ros, monkeypatch):
     served = assert_serves(ros)
 
-    def stopped_at_once(method, grid, params, config, on_progress, should_stop):
+    def stopped_at_once(method, grid, params, config, on_progress, should_stop, cluster=None):
         return optimise(method, grid, params, config, on_progress, lambda: True)
 
     monkeypatch.setattr(optimiser_node, 'optimise', stopped_at_once)

@@ -6,6 +6,7 @@ Lengths in m, angles in rad, torques in N m.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 from dataclasses import replace
 import signal
@@ -20,6 +21,7 @@ from .common import (
 from ..errors import ParameterError
 from ..model.params import DESIGN_NAMES
 from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
+from ..optimise.distributed import ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, SweepCluster
 from ..optimise.results import LOCAL_METHODS
 
 # Seconds between two progress lines of --progress.
@@ -50,6 +52,7 @@ def register(subparsers: Any) -> None:
                              '(default: from the config)')
     parser.add_argument('--progress', action='store_true',
                         help='print progress lines on stderr')
+    _add_cluster_options(parser)
     _add_common_options(parser)
     parser.set_defaults(handler=_run_optimise)
 
@@ -63,6 +66,55 @@ def register(subparsers: Any) -> None:
                'null; note')
     _add_common_options(parser)
     parser.set_defaults(handler=_run_table)
+
+
+def _add_cluster_options(parser):
+    cluster = parser.add_argument_group(
+        'Dask cluster', 'brute force runs its tasks on a Dask cluster (dask.distributed) '
+                        'instead of in this process, with the same result; culling and '
+                        'the local methods stay serial')
+    where = cluster.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=_worker_count, metavar='N',
+                       help='start a local cluster of N worker processes on this machine '
+                            '(loopback only)')
+    where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
+                       help='use the running cluster of this scheduler')
+    cluster.add_argument('--scheduler-timeout', type=finite_float, metavar='S',
+                         default=DEFAULT_CONNECT_TIMEOUT_S,
+                         help='how long to wait for the scheduler and its first worker '
+                              f'(s, default {DEFAULT_CONNECT_TIMEOUT_S:g})')
+
+
+def _worker_count(text):
+    """Parse a number of workers, a whole number >= 1 (argparse type)."""
+    try:
+        count = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
+    if count < 1:
+        raise argparse.ArgumentTypeError(f'at least 1 worker, got {count}')
+    return count
+
+
+def _cluster_spec(args):
+    """Return the ClusterSpec of --workers or --scheduler, or None (run in this process)."""
+    if args.workers is None and args.scheduler is None:
+        return None
+    if Method(args.method) is not Method.BRUTE:
+        raise ParameterError(f'--workers and --scheduler apply to --method brute only; '
+                             f'{args.method} runs in this process')
+    return ClusterSpec(workers=args.workers or 0, scheduler=args.scheduler or '',
+                       connect_timeout_s=args.scheduler_timeout)
+
+
+@contextlib.contextmanager
+def _sweep_cluster(spec):
+    """Yield the SweepCluster of `spec`, closed afterwards; None for no spec."""
+    if spec is None:
+        yield None
+        return
+    with SweepCluster(spec) as cluster:
+        yield cluster
 
 
 def _add_common_options(parser):
@@ -119,9 +171,9 @@ def _run_optimise(args):
     params, config, grid = _setup(args)
     config = _with_local_options(config, args)
     on_progress = _progress_printer() if args.progress else None
-    with _interrupt_requests() as interrupted:
+    with _sweep_cluster(_cluster_spec(args)) as cluster, _interrupt_requests() as interrupted:
         result = optimise(args.method, grid, params, config, on_progress=on_progress,
-                          should_stop=interrupted.is_set)
+                          should_stop=interrupted.is_set, cluster=cluster)
     payload = result.as_dict()
     payload['grid'] = _grid_payload(grid)
     emit(args, payload, _result_text(result, grid))

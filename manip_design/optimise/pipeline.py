@@ -9,6 +9,7 @@ import numpy.typing as npt
 
 from .brute import optimise_brute_force
 from .culling import optimise_culling
+from .distributed import SweepCluster
 from .grid import DesignGrid
 from .local import refine_epigraph, refine_nelder_mead
 from .results import Method, OptimisationResult, ProgressCallback, StopRequest
@@ -70,7 +71,8 @@ def refine(method: Method | str, grid: DesignGrid, params: ModelParams, start_xi
 
 def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
              on_progress: ProgressCallback | None = None,
-             should_stop: StopRequest | None = None) -> OptimisationResult:
+             should_stop: StopRequest | None = None,
+             cluster: SweepCluster | None = None) -> OptimisationResult:
     """Run one optimisation method.
 
     Parameters
@@ -85,6 +87,9 @@ def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config
     config : OptimiseConfig
     on_progress : callable(Progress), optional
     should_stop : callable() -> bool, optional
+    cluster : SweepCluster, optional
+        Brute force runs its tasks there (optimise.distributed); the other methods are
+        serial and run here.
 
     Returns
     -------
@@ -93,6 +98,8 @@ def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config
     method = Method(method)
     chunk = config.search.chunk_evaluations
     if method is Method.BRUTE:
+        if cluster is not None:
+            return cluster.brute_force(grid, params, chunk, on_progress, should_stop)
         return optimise_brute_force(grid, params, chunk, on_progress, should_stop)
     if method is Method.CULLING:
         return optimise_culling(grid, params, chunk, on_progress, should_stop)

@@ -10,7 +10,8 @@ import enum
 import math
 from typing import Any, Callable, Dict, Iterator, Optional, Tuple
 
-from ..errors import AngleLimitError, ManipDesignError, SingularityError, UnreachableError
+from ..errors import (AngleLimitError, ClusterError, ManipDesignError, SingularityError,
+                      UnreachableError)
 
 # A message quotes at most this much of anything a client sent.
 MAX_MESSAGE_CHARS = 300
@@ -32,6 +33,7 @@ class ResultCode(enum.IntEnum):
     BUSY = 6
     OUTSIDE_LIMITS = 7
     SINGULAR = 8
+    CLUSTER_UNAVAILABLE = 9
     INTERNAL_ERROR = 255
 
 
@@ -78,6 +80,8 @@ def request_error(error: BaseException,
         return RequestError(ResultCode.OUTSIDE_LIMITS, str(error))
     if isinstance(error, SingularityError):
         return RequestError(ResultCode.SINGULAR, str(error))
+    if isinstance(error, ClusterError):
+        return RequestError(ResultCode.CLUSTER_UNAVAILABLE, str(error))
     if isinstance(error, ManipDesignError):
         return RequestError(default, str(error))
     if isinstance(error, ArithmeticError):

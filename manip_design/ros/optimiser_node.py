@@ -10,7 +10,10 @@ In the node's namespace (/manip_design in the launch file and the bring-up):
                                                                  result, the last error (1 Hz)
 
 One goal at a time: a goal sent while another runs is accepted and ends at once, aborted
-with code BUSY and a message naming the running goal. The optimisation runs in a reentrant
+with code BUSY and a message naming the running goal. With dask_workers or dask_scheduler
+set, brute-force goals run their tasks on a Dask cluster (started or connected at the first
+such goal, kept for the node's life); a cluster that cannot be had aborts the goal with
+code CLUSTER_UNAVAILABLE. The optimisation runs in a reentrant
 callback group, so under a MultiThreadedExecutor the cancel requests, the feedback timer
 and the other nodes' callbacks keep being served meanwhile.
 
@@ -41,9 +44,11 @@ from .health import Health, OK, Report
 from .names import OPTIMISE_ACTION, RESULT_QOS, RESULT_TOPIC
 from .parameters import declare, declare_model, Interval, ParameterSpec
 from .runtime import run_nodes
-from ..errors import ParameterError
+from ..errors import ClusterError, ParameterError
 from ..model.params import ModelParams
 from ..optimise import load_optimise_config, Method, optimise, OptimiseConfig
+from ..optimise.distributed import (ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, MAX_CONNECT_TIMEOUT_S,
+                                    MAX_LOCAL_WORKERS, SweepCluster)
 from ..optimise.results import LOCAL_METHODS
 
 NODE_NAME = 'optimiser'
@@ -75,7 +80,39 @@ def option_specs(config: OptimiseConfig) -> list:
             'max_grid_designs', DEFAULT_MAX_GOAL_DESIGNS,
             'the largest grid a goal may search (designs): a culling run keeps a few bytes '
             'per design in this process', interval=MAX_GOAL_DESIGNS_INTERVAL),
-    ]
+    ] + CLUSTER_SPECS
+
+
+CLUSTER_SPECS = [
+    ParameterSpec(
+        'dask_workers', 0,
+        'brute force: start a local Dask cluster of this many worker processes on this '
+        'machine (loopback only) at the first brute-force goal, kept while the node runs; '
+        '0: run in the process of the node', read_only=True,
+        interval=Interval(0, MAX_LOCAL_WORKERS, 'workers')),
+    ParameterSpec(
+        'dask_scheduler', '',
+        'brute force: run the tasks on the running Dask cluster of this scheduler, '
+        'tcp://HOST:PORT; empty for none', read_only=True),
+    ParameterSpec(
+        'dask_timeout_s', DEFAULT_CONNECT_TIMEOUT_S,
+        'how long a goal waits for the Dask scheduler and its first worker (s)',
+        read_only=True, interval=Interval(0.1, MAX_CONNECT_TIMEOUT_S, 's')),
+]
+
+
+def cluster_spec(values: dict) -> Optional[ClusterSpec]:
+    """Return the ClusterSpec of the dask_* parameter values, or None (no cluster).
+
+    Raises
+    ------
+    ParameterError
+        If both dask_workers and dask_scheduler are set, or the address is not one.
+    """
+    if not values['dask_workers'] and not values['dask_scheduler']:
+        return None
+    return ClusterSpec(workers=values['dask_workers'], scheduler=values['dask_scheduler'],
+                       connect_timeout_s=values['dask_timeout_s'])
 
 
 def with_local_method(config: OptimiseConfig, name: str) -> OptimiseConfig:
@@ -133,6 +170,8 @@ class OptimiserNode(Node):
                           on_change=self._set_options)
         self._config = with_local_method(self._config, options['local_method'])
         self._max_designs = options['max_grid_designs']
+        self._cluster_spec = cluster_spec(options)
+        self._cluster: Optional[SweepCluster] = None
         self._params = declare_model(
             self, on_change=self._set_params,
             check_params=lambda params: require_default_goal(params, self._config,
@@ -165,6 +204,7 @@ class OptimiserNode(Node):
         """Let a running goal stop (it sees the shutdown), then destroy the server and node."""
         if not self._idle.wait(timeout=GOAL_STOP_WAIT_S):
             self.get_logger().warning('a goal did not stop in time; destroying its server')
+        self._close_cluster()
         self._server.destroy()
         super().destroy_node()
 
@@ -178,10 +218,26 @@ class OptimiserNode(Node):
         return self._idle.is_set()
 
     def _check_options(self, values) -> None:
+        cluster_spec(values)
         # At start-up the model is not declared yet; declare_model checks the default goal.
         if self._params is not None:
             require_default_goal(self._params, with_local_method(
                 self._config, values['local_method']), values['max_grid_designs'])
+
+    def _sweep_cluster(self, method: Method) -> Optional[SweepCluster]:
+        """Return the SweepCluster for a goal of `method`, or None to run in this process."""
+        if method is not Method.BRUTE or self._cluster_spec is None:
+            return None
+        if self._cluster is None:
+            # Goals run one at a time: no other goal starts a cluster meanwhile.
+            self._cluster = SweepCluster(self._cluster_spec)
+            self.get_logger().info(f'brute force runs on {self._cluster.description}')
+        return self._cluster
+
+    def _close_cluster(self) -> None:
+        cluster, self._cluster = self._cluster, None
+        if cluster is not None:
+            cluster.close()
 
     def _set_params(self, params: ModelParams) -> None:
         # A set that names the model's parameters without changing them changes nothing.
@@ -235,11 +291,17 @@ class OptimiserNode(Node):
         self.get_logger().info(
             f'goal {run.name}: {request.method.value} over {" ".join(request.grid.names)}, '
             f'a grid of {request.grid.size} designs')
-        result = optimise(
-            request.method, request.grid,
-            replace(params, design=request.base_design, mass=request.mass),
-            with_bounds(config, request.bounds), run.store,
-            lambda: self._should_stop(run.goal_handle))
+        try:
+            result = optimise(
+                request.method, request.grid,
+                replace(params, design=request.base_design, mass=request.mass),
+                with_bounds(config, request.bounds), run.store,
+                lambda: self._should_stop(run.goal_handle),
+                cluster=self._sweep_cluster(request.method))
+        except ClusterError:
+            # CLUSTER_UNAVAILABLE; the next brute-force goal starts or connects anew.
+            self._close_cluster()
+            raise
         return conversions.fill_optimise_result(OptimiseDesign.Result(), result)
 
     def _should_stop(self, goal_handle) -> bool:
