@@ -1,24 +1,38 @@
-"""Benchmark of the design optimisation beside the report's figures.
+"""Benchmark of the design optimisation beside the report's figures, and how it scales.
 
-Prints two tables and writes bench/results/optimise.json:
+Prints three tables and writes bench/results/optimise.json:
 
-1. The report's problem (L1 L2 L3 alpha, step 0.02, 11 values each): brute force, culling
-   and the local methods, with the report's 54.9 min (estimated at 5 ms per evaluation),
-   138 s and 27754 evaluations beside them.
+1. The report's problem (L1 L2 L3 alpha, step 0.02, 11 values each): brute force and culling
+   with the grid kernel (criteria/grid_kernel.py) and with the baseline, the criterion of
+   criteria/criterion.py (point_values) that the searches used before, in the same run; the
+   local methods; the report's 54.9 min (estimated at 5 ms per evaluation), 138 s and 27754
+   evaluations beside them.
 2. Scaling: finer grids over the same box (steps 0.02, 0.01, 0.005) and the 5-parameter
-   problem (l too), evaluations and time of brute force and culling. A brute force
-   expected to take longer than BRUTE_LIMIT_S is run for a while and extrapolated from its
-   measured rate; the table says so.
+   problem (l too, steps 0.02, 0.01 and 0.0075, the last a brute force of more than 20 s in
+   one process): evaluations, time and peak RSS of brute force in one
+   process and on a local Dask cluster of 2 worker processes, and of culling (with the
+   baseline kernel too). Each run has a process of its own, so that its peak RSS is its own;
+   the Dask runs are timed from the first task submitted (the cluster is started first) and
+   report the client's peak RSS and the largest worker's.
+3. The speed-up of 2 workers over one process and an extrapolation to a cluster of 64.
 
-Run with the project's interpreter: python bench/bench_optimise.py
+--skip-largest leaves out the brute force on the three largest grids (4 parameters at step
+0.005, 5 parameters at 0.01 and 0.0075), which take most of the time (the full run: about 5
+minutes on 2 cores).
+
+Run with the project's interpreter: python bench/bench_optimise.py [--skip-largest]
 """
 
+import argparse
 from dataclasses import replace
 import json
+import math
 import os
 from pathlib import Path
 import platform
+import resource
 import statistics
+import subprocess
 import sys
 import time
 
@@ -31,27 +45,36 @@ import scipy  # noqa: E402
 
 from manip_design.model.params import load_params  # noqa: E402
 from manip_design.optimise import (brute_force, CriterionMatrix, cull,  # noqa: E402
-                                   load_optimise_config, optimise_brute_force,
-                                   optimise_culling, refine_epigraph, refine_nelder_mead,
+                                   load_optimise_config, refine_epigraph, refine_nelder_mead,
                                    REPORTED)
+from manip_design.optimise.distributed import (ClusterSpec, SweepCluster,  # noqa: E402
+                                               task_ranges)
+from manip_design.optimise.grid_matrix import GridMatrix  # noqa: E402
 from manip_design.optimise.settings import Bounds  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'optimise.json'
-REPEATS = 3
-# A brute force expected to take longer than this is extrapolated instead (s).
-BRUTE_LIMIT_S = 60.0
-# How long the extrapolated brute force runs to measure its rate (s).
-RATE_SAMPLE_S = 5.0
+REPEATS = 5
+LOCAL_WORKERS = 2
+# The worker count the written extrapolation is for.
+CLUSTER_WORKERS = 64
+# Targets of the issue: the grid kernel against the baseline on the report's grid, and 2
+# workers against one process on a run of at least SPEED_UP_MIN_S.
+KERNEL_SPEED_UP_TARGET = 3.0
+WORKER_SPEED_UP_TARGET = 1.6
+SPEED_UP_MIN_S = 20.0
 # The report's Nelder-Mead point, as printed (N m): the target the epigraph method must beat.
 REPORT_NELDER_MEAD_TAU = REPORTED['nelder-mead'].tau_max
 SCALING_CASES = (
-    # (label, optimised parameters, step, values each side of the centre)
-    ('4 params, step 0.02', ('L1', 'L2', 'L3', 'alpha'), 0.02, 5),
-    ('4 params, step 0.01', ('L1', 'L2', 'L3', 'alpha'), 0.01, 10),
-    ('4 params, step 0.005', ('L1', 'L2', 'L3', 'alpha'), 0.005, 20),
-    ('5 params, step 0.02', ('L1', 'L2', 'L3', 'l', 'alpha'), 0.02, 5),
-    ('5 params, step 0.01', ('L1', 'L2', 'L3', 'l', 'alpha'), 0.01, 10),
+    # (label, optimised parameters, step, values each side of the centre, largest)
+    ('4 params, step 0.02', ('L1', 'L2', 'L3', 'alpha'), 0.02, 5, False),
+    ('4 params, step 0.01', ('L1', 'L2', 'L3', 'alpha'), 0.01, 10, False),
+    ('4 params, step 0.005', ('L1', 'L2', 'L3', 'alpha'), 0.005, 20, True),
+    ('5 params, step 0.02', ('L1', 'L2', 'L3', 'l', 'alpha'), 0.02, 5, False),
+    ('5 params, step 0.01', ('L1', 'L2', 'L3', 'l', 'alpha'), 0.01, 10, True),
+    # A brute force of more than SPEED_UP_MIN_S in one process, for the speed-up of workers.
+    ('5 params, step 0.0075', ('L1', 'L2', 'L3', 'l', 'alpha'), 0.0075, 13, True),
 )
+RUN_KINDS = ('brute', f'brute-{LOCAL_WORKERS}-workers', 'culling', 'culling-baseline')
 
 
 def timed(function, repeats=REPEATS):
@@ -65,91 +88,185 @@ def timed(function, repeats=REPEATS):
 
 
 def report_problem(params, config):
-    """Benchmark every method on the report's problem; return the rows."""
+    """Benchmark the kernels and every method on the report's problem; return the rows."""
     grid = config.grid.grid(params.design.xi)
     chunk = config.search.chunk_evaluations
-    brute, brute_s = timed(lambda: optimise_brute_force(grid, params, chunk))
-    culling, culling_s = timed(lambda: optimise_culling(grid, params, chunk))
-    start = culling.xi_full
-    rows = [
-        _row('brute force (Algorithm 1)', brute, brute_s, REPORTED['brute force']),
-        _row('culling (Algorithm 2)', culling, culling_s, REPORTED['culling']),
-    ]
+    rows = []
+    for kernel, matrix in (('grid kernel', lambda: GridMatrix(grid, params)),
+                           ('baseline', lambda: CriterionMatrix(grid, params))):
+        brute, brute_s = timed(lambda: brute_force(matrix(), chunk))
+        culling, culling_s = timed(lambda: cull(matrix(), grid.center_index, chunk))
+        rows.append(_search_row(f'brute force (Algorithm 1), {kernel}', grid, brute, brute_s,
+                                REPORTED['brute force']))
+        rows.append(_search_row(f'culling (Algorithm 2), {kernel}', grid, culling, culling_s,
+                                REPORTED['culling']))
+    start = grid.designs(rows[1]['index'])
     nelder_mead, nelder_mead_s = timed(
         lambda: refine_nelder_mead(grid, params, start, config.nelder_mead))
-    rows.append(_row('Nelder-Mead from the grid optimum', nelder_mead, nelder_mead_s,
-                     REPORTED['nelder-mead']))
+    rows.append(_result_row('Nelder-Mead from the grid optimum', nelder_mead, nelder_mead_s,
+                            REPORTED['nelder-mead']))
     for bounds in (Bounds.GRID, Bounds.NONE):
         settings = replace(config.epigraph, bounds=bounds)
         result, seconds = timed(lambda: refine_epigraph(grid, params, start, settings))
-        rows.append(_row(f'epigraph SLSQP, bounds {bounds.value}', result, seconds, None))
+        rows.append(_result_row(f'epigraph SLSQP, bounds {bounds.value}', result, seconds,
+                                None))
     return grid, rows
 
 
-def _row(label, result, seconds, reported):
+def _search_row(label, grid, search, seconds, reported):
     return {
-        'label': label, 'xi': list(result.xi), 'tau_max': result.tau_max,
-        'min_J': result.min_J, 'feasible': result.feasible, 'min_margin': result.min_margin,
-        'evaluations': result.evaluations, 'seconds': seconds,
-        'report': None if reported is None else {
-            'xi': list(reported.xi), 'tau_max': reported.tau_max,
-            'evaluations': reported.evaluations, 'seconds': reported.seconds,
-            'note': reported.note},
+        'label': label, 'index': search.index, 'xi': grid.optimised_values(search.index).tolist(),
+        'tau_max': 1.0 / search.min_J, 'min_J': search.min_J, 'feasible': None,
+        'evaluations': search.evaluations, 'seconds': seconds,
+        'report': _reported(reported),
     }
 
 
-def scaling(params, config, brute_rate):
-    """Benchmark brute force and culling on finer and larger grids; return the rows."""
-    rows = []
-    for label, names, step, half in SCALING_CASES:
-        grid = config.grid.grid(params.design.xi, optimise=names, step=step, count=2 * half + 1)
-        matrix = CriterionMatrix(grid, params)
-        chunk = config.search.chunk_evaluations
-        pairs = grid.size * matrix.shape[1]
+def _result_row(label, result, seconds, reported):
+    return {
+        'label': label, 'xi': list(result.xi), 'tau_max': result.tau_max,
+        'min_J': result.min_J, 'feasible': result.feasible,
+        'evaluations': result.evaluations, 'seconds': seconds,
+        'report': _reported(reported),
+    }
+
+
+def _reported(reported):
+    if reported is None:
+        return None
+    return {'xi': list(reported.xi), 'tau_max': reported.tau_max,
+            'evaluations': reported.evaluations, 'seconds': reported.seconds,
+            'note': reported.note}
+
+
+def scaling_grid(params, config, label):
+    """Return the DesignGrid of the scaling case `label`."""
+    _, names, step, half, _ = next(case for case in SCALING_CASES if case[0] == label)
+    return config.grid.grid(params.design.xi, optimise=names, step=step, count=2 * half + 1)
+
+
+def measure(kind, label):
+    """Run one search of `kind` on scaling case `label` in this process; return its figures."""
+    params, config = load_params(), load_optimise_config()
+    grid = scaling_grid(params, config, label)
+    chunk = config.search.chunk_evaluations
+    figures = {}
+    cpu_started = _cpu_seconds()
+    if kind == 'brute':
         started = time.perf_counter()
-        culling = cull(matrix, grid.center_index, chunk)
-        culling_s = time.perf_counter() - started
-        row = {'label': label, 'names': list(names), 'step': step, 'designs': grid.size,
-               'brute_evaluations': pairs, 'culling_evaluations': culling.evaluations,
-               'culling_fraction': culling.evaluations / pairs, 'culling_seconds': culling_s,
-               'optimum': list(grid.optimised_values(culling.index)),
-               'tau_max': 1.0 / culling.min_J}
-        if pairs / brute_rate <= BRUTE_LIMIT_S:
+        search = brute_force(GridMatrix(grid, params), chunk)
+    elif kind == f'brute-{LOCAL_WORKERS}-workers':
+        started = time.perf_counter()
+        with SweepCluster(ClusterSpec(workers=LOCAL_WORKERS)) as cluster:
+            figures['start_seconds'] = time.perf_counter() - started
+            workers_started = sum(cluster.client.run(_cpu_seconds).values())
+            cpu_started = _cpu_seconds()
             started = time.perf_counter()
-            brute = brute_force(matrix, chunk)
-            row.update(brute_seconds=time.perf_counter() - started, brute_estimated=False,
-                       same_optimum=brute.index == culling.index)
-        else:
-            row.update(brute_seconds=_extrapolated_seconds(matrix, chunk),
-                       brute_estimated=True, same_optimum=None)
+            search = cluster.search(grid, params, chunk)
+            seconds = time.perf_counter() - started
+            figures['worker_cpu_seconds'] = (sum(cluster.client.run(_cpu_seconds).values())
+                                             - workers_started)
+            figures['worker_peak_rss_mb'] = max(cluster.client.run(_peak_rss_mb).values())
+        figures['seconds'] = seconds
+    elif kind == 'culling':
+        started = time.perf_counter()
+        search = cull(GridMatrix(grid, params), grid.center_index, chunk)
+    else:
+        started = time.perf_counter()
+        search = cull(CriterionMatrix(grid, params), grid.center_index, chunk)
+    figures.setdefault('seconds', time.perf_counter() - started)
+    figures['cpu_seconds'] = _cpu_seconds() - cpu_started
+    figures.update(index=search.index, min_J=search.min_J, evaluations=search.evaluations,
+                   peak_rss_mb=_peak_rss_mb())
+    return figures
+
+
+def _cpu_seconds():
+    """Return the CPU time this process has used, user and system (s)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _peak_rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _measure_apart(kind, label):
+    """Run `measure` in a process of its own; return its figures."""
+    output = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), '--measure', kind, label],
+        check=True, capture_output=True, text=True).stdout
+    return json.loads(output.strip().splitlines()[-1])
+
+
+def scaling(params, config, skip_largest):
+    """Measure every scaling case; return the rows."""
+    rows = []
+    for label, names, step, _, largest in SCALING_CASES:
+        grid = scaling_grid(params, config, label)
+        row = {'label': label, 'names': list(names), 'step': step, 'designs': grid.size,
+               'brute_evaluations': grid.size * 45, 'runs': {}}
+        for kind in RUN_KINDS:
+            if largest and skip_largest and kind.startswith('brute'):
+                continue
+            row['runs'][kind] = _measure_apart(kind, label)
+            print(f'  measured {label}: {kind}', file=sys.stderr)
+        runs = row['runs']
+        answers = {(run['index'], run['min_J']) for run in runs.values()}
+        row['same_optimum'] = len(answers) == 1
+        row['tau_max'] = 1.0 / runs['culling']['min_J']
+        row['optimum'] = grid.optimised_values(runs['culling']['index']).tolist()
+        row['culling_fraction'] = runs['culling']['evaluations'] / row['brute_evaluations']
+        if 'brute' in runs:
+            workers = runs[f'brute-{LOCAL_WORKERS}-workers']
+            row['worker_speed_up'] = runs['brute']['seconds'] / workers['seconds']
+            # The CPU time of the same work in one process over that of the workers: what
+            # the machine's other load does not change, and bounds the speed-up on idle cores.
+            row['worker_cpu_efficiency'] = (runs['brute']['cpu_seconds']
+                                            / workers['worker_cpu_seconds'])
+        row['culling_speed_up'] = (runs['culling-baseline']['seconds']
+                                   / runs['culling']['seconds'])
         rows.append(row)
-        print(f'  measured {label}', file=sys.stderr)
     return rows
 
 
-def _extrapolated_seconds(matrix, chunk):
-    deadline = [None]
+def extrapolation(rows):
+    """Return the estimated brute-force times on CLUSTER_WORKERS workers, per scaling row.
 
-    def should_stop():
-        return time.perf_counter() > deadline[0]
-
-    started = time.perf_counter()
-    deadline[0] = started + RATE_SAMPLE_S
-    partial = brute_force(matrix, chunk, should_stop=should_stop)
-    rate = partial.evaluations / (time.perf_counter() - started)
-    return matrix.shape[0] * matrix.shape[1] / rate
+    Each worker works at the CPU efficiency measured on the 2-worker runs (the CPU time of
+    the work in one process over the workers' CPU time, which the machine's other load does
+    not change, unlike their wall time); every task also waits for the scheduler, about 1 ms,
+    and the last round of tasks may leave workers idle: t = ceil(tasks / workers) * (task
+    time + 1 ms), with the tasks of a 64-worker run (at least 4 per worker).
+    """
+    estimates = []
+    for row in rows:
+        runs = row['runs']
+        if 'brute' not in runs:
+            continue
+        serial = runs['brute']['seconds']
+        efficiency = min(1.0, row['worker_cpu_efficiency'])
+        tasks = len(task_ranges(row['designs'], 45, ClusterSpec(workers=1).task_evaluations,
+                                CLUSTER_WORKERS))
+        task_s = serial / tasks / efficiency
+        rounds = math.ceil(tasks / CLUSTER_WORKERS)
+        estimates.append({'label': row['label'], 'serial_seconds': serial, 'tasks': tasks,
+                          'efficiency': efficiency,
+                          'seconds': rounds * (task_s + 1e-3),
+                          'seconds_if_100x': math.ceil(100 * tasks / CLUSTER_WORKERS)
+                          * (task_s + 1e-3)})
+    return estimates
 
 
 def format_report(rows):
     """Return the first table as text."""
-    header = ('method', 'xi', 'tau_max (N m)', 'feasible', 'evaluations', 'time (s)',
+    header = ('method', 'xi', 'tau_max (N m)', 'evaluations', 'time (s)',
               'report: tau_max', 'evaluations', 'time (s)')
     lines = [header]
     for row in rows:
         reported = row['report'] or {}
         lines.append((
-            row['label'], _vector(row['xi']), f'{row["tau_max"]:.2f}',
-            'yes' if row['feasible'] else 'no', str(row['evaluations']),
+            row['label'], _vector(row['xi']), f'{row["tau_max"]:.2f}', str(row['evaluations']),
             f'{row["seconds"]:.4f}',
             f'{reported["tau_max"]:.1f}' if reported else '-',
             _optional(reported.get('evaluations')), _optional(reported.get('seconds')),
@@ -159,17 +276,37 @@ def format_report(rows):
 
 def format_scaling(rows):
     """Return the scaling table as text."""
-    header = ('grid', 'designs', 'brute evals', 'brute time (s)', 'culling evals',
-              'culling %', 'culling time (s)', 'same optimum', 'tau_max (N m)')
+    header = ('grid', 'designs', 'evaluations', 'run', 'time (s)', 'peak RSS (MB)',
+              'speed-up', 'optimum', 'tau_max (N m)')
     lines = [header]
     for row in rows:
-        brute = f'{row["brute_seconds"]:.2f}' + (' (estimated)' if row['brute_estimated']
-                                                 else '')
-        same = {True: 'yes', False: 'NO', None: '-'}[row['same_optimum']]
-        lines.append((
-            row['label'], str(row['designs']), str(row['brute_evaluations']), brute,
-            str(row['culling_evaluations']), f'{100 * row["culling_fraction"]:.2f}',
-            f'{row["culling_seconds"]:.2f}', same, f'{row["tau_max"]:.2f}'))
+        for kind, run in row['runs'].items():
+            rss = f'{run["peak_rss_mb"]:.0f}'
+            if 'worker_peak_rss_mb' in run:
+                rss += f' + {LOCAL_WORKERS} x {run["worker_peak_rss_mb"]:.0f}'
+            speed_up = ''
+            if kind.startswith('brute-') and 'worker_speed_up' in row:
+                speed_up = (f'{row["worker_speed_up"]:.2f}x (CPU efficiency '
+                            f'{row["worker_cpu_efficiency"]:.2f})')
+            elif kind == 'culling':
+                speed_up = f'{row["culling_speed_up"]:.2f}x'
+            first = kind == next(iter(row['runs']))
+            lines.append((
+                row['label'] if first else '', str(row['designs']) if first else '',
+                str(run['evaluations']), kind, f'{run["seconds"]:.2f}', rss, speed_up,
+                (_vector(row['optimum']) + ('' if row['same_optimum'] else ' DIFFER'))
+                if first else '', f'{row["tau_max"]:.2f}' if first else ''))
+    return _columns(lines)
+
+
+def format_extrapolation(estimates):
+    """Return the extrapolation to CLUSTER_WORKERS workers as text."""
+    header = ('grid', 'one process (s)', 'tasks', 'CPU efficiency',
+              f'{CLUSTER_WORKERS} workers (s)',
+              f'100x the work, {CLUSTER_WORKERS} workers (s)')
+    lines = [header] + [(e['label'], f'{e["serial_seconds"]:.2f}', str(e['tasks']),
+                         f'{e["efficiency"]:.2f}', f'{e["seconds"]:.2f}',
+                         f'{e["seconds_if_100x"]:.1f}') for e in estimates]
     return _columns(lines)
 
 
@@ -188,40 +325,82 @@ def _optional(value):
     return '-' if value is None else f'{value:g}'
 
 
-def main():
-    """Run the benchmark, print the tables and write the JSON results."""
-    params = load_params()
-    config = load_optimise_config()
-    started = time.perf_counter()
-    grid, rows = report_problem(params, config)
-    brute = rows[0]
-    brute_rate = brute['evaluations'] / brute['seconds']
-    scaling_rows = scaling(params, config, brute_rate)
+def _targets(rows, scaling_rows):
+    brute, culling, brute_base, culling_base = rows[0], rows[1], rows[2], rows[3]
+    long_runs = [row for row in scaling_rows if 'brute' in row['runs']
+                 and row['runs']['brute']['seconds'] >= SPEED_UP_MIN_S]
     epigraph = rows[-1]
-    targets = {
-        'brute_force_under_1_s': brute['seconds'] < 1.0,
-        'culling_evaluations_at_most_27754': rows[1]['evaluations']
-        <= REPORTED['culling'].evaluations,
+    return {
+        f'grid_kernel_brute_force_{KERNEL_SPEED_UP_TARGET:g}x_faster':
+            brute_base['seconds'] / brute['seconds'] >= KERNEL_SPEED_UP_TARGET,
+        'same_optimum_value_and_evaluations_as_the_baseline': all(
+            (new['index'], new['min_J'], new['evaluations'])
+            == (old['index'], old['min_J'], old['evaluations'])
+            for new, old in ((brute, brute_base), (culling, culling_base))),
+        'culling_evaluations_at_most_27754':
+            culling['evaluations'] <= REPORTED['culling'].evaluations,
+        f'{LOCAL_WORKERS}_workers_{WORKER_SPEED_UP_TARGET:g}x_on_runs_of_{SPEED_UP_MIN_S:g}_s':
+            bool(long_runs) and all(row['worker_speed_up'] >= WORKER_SPEED_UP_TARGET
+                                    for row in long_runs),
+        # The same target on idle cores, from the CPU time: the machine may be shared.
+        f'{LOCAL_WORKERS}_workers_cpu_efficiency_for_{WORKER_SPEED_UP_TARGET:g}x_on_idle_cores':
+            bool(long_runs) and all(
+                LOCAL_WORKERS * row['worker_cpu_efficiency'] >= WORKER_SPEED_UP_TARGET
+                for row in long_runs),
+        'same_optimum_in_every_scaling_run': all(row['same_optimum'] for row in scaling_rows),
         'epigraph_beats_report_nelder_mead_653': epigraph['feasible']
         and epigraph['tau_max'] < REPORT_NELDER_MEAD_TAU,
     }
+
+
+def main():
+    """Run the benchmark, print the tables and write the JSON results."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--skip-largest', action='store_true',
+                        help='no brute force on the three largest grids')
+    parser.add_argument('--measure', nargs=2, metavar=('KIND', 'GRID'),
+                        help='internal: one run in this process, its figures as JSON')
+    args = parser.parse_args()
+    if args.measure:
+        print(json.dumps(measure(*args.measure)))
+        return
+    params = load_params()
+    config = load_optimise_config()
+    started = time.perf_counter()
+    load_before = os.getloadavg()
+    grid, rows = report_problem(params, config)
+    scaling_rows = scaling(params, config, args.skip_largest)
+    estimates = extrapolation(scaling_rows)
+    targets = _targets(rows, scaling_rows)
+    brute, brute_base = rows[0], rows[2]
     print(f"The report's problem: {grid.size} designs x 45 points, one core "
           f'(median of {REPEATS} runs)')
     print(format_report(rows))
-    print(f'\nThe report ran Matlab at 5 ms per criterion evaluation; here brute force '
-          f'evaluates {brute_rate:.3g} per second.')
-    print('\nScaling: the same box (grid centre +- 0.1 m or rad), finer steps, and l too')
+    print(f'\nGrid kernel against the baseline in this run: brute force '
+          f'{brute_base["seconds"] / brute["seconds"]:.1f}x faster '
+          f'({brute["evaluations"] / brute["seconds"]:.3g} evaluations per second), culling '
+          f'{rows[3]["seconds"] / rows[1]["seconds"]:.1f}x. The report ran Matlab at 5 ms per '
+          'evaluation.')
+    print('\nScaling: the same box (grid centre +- 0.1 m or rad), finer steps, and l too; '
+          f'each run in a process of its own; speed-up: {LOCAL_WORKERS} workers over one '
+          'process, culling over the baseline kernel')
     print(format_scaling(scaling_rows))
+    print(f'\nExtrapolated to {CLUSTER_WORKERS} workers (each at the CPU efficiency of the '
+          f'{LOCAL_WORKERS}-worker runs, 1 ms of scheduling per task)')
+    print(format_extrapolation(estimates))
     print('\nTargets: ' + ', '.join(f'{name}: {"met" if met else "MISSED"}'
                                     for name, met in targets.items()))
     total_s = time.perf_counter() - started
-    print(f'Total benchmark time: {total_s:.1f} s')
+    print(f'Total benchmark time: {total_s:.1f} s; load average before and after: '
+          f'{load_before[0]:.2f}, {os.getloadavg()[0]:.2f}')
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
         'machine': {'python': platform.python_version(), 'numpy': np.__version__,
-                    'scipy': scipy.__version__, 'processor': platform.machine()},
-        'report_problem': rows, 'brute_evaluations_per_second': brute_rate,
-        'scaling': scaling_rows, 'targets': targets, 'total_seconds': total_s,
+                    'scipy': scipy.__version__, 'processor': platform.machine(),
+                    'cores': os.cpu_count(), 'load_average': [load_before[0],
+                                                              os.getloadavg()[0]]},
+        'report_problem': rows, 'scaling': scaling_rows, 'extrapolation': estimates,
+        'targets': targets, 'total_seconds': total_s,
         'report_note': "report = the report's printed values, for comparison only",
     }, indent=2) + '\n', encoding='utf-8')
     print(f'Wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}')
