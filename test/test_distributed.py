@@ -249,10 +249,11 @@ def test_the_node_runs_brute_force_on_the_cluster(cluster, params, config):
         status, result = _run_goal(harness, method='brute', n_min=[2], n_max=[2])
         expected = optimise_brute_force(config.grid.grid(params.design.xi, count=5), params)
         assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
-        assert (result.evaluations, result.min_j) == (expected.evaluations, expected.min_J)
+        outcome = result.outcome
+        assert (outcome.evaluations, outcome.min_j) == (expected.evaluations, expected.min_J)
         np.testing.assert_array_equal(
-            [result.design.l1, result.design.l2, result.design.l3, result.design.l,
-             result.design.alpha], expected.xi_full)
+            [outcome.design.l1, outcome.design.l2, outcome.design.l3, outcome.design.l,
+             outcome.design.alpha], expected.xi_full)
         assert result.message.endswith(f'on the Dask cluster at {cluster.address}')
         # 41^4 designs, far longer than the test: it ends by a cancel.
         feedback = []
@@ -260,7 +261,7 @@ def test_the_node_runs_brute_force_on_the_cluster(cluster, params, config):
         status, result = _run_goal(harness, feedback, cancel_after_feedback=True,
                                    method='brute', step=[0.001], n_min=[20], n_max=[20])
         assert (status, result.code) == (GoalStatus.STATUS_CANCELED, ResultCode.CANCELED)
-        assert 0 < feedback[-1].evaluations <= result.evaluations < 41 ** 4 * 45
+        assert 0 < feedback[-1].evaluations <= result.outcome.evaluations < 41 ** 4 * 45
         assert time.monotonic() - started < 2 * STOP_DEADLINE_S
     finally:
         harness.close()
