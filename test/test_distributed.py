@@ -13,6 +13,7 @@ import time
 from action_msgs.msg import GoalStatus
 import numpy as np
 import pytest
+import rclpy
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
 from ros_helpers import RosHarness
@@ -228,6 +229,13 @@ def _node_harness(**parameters):
     return harness
 
 
+def _close(harness):
+    # As the node tests do: a goal left running stops with the context.
+    harness.action.destroy()
+    harness.context.try_shutdown()
+    harness.close()
+
+
 def _run_goal(harness, feedback=None, cancel_after_feedback=False, **fields):
     callback = None if feedback is None else (lambda message: feedback.append(message.feedback))
     future = harness.action.send_goal_async(OptimiseDesign.Goal(**fields),
@@ -264,7 +272,7 @@ def test_the_node_runs_brute_force_on_the_cluster(cluster, params, config):
         assert 0 < feedback[-1].evaluations <= result.outcome.evaluations < 41 ** 4 * 45
         assert time.monotonic() - started < 2 * STOP_DEADLINE_S
     finally:
-        harness.close()
+        _close(harness)
 
 
 def test_the_node_answers_an_unreachable_scheduler_with_its_code():
@@ -278,13 +286,20 @@ def test_the_node_answers_an_unreachable_scheduler_with_its_code():
         status, result = _run_goal(harness, method='culling', n_min=[1], n_max=[1])
         assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
     finally:
-        harness.close()
+        _close(harness)
 
 
 @pytest.mark.parametrize('parameters, named', [
     ({'dask_workers': 2, 'dask_scheduler': 'tcp://127.0.0.1:8786'}, 'not both'),
     ({'dask_scheduler': 'nowhere'}, 'not a scheduler address'),
 ])
-def test_the_node_refuses_bad_cluster_parameters(parameters, named):
-    with pytest.raises(ParameterError, match=named):
-        _node_harness(**parameters)
+def test_the_node_refuses_bad_cluster_parameters(monkeypatch, parameters, named):
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        with pytest.raises(ParameterError, match=named):
+            OptimiserNode(context=context, parameter_overrides=[
+                Parameter(name, value=value) for name, value in parameters.items()])
+    finally:
+        context.try_shutdown()
