@@ -340,13 +340,12 @@ def _targets(rows, scaling_rows):
         'culling_evaluations_at_most_27754':
             culling['evaluations'] <= REPORTED['culling'].evaluations,
         f'{LOCAL_WORKERS}_workers_{WORKER_SPEED_UP_TARGET:g}x_on_runs_of_{SPEED_UP_MIN_S:g}_s':
-            bool(long_runs) and all(row['worker_speed_up'] >= WORKER_SPEED_UP_TARGET
-                                    for row in long_runs),
+            all(row['worker_speed_up'] >= WORKER_SPEED_UP_TARGET for row in long_runs)
+            if long_runs else None,
         # The same target on idle cores, from the CPU time: the machine may be shared.
         f'{LOCAL_WORKERS}_workers_cpu_efficiency_for_{WORKER_SPEED_UP_TARGET:g}x_on_idle_cores':
-            bool(long_runs) and all(
-                LOCAL_WORKERS * row['worker_cpu_efficiency'] >= WORKER_SPEED_UP_TARGET
-                for row in long_runs),
+            all(LOCAL_WORKERS * row['worker_cpu_efficiency'] >= WORKER_SPEED_UP_TARGET
+                for row in long_runs) if long_runs else None,
         'same_optimum_in_every_scaling_run': all(row['same_optimum'] for row in scaling_rows),
         'epigraph_beats_report_nelder_mead_653': epigraph['feasible']
         and epigraph['tau_max'] < REPORT_NELDER_MEAD_TAU,
@@ -388,8 +387,9 @@ def main():
     print(f'\nExtrapolated to {CLUSTER_WORKERS} workers (each at the CPU efficiency of the '
           f'{LOCAL_WORKERS}-worker runs, 1 ms of scheduling per task)')
     print(format_extrapolation(estimates))
-    print('\nTargets: ' + ', '.join(f'{name}: {"met" if met else "MISSED"}'
-                                    for name, met in targets.items()))
+    print('\nTargets: ' + ', '.join(
+        f'{name}: {"not measured" if met is None else "met" if met else "MISSED"}'
+        for name, met in targets.items()))
     total_s = time.perf_counter() - started
     print(f'Total benchmark time: {total_s:.1f} s; load average before and after: '
           f'{load_before[0]:.2f}, {os.getloadavg()[0]:.2f}')
