@@ -2,6 +2,7 @@
 never; deadlines and retries must make sense; bad input is quoted by a short prefix."""
 
 import contextlib
+import re
 import threading
 import time
 
@@ -118,8 +119,12 @@ def test_a_lost_response_is_answered_by_the_next_attempt(servers, capsys):
                              str(WAIT_S), '--retries', str(RETRIES))
     assert code == 0, err
     assert 'message: answer to request 2' in out
-    assert err == (f'manip-design: no response within {ATTEMPT_S:.2g} s: sending the request '
-                   f'again (2 of {RETRIES + 1})\n')
+    # Each attempt gets an even share of what is left once the server is found, so the
+    # first one waits a little less than WAIT_S / (RETRIES + 1) after a slow discovery.
+    notice = re.fullmatch(r'manip-design: no response within ([0-9.]+) s: sending the request '
+                          rf'again \(2 of {RETRIES + 1}\)\n', err)
+    assert notice is not None, err
+    assert 0.5 * ATTEMPT_S <= float(notice.group(1)) <= ATTEMPT_S
     assert servers.requests == 2
 
 
