@@ -35,6 +35,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/CriterionPoint.msg
   msg/Design.msg
   msg/OptimisationResult.msg
+  msg/RankedDesign.msg
   srv/EvaluateDesign.srv
   srv/PlanTrajectory.srv
   srv/SolveDGM.srv

@@ -26,3 +26,18 @@ criterion:
   K2: 1.0e+8
   K3: 1.0e+8
   a_nom: 1.0                      # m/s^2, the end-effector acceleration bound of eq. (65)
+  # The criterion family (README, "Design criteria"): torque-bound (eq. 65, the report's),
+  # worst-case, static (eq. 57), effort (eq. 53), path-peak, path-rms.
+  name: torque-bound
+  # How the points make a design's J: min (the report's max-min), mean or rms of the cost
+  # J_pen + J_obj; null: the criterion's own (rms for path-rms, min for the others).
+  aggregate: null
+  # F = [Fx, Fy] (N, frame F0): the force the end effector must exert at every point; it
+  # adds J_man^T F to the static torques. A payload set is a list mass.M, e.g. [0, 50, 80].
+  force: [0.0, 0.0]
+  # Example 1 for rotary actuators, off when null: J_pen += K_q * sum_i
+  # max(0, |q_i - center_i| - range_i), e.g. {center: [1.5, 1.5], range: [1.2, 1.2], K_q: 1.0e+8}
+  joint_range: null
+  # The task path of path-peak and path-rms, {points, v_max, a_max, rate}; what it leaves
+  # out (null: everything) is config/trajectory.yaml's. It must lie inside the workspace.
+  path: null

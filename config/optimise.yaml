@@ -19,6 +19,9 @@ search:
   # sweep (the kernel works through them in cache-sized blocks, so this bounds the memory of
   # a search only loosely); between two calls a search reports progress and checks for a stop.
   chunk_evaluations: 262144
+  # How many of the best designs brute force and culling return, ranked as brute force
+  # ranks them (the largest J first, ties to the lowest grid index); culling stays exact.
+  top: 1
 nelder_mead:
   # Matlab fminsearch's defaults (TolX, TolFun, MaxFunEvals = 200 per parameter), the
   # report's Algorithm 3; scipy also starts from fminsearch's initial simplex.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import json
 import math
 import re
@@ -10,7 +11,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.params import Design, load_params, MassModel, ModelParams, parse_inertia_reading
+from ..errors import InputError
+from ..model.params import (
+    Aggregate, CriterionName, Design, load_params, MassModel, ModelParams, parse_inertia_reading,
+    payload_set)
 
 
 # Shown where a table has no value.
@@ -70,8 +74,37 @@ def add_design_options(parser: argparse.ArgumentParser) -> None:
                        help='reading of the link inertias (default: from the parameters)')
 
 
+def add_criterion_options(parser: argparse.ArgumentParser) -> None:
+    """Add the criterion options (--criterion, --aggregate, --force, --payload, --path...)."""
+    group = parser.add_argument_group(
+        'criterion', "the design criterion (default: from the parameters, the report's "
+                     'torque bound of eq. 65)')
+    group.add_argument('--criterion', choices=[name.value for name in CriterionName],
+                       help='torque-bound: eq. (65); worst-case: the exact worst torque norm '
+                            'over every acceleration direction; static: eq. (57) '
+                            '||G + J^T F||; effort: eq. (53) tau1^2 + tau2^2 in the worst '
+                            'direction (N^2 m^2); path-peak, path-rms: the torque norm along '
+                            'the task path (--path)')
+    group.add_argument('--aggregate', choices=[aggregate.value for aggregate in Aggregate],
+                       help="how the points make a design's J: min (the report's max-min), "
+                            'mean or rms of J_pen + J_obj')
+    group.add_argument('--force', nargs=2, type=finite_float, metavar=('FX', 'FY'),
+                       help='the force F the end effector must exert (N, frame F0); adds '
+                            'J^T F to the static torques')
+    group.add_argument('--payload', nargs='+', type=finite_float, metavar='KG',
+                       help='a payload set M (kg): the criterion is the worst case over it '
+                            "(one motion, as the summary's sample, carries the heaviest)")
+    group.add_argument('--path', nargs='+', type=finite_float, metavar='X Y',
+                       help='the task path of the path criteria, X1 Y1 X2 Y2 ... (m, inside '
+                            'the workspace; default: config/trajectory.yaml)')
+    group.add_argument('--path-vmax', type=finite_float, metavar='V',
+                       help='speed limit along the task path (m/s)')
+    group.add_argument('--path-amax', type=finite_float, metavar='A',
+                       help='acceleration limit along the task path (m/s^2)')
+
+
 def params_from_args(args: argparse.Namespace) -> ModelParams:
-    """Return the ModelParams that a command's design options select."""
+    """Return the ModelParams that a command's design and criterion options select."""
     params = load_params(args.params)
     design, mass = params.design, params.mass
     if args.xi is not None:
@@ -81,7 +114,50 @@ def params_from_args(args: argparse.Namespace) -> ModelParams:
     if args.inertia is not None:
         mass = MassModel.from_mu(mass.mu, gravity=mass.gravity,
                                  inertia=parse_inertia_reading(args.inertia))
-    return type(params)(design=design, mass=mass, criterion=params.criterion)
+    criterion = params.criterion
+    changes = _criterion_changes(args, criterion)
+    if 'payloads' in changes:
+        # As for a list mass.M in a parameter file: one motion carries the heaviest.
+        mass = replace(mass, M=max(changes['payloads']))
+    if changes:
+        criterion = replace(criterion, **changes)
+    return type(params)(design=design, mass=mass, criterion=criterion)
+
+
+def _criterion_changes(args: argparse.Namespace, criterion: Any) -> dict[str, Any]:
+    changes: dict[str, Any] = {}
+    for option, name in (('criterion', 'name'), ('aggregate', 'aggregate'),
+                         ('force', 'force')):
+        if getattr(args, option, None) is not None:
+            changes[name] = getattr(args, option)
+    if getattr(args, 'payload', None) is not None:
+        changes['payloads'] = payload_set(args.payload)
+    path = {}
+    if getattr(args, 'path', None) is not None:
+        if len(args.path) % 2:
+            raise InputError(f'--path needs pairs X Y, got {len(args.path)} numbers')
+        path['points'] = tuple(zip(args.path[::2], args.path[1::2]))
+    for option, name in (('path_vmax', 'v_max'), ('path_amax', 'a_max')):
+        if getattr(args, option, None) is not None:
+            path[name] = getattr(args, option)
+    if path:
+        changes['path'] = replace(criterion.path, **path)
+    return changes
+
+
+def criterion_title(settings: Any) -> str:
+    """Return one line naming the criterion, its aggregate and its settings."""
+    parts = [f'criterion {settings.name.value}',
+             f'aggregate {settings.criterion_aggregate.value}']
+    if settings.has_force:
+        parts.append(f'F = {vector_text(settings.force, 1)} N')
+    if settings.payloads:
+        parts.append(f'payloads {vector_text(settings.payloads, 1)} kg')
+    if settings.joint_range is not None:
+        parts.append('joint ranges ' + ' '.join(
+            f'q{i + 1} in {settings.joint_range.center[i]:g} +- '
+            f'{settings.joint_range.range[i]:g} rad' for i in range(2)))
+    return ', '.join(parts)
 
 
 def jsonable(value: Any) -> Any:

@@ -13,13 +13,13 @@ from typing import Any
 import numpy as np
 
 from .common import (
-    add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
-    vector_text, yes_no)
+    add_criterion_options, add_design_options, criterion_title, emit, finite_float,
+    format_table, NO_VALUE, params_from_args, vector_text, yes_no)
 from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
 from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
 from ..model.mass_properties import link_inertias, LINK_NAMES
-from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
+from ..model.params import CriterionName, DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')
 DESIGN_UNITS = ('m', 'm', 'm', 'm', 'rad')
@@ -42,6 +42,8 @@ MASS_MEANINGS = (
 TRANSLATING_LINKS = ('link3', 'link6')
 # The summary's sample motion: the end effector, at rest, lifts at a_nom along +y0.
 SAMPLE_DIRECTION = np.array([0.0, 1.0])
+# The criteria whose J_obj is at least |tau| of every acceleration of norm a_nom at rest.
+BOUNDING_CRITERIA = (CriterionName.TORQUE_BOUND, CriterionName.WORST_CASE)
 INERTIA_READING_NOTES = {
     InertiaReading.REPORT: 'eq. (12) as printed (reproduces the published table)',
     InertiaReading.PHYSICAL: 'solid cylinders about their CoM, motor as a point mass',
@@ -115,15 +117,20 @@ def register(subparsers: Any) -> None:
     motion.add_argument('--xdd', nargs=2, type=finite_float, metavar=('XDD', 'YDD'),
                         help='end-effector acceleration (m/s^2), mapped by the IIK')
 
-    _add_command(subparsers, 'criterion', _run_criterion,
-                 'design criterion J over the workspace grid, its minimum and worst point',
-                 'min_J (1/(N m)); tau_max = 1/min_J (N m, null if a point fails); '
-                 'worst_point (m); feasible; min_margin; grid_shape; points = '
-                 '[{x, y, J, J_obj, J_pen}]')
-    _add_command(subparsers, 'summary', _run_summary,
-                 'the model of one design: parameters, masses, criterion, a sample IGM/IDM',
-                 'design; mass; links = {name: {mass, Izz}}; criterion; sample (at the '
-                 'worst point)')
+    parser = _add_command(
+        subparsers, 'criterion', _run_criterion,
+        'design criterion J over the workspace grid (or a task path), its value and worst point',
+        "min_J (the design's J, 1/(N m)); tau_max = 1/min_J (N m, N^2 m^2 for effort; null "
+        'if a point fails); worst_point (m); feasible; min_margin; grid_shape (null on a '
+        'path); points = [{x, y, J, J_obj, J_pen}] (with t on a path); criterion = {name, '
+        'aggregate, unit, force, payloads, joint_range}')
+    add_criterion_options(parser)
+    parser = _add_command(
+        subparsers, 'summary', _run_summary,
+        'the model of one design: parameters, masses, criterion, a sample IGM/IDM',
+        'design; mass; links = {name: {mass, Izz}}; criterion (with its settings under '
+        'settings); sample (at the worst point)')
+    add_criterion_options(parser)
 
 
 def _add_command(subparsers, name, handler, description, json_keys):
@@ -253,17 +260,24 @@ def _idm_text(method, q_active, qd_active, qdd_active, f_ee_n, terms):
 
 def _run_criterion(args):
     params = params_from_args(args)
-    evaluation = evaluate_design(params.design, params.mass, params.criterion)
+    settings = params.criterion
+    evaluation = evaluate_design(params.design, params.mass, settings)
     payload = _criterion_payload(evaluation)
-    payload['grid_shape'] = params.criterion.workspace.shape
+    on_path = settings.name.on_path
+    payload['grid_shape'] = None if on_path else settings.workspace.shape
     payload['points'] = [
         {'x': point[0], 'y': point[1], 'J': j, 'J_obj': j_obj, 'J_pen': j_pen}
         for point, j, j_obj, j_pen in zip(
             evaluation.points, evaluation.values.J, evaluation.values.J_obj,
             evaluation.values.J_pen)]
-    text = '\n'.join([_criterion_grid(evaluation, params.criterion.workspace.shape),
-                      _criterion_line(evaluation)])
-    emit(args, payload, text)
+    times = None if evaluation.sites is None else evaluation.sites.times_s
+    if times is not None:
+        for point, t in zip(payload['points'], times):
+            point['t'] = t
+    payload['criterion'] = settings.describe()
+    table = (_criterion_path(evaluation, settings) if on_path
+             else _criterion_grid(evaluation, settings))
+    emit(args, payload, '\n'.join([table, _criterion_line(evaluation, settings)]))
 
 
 def _criterion_payload(evaluation):
@@ -273,8 +287,9 @@ def _criterion_payload(evaluation):
             'worst_point': evaluation.worst_point, **summary}
 
 
-def _criterion_grid(evaluation, shape):
+def _criterion_grid(evaluation, settings):
     """Return the grid of J_obj per point, y upwards, x across."""
+    shape = settings.workspace.shape
     values = evaluation.values
     x_values = evaluation.points[::shape[1], 0]
     y_values = evaluation.points[:shape[1], 1]
@@ -282,9 +297,33 @@ def _criterion_grid(evaluation, shape):
                       for index in range(len(evaluation.points))], dtype=object).reshape(shape)
     header = ('y \\ x (m)',) + tuple(f'{x:.3f}' for x in x_values)
     rows = [(f'{y_values[row]:.3f}', *cells[:, row]) for row in reversed(range(shape[1]))]
-    return ('Criterion J = 1 / (J_obj + J_pen) on the workspace grid; cells: J_obj (N m)\n'
+    title = ('Criterion J = 1 / (J_obj + J_pen) on the workspace grid; cells: J_obj '
+             f'({settings.name.unit})')
+    if not settings.is_report_criterion:
+        title += f'\n  {criterion_title(settings)}'
+    return (title + '\n'
             '  [ ] worst point, * angle limit violated (J_pen > 0), - unreachable\n'
             + format_table(header, rows, align='r' * len(header)))
+
+
+def _criterion_path(evaluation, settings):
+    """Return the criterion along a task path: its samples' extremes."""
+    values, times = evaluation.values, evaluation.sites.times_s
+    worst = evaluation.worst_index
+    reachable = values.reachable
+    lines = [f'Criterion J = 1 / (J_obj + J_pen) along the task path: {len(times)} samples at '
+             f'{settings.path.rate:g} Hz over {times[-1]:.3f} s, J_obj = |tau| '
+             f'({settings.name.unit})',
+             f'  {criterion_title(settings)}']
+    if np.all(reachable):
+        lines.append(f'  |tau| along the path: peak {np.max(values.J_obj):.2f}, RMS '
+                     f'{np.sqrt(np.mean(values.J_obj ** 2)):.2f} {settings.name.unit}')
+    else:
+        lines.append(f'  {int(np.sum(~reachable))} samples out of reach, the first at '
+                     f't = {times[np.argmin(reachable)]:.3f} s')
+    lines.append(f'  worst sample: t = {times[worst]:.3f} s at X = '
+                 f'{vector_text(evaluation.points[worst], 3)} m')
+    return '\n'.join(lines)
 
 
 def _grid_cell(index, values, worst_index):
@@ -295,9 +334,10 @@ def _grid_cell(index, values, worst_index):
     return f'[{cell}]' if index == worst_index else cell
 
 
-def _criterion_line(evaluation):
-    return (f'min_J = {evaluation.min_J:.4e} 1/(N m)   '
-            f'tau_max = 1/min_J = {evaluation.tau_max:.2f} N m   '
+def _criterion_line(evaluation, settings):
+    unit = settings.name.unit
+    return (f'min_J = {evaluation.min_J:.4e} 1/({unit})   '
+            f'tau_max = 1/min_J = {evaluation.tau_max:.2f} {unit}   '
             f'worst point = {vector_text(evaluation.worst_point, 3)} m\n'
             f'feasible: {yes_no(evaluation.feasible)}   '
             f'smallest angle margin: {_margin_text(evaluation.min_margin)}')
@@ -319,7 +359,8 @@ def _run_summary(args):
                  'inertia': params.mass.inertia},
         'links': {name: {'mass': links[name].mass, 'Izz': links[name].inertia_diag[2]}
                   for name in LINK_NAMES},
-        'criterion': _criterion_payload(evaluation),
+        'criterion': {**_criterion_payload(evaluation),
+                      'settings': params.criterion.describe()},
         'sample': sample,
     }
     title = (f'manip_design model summary: xi = {vector_text(params.design.xi)}, '
@@ -350,6 +391,9 @@ def _sample(evaluation, params):
     sample.update(qd=qd_active, qdd=qdd_active, tau=terms['tau'], G=terms['G'],
                   tau_norm=np.linalg.norm(terms['tau']),
                   J_obj=evaluation.values.J_obj[evaluation.worst_index])
+    # Only these criteria bound the torque of every direction at rest without F.
+    sample['bounds_sample'] = (params.criterion.name in BOUNDING_CRITERIA
+                               and not params.criterion.has_force)
     return sample
 
 
@@ -385,17 +429,23 @@ def _links_text(links):
 def _summary_criterion_text(evaluation, settings):
     workspace = settings.workspace
     columns, rows_count = workspace.shape
+    unit = settings.name.unit
     rows = [
-        ('min_J', f'{evaluation.min_J:.4e}', '1/(N m)'),
-        ('tau_max = 1/min_J', f'{evaluation.tau_max:.2f}', 'N m'),
+        ('min_J', f'{evaluation.min_J:.4e}', f'1/({unit})'),
+        ('tau_max = 1/min_J', f'{evaluation.tau_max:.2f}', unit),
         ('worst point', vector_text(evaluation.worst_point, 3), 'm'),
         ('feasible', yes_no(evaluation.feasible), ''),
         ('smallest angle margin', _margin_text(evaluation.min_margin), ''),
     ]
-    return (f'Design criterion over the {columns} x {rows_count} workspace grid from '
-            f'{vector_text(workspace.lower_left, 3)} to {vector_text(workspace.upper_right, 3)} m '
-            f'(gamma_min = {np.degrees(settings.gamma_min):g} deg, a_nom = {settings.a_nom:g} '
-            f'm/s^2)\n' + format_table(('', 'value', 'unit'), rows, align='lrl'))
+    where = (f'along the task path ({len(evaluation.points)} samples)' if settings.name.on_path
+             else f'over the {columns} x {rows_count} workspace grid from '
+                  f'{vector_text(workspace.lower_left, 3)} to '
+                  f'{vector_text(workspace.upper_right, 3)} m')
+    title = (f'Design criterion {where} (gamma_min = {np.degrees(settings.gamma_min):g} deg, '
+             f'a_nom = {settings.a_nom:g} m/s^2)')
+    if not settings.is_report_criterion:
+        title += f'\n  {criterion_title(settings)}'
+    return title + '\n' + format_table(('', 'value', 'unit'), rows, align='lrl')
 
 
 def _sample_text(sample):
@@ -414,6 +464,8 @@ def _sample_text(sample):
     lines += [f'  IDM: at rest, lifting at xdd = {vector_text(sample["xdd"], 2)} m/s^2',
               format_table(('joint', 'qdd (rad/s^2)', 'G (N m)', 'tau (N m)'), rows,
                            indent='    '),
-              f'  |tau| = {sample["tau_norm"]:.2f} N m <= J_obj = {sample["J_obj"]:.2f} N m '
-              '(the bound over every direction of xdd)']
+              f'  |tau| = {sample["tau_norm"]:.2f} N m']
+    if sample['bounds_sample']:
+        lines[-1] += (f' <= J_obj = {sample["J_obj"]:.2f} N m (the worst over every direction '
+                      'of xdd)')
     return '\n'.join(lines)

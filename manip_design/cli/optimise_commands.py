@@ -16,8 +16,8 @@ import time
 from typing import Any
 
 from .common import (
-    add_design_options, emit, finite_float, format_table, NO_VALUE, params_from_args,
-    vector_text, yes_no)
+    add_criterion_options, add_design_options, criterion_title, emit, finite_float,
+    format_table, NO_VALUE, params_from_args, vector_text, yes_no)
 from ..errors import ParameterError
 from ..model.params import DESIGN_NAMES
 from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
@@ -38,7 +38,9 @@ def register(subparsers: Any) -> None:
                     'workspace (max-min of J, section 5 of the report).',
         epilog='--json keys: method; names; xi (the optimised parameters, in the order '
                'L1 L2 L3 l alpha); xi_full; min_J (1/(N m)); tau_max (N m); feasible; '
-               'min_margin; evaluations; seconds; cancelled; message; stages; grid')
+               'min_margin; evaluations; seconds; cancelled; message; stages; designs (the '
+               'shortlist of brute force and culling: [{rank, index, xi, xi_full, min_J, '
+               'tau_max, feasible, min_margin}]); criterion; grid')
     parser.add_argument('--method', choices=[method.value for method in Method],
                         default=Method.PIPELINE.value,
                         help='brute: Algorithm 1; culling: Algorithm 2; nelder-mead: '
@@ -50,6 +52,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--bounds', choices=[bounds.value for bounds in Bounds],
                         help='bounds of the local methods: grid (the grid box) or none '
                              '(default: from the config)')
+    parser.add_argument('--top', type=int, metavar='K',
+                        help='brute force and culling return the K best designs, ranked as '
+                             'brute force ranks them (default: from the config, 1)')
     parser.add_argument('--progress', action='store_true',
                         help='print progress lines on stderr')
     _add_cluster_options(parser)
@@ -122,6 +127,7 @@ def _add_common_options(parser):
     parser.add_argument('--config', metavar='FILE.yaml',
                         help='YAML file overriding the packaged config/optimise.yaml')
     add_design_options(parser)
+    add_criterion_options(parser)
     grid = parser.add_argument_group(
         'grid', 'the design grid of eq. (69); one value for every optimised parameter, or one '
                 'per optimised parameter in the order L1 L2 L3 l alpha; parameters not '
@@ -176,7 +182,7 @@ def _run_optimise(args):
                           should_stop=interrupted.is_set, cluster=cluster)
     payload = result.as_dict()
     payload['grid'] = _grid_payload(grid)
-    emit(args, payload, _result_text(result, grid))
+    emit(args, payload, _result_text(result, grid, params))
     return INTERRUPTED_EXIT_CODE if result.cancelled else 0
 
 
@@ -192,6 +198,8 @@ def _interrupt_requests():
 
 
 def _with_local_options(config, args):
+    if args.top is not None:
+        config = replace(config, search=replace(config.search, top=args.top))
     if args.local is not None:
         config = replace(config, pipeline_local=Method(args.local))
     if args.bounds is not None:
@@ -220,11 +228,12 @@ def _grid_payload(grid):
             'n_min': grid.n_min, 'n_max': grid.n_max, 'shape': grid.shape, 'size': grid.size}
 
 
-def _result_text(result, grid):
+def _result_text(result, grid, params):
     names = ' '.join(grid.names)
     stages = result.stages or (result,)
-    header = ('method', f'xi [{names}]', 'tau_max (N m)', 'min_J (1/(N m))', 'feasible',
-              'min margin', 'evaluations', 'time (s)')
+    unit = params.criterion.name.unit
+    header = ('method', f'xi [{names}]', f'tau_max ({unit})', f'min_J (1/({unit}))',
+              'feasible', 'min margin', 'evaluations', 'time (s)')
     rows = [(stage.method.value, vector_text(stage.xi), f'{stage.tau_max:.2f}',
              f'{stage.min_J:.4e}', yes_no(stage.feasible), f'{stage.min_margin:.2e}',
              str(stage.evaluations), f'{stage.seconds:.3f}') for stage in stages]
@@ -234,11 +243,19 @@ def _result_text(result, grid):
         f'{vector_text(grid.upper)}',
         format_table(header, rows),
         f'result: xi = {vector_text(result.xi_full)} [L1 L2 L3 l alpha], '
-        f'tau_max = 1/min_J = {result.tau_max:.2f} N m, feasible: {yes_no(result.feasible)}, '
-        f'{result.evaluations} evaluations in {result.seconds:.3f} s'
-        + (' (cancelled)' if result.cancelled else ''),
+        f'tau_max = 1/min_J = {result.tau_max:.2f} {unit}, feasible: '
+        f'{yes_no(result.feasible)}, {result.evaluations} evaluations in '
+        f'{result.seconds:.3f} s' + (' (cancelled)' if result.cancelled else ''),
         f'  {result.message}',
     ]
+    if not params.criterion.is_report_criterion:
+        lines.insert(1, f'  {criterion_title(params.criterion)}')
+    if len(result.designs) > 1:
+        lines += [f'The {len(result.designs)} best designs of the grid search, ranked as brute '
+                  'force ranks them', format_table(
+                      ('rank', f'xi [{names}]', f'tau_max ({unit})', 'feasible', 'grid index'),
+                      [(str(entry.rank), vector_text(entry.xi), f'{entry.tau_max:.2f}',
+                        yes_no(entry.feasible), str(entry.index)) for entry in result.designs])]
     return '\n'.join(lines)
 
 
@@ -248,8 +265,9 @@ def _run_table(args):
     payload = {
         'rows': [_row_payload(row) for row in rows],
         'note': "report = the report's printed values (section 6), for comparison only",
+        'criterion': params.criterion.describe(),
     }
-    emit(args, payload, _table_text(rows, grid))
+    emit(args, payload, _table_text(rows, grid, params))
 
 
 def _row_payload(row):
@@ -264,9 +282,10 @@ def _row_payload(row):
     }
 
 
-def _table_text(rows, grid):
+def _table_text(rows, grid, params):
     names = ' '.join(grid.names)
-    header = ('', f'xi [{names}]', 'min_J (1/(N m))', 'tau_max (N m)', 'feasible',
+    unit = params.criterion.name.unit
+    header = ('', f'xi [{names}]', f'min_J (1/({unit}))', f'tau_max ({unit})', 'feasible',
               'evaluations', 'time (s)')
     computed = [(row.label, vector_text(row.xi), f'{row.min_J:.4e}', f'{row.tau_max:.2f}',
                  yes_no(row.feasible), str(row.evaluations), f'{row.seconds:.3f}')
@@ -279,6 +298,9 @@ def _table_text(rows, grid):
                      'evaluations', 'time (s)', '')
     lines = [f'Table 3 recomputed (grid of {grid.size} designs over {names})',
              format_table(header, computed)]
+    if not params.criterion.is_report_criterion:
+        lines.insert(1, f"  {criterion_title(params.criterion)}; the report's printed values "
+                        'belong to its own criterion and are not shown')
     if printed:
         lines += ['', "The report's printed values, for comparison only (Matlab, 5 ms per "
                   'evaluation)', format_table(report_header, printed, align='lrrrrrl')]

@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from .common import add_design_options, emit, finite_float, format_table, params_from_args
+from .common import (
+    add_criterion_options, add_design_options, emit, finite_float, format_table,
+    params_from_args)
 from ..errors import InputError
 from ..motion.trajectory import (
     load_trajectory_config, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
@@ -62,6 +64,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object: the files written and the table')
     add_design_options(parser)
+    add_criterion_options(parser)
     parser.set_defaults(handler=_run_report)
 
 
@@ -172,7 +175,7 @@ def _run_report(args):
     payload = {'report': str(result.markdown),
                'figures': {figure.value: str(path) for figure, path in result.figures.items()},
                'animation': None if result.animation is None else result.animation.path,
-               'rows': rows}
+               'rows': rows, 'criterion': params.criterion.describe()}
     lines = [f'wrote {result.markdown}'] + [f'wrote {path}' for path in result.figures.values()]
     if result.animation is not None:
         lines.append(f'wrote {result.animation.path}')

@@ -1,30 +1,47 @@
-"""The design criterion of section 5.1: J(X, xi) over the workspace and its minimum.
+"""The design criterion of section 5.1: J(X, xi) at every point and a design's J(xi).
 
-At each workspace point X the criterion is J = 1 / (J_pen + J_obj) (eq. 66) with
+At each point X the criterion is J = 1 / (J_pen + J_obj) (eq. 66) with
 
-    J_obj = sigma_max(B(q) J_man^-1(q)) a_nom + ||G(q)||        (eq. 65, N m)
-    J_pen = K2 P2 + K3 P3, or +inf where X is unreachable (K1 = inf),
+    J_pen = K2 P2 + K3 P3 [+ K_q P_q], or +inf where X is unreachable (K1 = inf),
     P2 = max(0, sin(gamma_min) - |sin(q1 - alpha)|),
     P3 = max(0, sin(gamma_min) - |cos(q1 + q2 - alpha)|),
+    P_q = sum_i max(0, |q_i - q_i0| - range_i)  (Example 1 for rotary actuators; off
+          unless a joint range is configured),
 
-q = IGM(X, xi) on the report's branch. J_obj bounds the actuator torque norm when the end
-effector, at rest, accelerates at a_nom in any direction. Everything broadcasts: designs
-xi of shape (N, 1, 5) against points of shape (M, 2) give values of shape (N, M).
+q = IGM(X, xi) on the report's branch, and J_obj the torque measure the criterion is
+named for (criteria.costs): by default the report's bound of eq. (65),
+
+    J_obj = sigma_max(B(q) J_man^-1(q)) a_nom + ||G(q) + J_man^T(q) F||  (N m).
+
+A design's J(xi) aggregates its points (params.Aggregate): the minimum (the report's
+max-min problem, eq. 67), or 1 / the mean or RMS of J_pen + J_obj. With a payload set the
+criterion is the worst case over it: per point J = min over the payloads (J_pen does not
+depend on them), and J(xi) = min over the payloads of each payload's aggregate.
+
+The workspace criteria are evaluated at the workspace grid, the path criteria at the
+samples of a task path (criteria.sites). Everything broadcasts: designs xi of shape
+(N, 1, 5) against P points give values of shape (N, P).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Any
 
 import numpy as np
 
+from .costs import kinematic_terms, point_cost, torque_bound
+from .sites import criterion_sites, rest_sites, Sites
+from ..errors import ParameterError
 from ..model import domain
-from ..model.dynamics import build_model, inertia_entries
+from ..model.dynamics import build_model
 from ..model.kinematics import ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH
-from ..model.params import CriterionSettings, Design, MassModel
-from ..validation import as_vectors
+from ..model.params import Aggregate, CriterionSettings, Design, MassModel
+
+__all__ = ['angle_margin_point', 'angle_margins', 'criterion_sites', 'DesignEvaluation',
+           'DesignSummary', 'evaluate_design', 'min_criterion', 'point_values',
+           'PointValues', 'Sites', 'Summarised', 'summary_of', 'torque_bound']
 
 
 @dataclass(frozen=True)
@@ -34,9 +51,11 @@ class PointValues:
     Attributes
     ----------
     J : ndarray
-        Criterion value (1/(N m)); 0 where the point is unreachable or singular.
+        Criterion value (1/(N m); 1/(N^2 m^2) for effort); 0 where the point is
+        unreachable or singular. With a payload set, the worst payload's.
     J_obj : ndarray
-        Torque bound of eq. (65) (N m); NaN where unreachable, inf where singular.
+        The criterion's torque measure (N m; N^2 m^2 for effort); NaN where unreachable,
+        inf where singular. With a payload set, the largest over it.
     J_pen : ndarray
         Penalty; inf where unreachable.
     reachable : ndarray of bool
@@ -47,6 +66,11 @@ class PointValues:
         NaN where unreachable.
     q_active : ndarray, shape (..., 2)
         The IGM solution (rad).
+    aggregate : Aggregate
+        How `design_values` combines the points (the last axis).
+    payload_costs : ndarray, shape (n_payloads, ...), or None
+        J_obj per payload (NaN where unreachable), kept for a payload set or an aggregate
+        other than MIN; None otherwise (then it is J_obj itself, see `costs_by_payload`).
     """
 
     J: np.ndarray
@@ -55,39 +79,27 @@ class PointValues:
     reachable: np.ndarray
     margin: np.ndarray
     q_active: np.ndarray
+    aggregate: Aggregate = Aggregate.MIN
+    payload_costs: np.ndarray | None = None
 
+    def costs_by_payload(self) -> np.ndarray:
+        """Return J_obj per payload, shape (n_payloads, ...)."""
+        return self.J_obj[None] if self.payload_costs is None else self.payload_costs
 
-def torque_bound(q_active: np.ndarray, xi: np.ndarray, mass_model: MassModel,
-                 a_nom: float) -> np.ndarray:
-    """Return J_obj = sigma_max(B J_man^-1) a_nom + ||G|| of eq. (65), shape (...) (N m).
-
-    Inf where J_man is singular. The 2 x 2 algebra is written out so that it
-    vectorises over any number of designs and points.
-    """
-    L1, L2 = xi[..., 0], xi[..., 1]
-    q1, q2 = q_active[..., 0], q_active[..., 1]
-    q12 = q1 + q2
-    coef = build_model(xi, mass_model)
-    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
-    b11, b12, b22 = inertia_entries(q2, coef, ARRAY_MATH)
-    # J_man^-1 = adj(J_man) / det, det = L1 L2 sin q2.
-    det = L1 * L2 * np.sin(q2)
-    j11, j12 = -L1 * s1 - L2 * s12, -L2 * s12
-    j21, j22 = L1 * c1 + L2 * c12, L2 * c12
-    with np.errstate(divide='ignore', invalid='ignore'):
-        a11 = (b11 * j22 - b12 * j21) / det
-        a12 = (-b11 * j12 + b12 * j11) / det
-        a21 = (b12 * j22 - b22 * j21) / det
-        a22 = (-b12 * j12 + b22 * j11) / det
-        frobenius_sq = a11 ** 2 + a12 ** 2 + a21 ** 2 + a22 ** 2
-        det_a = a11 * a22 - a12 * a21
-        discriminant = np.sqrt(np.maximum(frobenius_sq ** 2 - 4.0 * det_a ** 2, 0.0))
-        sigma_max = np.sqrt(0.5 * (frobenius_sq + discriminant))
-    # The same test of singularity as the IIK's: there the bound is infinite.
-    sigma_max = np.where(domain.singular(q2), np.inf, sigma_max)
-    # G of dynamics.gravity_entries, from the cosines the Jacobian already needed.
-    gravity_norm = np.hypot(coef.g1 * c1 + coef.g2 * c12, coef.g2 * c12)
-    return sigma_max * a_nom + gravity_norm
+    def design_values(self) -> np.ndarray:
+        """Return each design's criterion J(xi), aggregated over the last axis, shape (...)."""
+        if self.aggregate is Aggregate.MIN:
+            return self.J.min(axis=-1)
+        with np.errstate(invalid='ignore', over='ignore'):
+            totals = self.J_pen + self.costs_by_payload()
+            totals = np.where(self.reachable & np.isfinite(totals), totals, np.inf)
+            if self.aggregate is Aggregate.MEAN:
+                cost = totals.mean(axis=-1)
+            else:
+                cost = np.sqrt((totals ** 2).mean(axis=-1))
+            # The worst payload; a failed point (inf) fails the design.
+            worst = cost.max(axis=0)
+            return np.where(np.isfinite(worst) & (worst > 0.0), 1.0 / worst, 0.0)
 
 
 def angle_margins(q_active: np.ndarray, xi: np.ndarray,
@@ -111,16 +123,26 @@ def _margins(q1: Any, q2: Any, alpha: Any, gamma_min: float, ops: Any) -> tuple[
     return ops.abs(ops.sin(q1 - alpha)) - limit, ops.abs(ops.cos(q1 + q2 - alpha)) - limit
 
 
+def range_margins(q_active: np.ndarray, joint_range: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Return range_i - |q_i - q_i0| for both actuators, each shape (...) (rad).
+
+    Negative where a joint lies outside its configured range (Example 1).
+    """
+    return tuple(joint_range.range[i] - np.abs(q_active[..., i] - joint_range.center[i])
+                 for i in range(2))
+
+
 def point_values(points: Any, xi: Any, mass_model: MassModel,
                  settings: CriterionSettings) -> PointValues:
     """Evaluate the criterion at every (design, point) pair.
 
     Parameters
     ----------
-    points : array-like, shape (..., 2)
-        Workspace points X (m, F0).
+    points : Sites or array-like, shape (..., 2)
+        Where: the criterion's sites (criterion_sites), or workspace points X (m, F0) at
+        rest for the workspace criteria.
     xi : array-like, shape (..., 5)
-        Designs [L1 L2 L3 l alpha], broadcast against `points`.
+        Designs [L1 L2 L3 l alpha], broadcast against the points.
     mass_model : MassModel
     settings : CriterionSettings
 
@@ -129,19 +151,38 @@ def point_values(points: Any, xi: Any, mass_model: MassModel,
     PointValues
         Designs outside the physical domain (domain.design_in_domain) get J = 0
         everywhere.
+
+    Raises
+    ------
+    ParameterError
+        If a path criterion is given points without their motion.
     """
-    points = as_vectors('points', points, 2)
+    sites = points if isinstance(points, Sites) else rest_sites(points)
+    if settings.name.on_path and not sites.on_path:
+        raise ParameterError(f'the {settings.name.value} criterion needs the samples of its '
+                             'path (criterion_sites), not points at rest')
     xi = design_xi(xi)
-    solution = igm(points, xi, Branch.REPORT)
+    solution = igm(sites.positions, xi, Branch.REPORT)
     q_active = solution.q_active
     reachable = solution.reachable & domain.design_in_domain(xi)
+    aggregate = settings.criterion_aggregate
     with np.errstate(invalid='ignore'):
         margin2, margin3 = angle_margins(q_active, xi, settings.gamma_min)
         penalty = (settings.K2 * np.maximum(0.0, -margin2)
                    + settings.K3 * np.maximum(0.0, -margin3))
-        j_obj = torque_bound(q_active, xi, mass_model, settings.a_nom)
+        if settings.joint_range is not None:
+            range1, range2 = range_margins(q_active, settings.joint_range)
+            penalty = penalty + settings.joint_range.K_q * (
+                np.maximum(0.0, -range1) + np.maximum(0.0, -range2))
+        kin = kinematic_terms(q_active, xi)
+        costs = [point_cost(kin, build_model(xi, payload_model), settings, sites)
+                 for payload_model in _payload_models(mass_model, settings)]
+        j_obj = costs[0] if len(costs) == 1 else np.maximum.reduce(costs)
         total = penalty + j_obj
         value = np.where(reachable & np.isfinite(total), 1.0 / total, 0.0)
+        payload_costs = None
+        if len(costs) > 1 or aggregate is not Aggregate.MIN:
+            payload_costs = np.where(reachable, np.stack(np.broadcast_arrays(*costs)), np.nan)
     return PointValues(
         J=value,
         J_obj=np.where(reachable, j_obj, np.nan),
@@ -149,19 +190,29 @@ def point_values(points: Any, xi: Any, mass_model: MassModel,
         reachable=reachable,
         margin=np.where(reachable, np.minimum(margin2, margin3), np.nan),
         q_active=q_active,
+        aggregate=aggregate,
+        payload_costs=payload_costs,
     )
+
+
+def _payload_models(mass_model: MassModel, settings: CriterionSettings) -> list[MassModel]:
+    if not settings.payloads:
+        return [mass_model]
+    return [mass_model if payload == mass_model.M else replace(mass_model, M=payload)
+            for payload in settings.payloads]
 
 
 def min_criterion(xi: Any, mass_model: MassModel, settings: CriterionSettings,
                   points: Any = None) -> np.ndarray:
-    """Return min over the workspace of J for designs xi of shape (N, 5), shape (N,).
+    """Return the design criterion J(xi) for designs xi of shape (N, 5), shape (N,).
 
-    This is the objective of the max-min design problem (eq. 67).
+    The objective of the design problem: with the MIN aggregate, min over the workspace of
+    J (the max-min of eq. 67). `points` default to the criterion's sites.
     """
     if points is None:
-        points = settings.workspace.points()
+        points = criterion_sites(settings)
     xi = design_xi(xi)
-    return point_values(points, xi[..., None, :], mass_model, settings).J.min(axis=-1)
+    return point_values(points, xi[..., None, :], mass_model, settings).design_values()
 
 
 @dataclass(frozen=True)
@@ -174,9 +225,11 @@ class DesignSummary:
     Attributes
     ----------
     min_J : float
-        Smallest J over the workspace (1/(N m)).
+        The design's criterion J(xi) (1/(N m)): with the report's MIN aggregate the
+        smallest J over the points, otherwise 1 / the mean or RMS cost.
     tau_max : float
-        1 / min_J, the worst-case torque bound (N m); inf if some point fails.
+        1 / min_J, the aggregated torque measure (N m; N^2 m^2 for effort): with the
+        report's criterion the worst-case torque bound; inf if some point fails.
     feasible : bool
         Every point reachable, regular (a finite torque bound) and within the angle limits
         (J_pen = 0): domain.feasible.
@@ -203,12 +256,12 @@ class Summarised:
 
     @property
     def min_J(self) -> float:  # noqa: N802 (the report's name)
-        """Smallest J over the workspace (1/(N m)); see DesignSummary."""
+        """The design's criterion J(xi) (1/(N m)); see DesignSummary."""
         return self.summary.min_J
 
     @property
     def tau_max(self) -> float:
-        """The worst-case torque bound 1 / min_J (N m); see DesignSummary."""
+        """1 / min_J, the worst-case torque bound by default (N m); see DesignSummary."""
         return self.summary.tau_max
 
     @property
@@ -224,7 +277,7 @@ class Summarised:
 
 def summary_of(values: PointValues) -> DesignSummary:
     """Return the DesignSummary of one design's PointValues (arrays of shape (M,) or (1, M))."""
-    min_j = float(np.min(values.J))
+    min_j = float(np.min(values.design_values()))
     all_reachable = bool(np.all(values.reachable))
     return DesignSummary(
         min_J=min_j,
@@ -243,13 +296,15 @@ class DesignEvaluation(Summarised):
     ----------
     design : Design
     points : ndarray, shape (M, 2)
-        Workspace points (m, F0).
+        The points evaluated (m, F0): the workspace grid, or a path's samples.
     values : PointValues
         Per-point values, arrays of shape (M,).
     summary : DesignSummary
         min_J, tau_max, feasible, min_margin.
     worst_index : int
         Index of the point where J is smallest (the first of ties).
+    sites : Sites
+        The sites evaluated (with the path's motion for the path criteria).
     """
 
     design: Design
@@ -257,6 +312,7 @@ class DesignEvaluation(Summarised):
     values: PointValues
     summary: DesignSummary
     worst_index: int
+    sites: Sites | None = None
 
     @property
     def worst_point(self) -> np.ndarray:
@@ -266,7 +322,7 @@ class DesignEvaluation(Summarised):
 
 def evaluate_design(design: Design, mass_model: MassModel,
                     settings: CriterionSettings) -> DesignEvaluation:
-    """Evaluate the criterion of one design over its workspace grid.
+    """Evaluate the criterion of one design at its sites (workspace grid or path samples).
 
     Parameters
     ----------
@@ -278,7 +334,8 @@ def evaluate_design(design: Design, mass_model: MassModel,
     -------
     DesignEvaluation
     """
-    points = settings.workspace.points()
-    values = point_values(points, design.xi, mass_model, settings)
-    return DesignEvaluation(design=design, points=points, values=values,
-                            summary=summary_of(values), worst_index=int(np.argmin(values.J)))
+    sites = criterion_sites(settings)
+    values = point_values(sites, design.xi, mass_model, settings)
+    return DesignEvaluation(design=design, points=sites.positions, values=values,
+                            summary=summary_of(values), worst_index=int(np.argmin(values.J)),
+                            sites=sites)

@@ -18,6 +18,16 @@ Every entry is computed once: a column fully evaluated needs only the rows not s
 (every surviving column holds all swept rows), and a row is swept once. Ties follow the
 brute force: among equal minima the lowest column index wins, so a column whose running
 minimum equals the best minimum is culled only when its index is higher.
+
+A shortlist of the k best columns (`top` = k) keeps the search exact: the cut-off is the
+k-th best fully evaluated column instead of the best (none until k columns are known), so a
+column is culled only when its upper bound ranks below the k-th best, and the k best fully
+evaluated columns at the end are the k best of the matrix, in brute force's order.
+
+The running minimum bounds a column's criterion only when that criterion is the minimum
+over the rows (the MIN aggregate, the report's max-min). For the MEAN and RMS aggregates
+no partial row gives such a bound without a bound on the rows not yet seen, so culling
+evaluates every column, as brute force does, and says so.
 """
 
 from __future__ import annotations
@@ -28,14 +38,13 @@ import time
 
 import numpy as np
 
-from .brute import DEFAULT_CHUNK_EVALUATIONS, grid_search_result
+from .brute import brute_force, DEFAULT_CHUNK_EVALUATIONS, grid_search_result, search_matrix
 from .grid import DesignGrid
-from .grid_matrix import GridMatrix
 from .matrix import JMatrix
 from .results import (GridSearch, ignore_progress, Method, never_stop, OptimisationResult,
-                      Phase, Progress, ProgressCallback, StopRequest)
+                      Phase, Progress, ProgressCallback, shortlist_size, StopRequest)
 from ..errors import ParameterError
-from ..model.params import ModelParams
+from ..model.params import Aggregate, ModelParams
 
 
 class _Status(enum.IntEnum):
@@ -51,8 +60,9 @@ class _Stopped(Exception):
 class _Culling:
     """The state of one culling search over a J matrix of shape (N, M)."""
 
-    def __init__(self, matrix, chunk_evaluations, on_progress, should_stop):
+    def __init__(self, matrix, chunk_evaluations, on_progress, should_stop, top=1):
         self.matrix = matrix
+        self.top = top
         n_designs, n_points = matrix.shape
         self.chunk = max(1, int(chunk_evaluations))
         self.on_progress = on_progress
@@ -64,6 +74,8 @@ class _Culling:
         self.status = np.full(n_designs, _Status.ALIVE, dtype=np.int8)
         self.swept = np.zeros(n_points, dtype=bool)
         self.best_index, self.best_value = 0, -math.inf
+        # The fully evaluated columns' (index, value), best first, at most `top` of them.
+        self.shortlist = []
         self.evaluations = 0
 
     def run(self, start):
@@ -76,8 +88,19 @@ class _Culling:
                 self._sweep(pending_row)
                 pending_row = self._next_row()
         except _Stopped:
-            return GridSearch(self.best_index, self.best_value, self.evaluations, True)
-        return GridSearch(self.best_index, self.best_value, self.evaluations, False)
+            return self._search(True)
+        return self._search(False)
+
+    def _search(self, cancelled):
+        return GridSearch(self.best_index, self.best_value, self.evaluations, cancelled,
+                          tuple(self.shortlist))
+
+    def _cutoff(self):
+        """Return (value, index) of the k-th best column, or None while fewer are known."""
+        if len(self.shortlist) < self.top:
+            return None
+        index, value = self.shortlist[-1]
+        return value, index
 
     def _next_row(self):
         """Evaluate candidates, best first, until one's worst row has not been swept."""
@@ -94,13 +117,20 @@ class _Culling:
         return None
 
     def _cannot_win(self, column, bound):
-        return bound < self.best_value or (bound == self.best_value and column > self.best_index)
+        cutoff = self._cutoff()
+        if cutoff is None:
+            return False
+        value, index = cutoff
+        return bound < value or (bound == value and column > index)
 
     def _cull(self):
+        cutoff = self._cutoff()
+        if cutoff is None:
+            return
+        value, index = cutoff
         alive = np.flatnonzero(self.status == _Status.ALIVE)
         bound = self.running_min[alive]
-        hopeless = (bound < self.best_value) | ((bound == self.best_value)
-                                                & (alive > self.best_index))
+        hopeless = (bound < value) | ((bound == value) & (alive > index))
         self.status[alive[hopeless]] = _Status.CULLED
 
     def _evaluate_column(self, column):
@@ -113,10 +143,16 @@ class _Culling:
             self._lower(np.array([column]), values[worst:worst + 1], rows[worst])
         self.status[column] = _Status.EVALUATED
         value = float(self.running_min[column])
-        if value > self.best_value or (value == self.best_value and column < self.best_index):
-            self.best_index, self.best_value = int(column), value
+        self._enter(int(column), value)
         self._report(Phase.CULLING_COLUMN)
         return int(self.worst_row[column])
+
+    def _enter(self, column, value):
+        """Rank a fully evaluated column into the shortlist (brute force's order)."""
+        entries = self.shortlist + [(column, value)]
+        entries.sort(key=lambda entry: (-entry[1], entry[0]))
+        self.shortlist = entries[:self.top]
+        self.best_index, self.best_value = self.shortlist[0]
 
     def _sweep(self, row):
         """Evaluate row `row` for every surviving column, chunk by chunk."""
@@ -147,7 +183,7 @@ class _Culling:
 
 def cull(matrix: JMatrix, start: int = 0, chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
          on_progress: ProgressCallback | None = None,
-         should_stop: StopRequest | None = None) -> GridSearch:
+         should_stop: StopRequest | None = None, top: int = 1) -> GridSearch:
     """Find the design with the largest min over the points by the culling algorithm.
 
     Parameters
@@ -163,26 +199,39 @@ def cull(matrix: JMatrix, start: int = 0, chunk_evaluations: int = DEFAULT_CHUNK
     should_stop : callable() -> bool, optional
         Asked before every column and every chunk; once it returns True no further pair
         is evaluated, and the best column fully evaluated so far is returned.
+    top : int
+        How many of the best columns to return in the shortlist.
 
     Returns
     -------
     GridSearch
-        The same optimum as `brute_force` (ties to the lowest index), with the number of
-        pairs computed.
+        The same optimum and shortlist as `brute_force` (ties to the lowest index), with
+        the number of pairs computed. For a matrix whose aggregate is not MIN, brute force's
+        own search.
     """
     n_designs = matrix.shape[0]
     start = int(start)
+    top = shortlist_size(top)
     if not 0 <= start < n_designs:
         raise ParameterError(f'start column {start} out of range [0, {n_designs})')
+    if not bounded_by_rows(matrix):
+        return brute_force(matrix, chunk_evaluations, on_progress, should_stop,
+                           first_guess=start, top=top)
     search = _Culling(matrix, chunk_evaluations, on_progress or ignore_progress,
-                      should_stop or never_stop)
+                      should_stop or never_stop, top)
     return search.run(start)
+
+
+def bounded_by_rows(matrix: JMatrix) -> bool:
+    """Return whether a column's running minimum bounds its criterion (the MIN aggregate)."""
+    return getattr(matrix, 'aggregate', Aggregate.MIN) is Aggregate.MIN
 
 
 def optimise_culling(grid: DesignGrid, params: ModelParams,
                      chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
                      on_progress: ProgressCallback | None = None,
-                     should_stop: StopRequest | None = None) -> OptimisationResult:
+                     should_stop: StopRequest | None = None,
+                     top: int = 1) -> OptimisationResult:
     """Run Algorithm 2 on a design grid, starting from its centre.
 
     Parameters
@@ -190,15 +239,20 @@ def optimise_culling(grid: DesignGrid, params: ModelParams,
     grid : DesignGrid
     params : ModelParams
         Mass model and criterion settings.
-    chunk_evaluations, on_progress, should_stop
+    chunk_evaluations, on_progress, should_stop, top
         As for `cull`.
 
     Returns
     -------
     OptimisationResult
+        With the shortlist of the `top` best designs in `designs`.
     """
     started = time.perf_counter()
-    search = cull(GridMatrix(grid, params), grid.center_index,
-                  chunk_evaluations, on_progress, should_stop)
+    matrix = search_matrix(grid, params)
+    search = cull(matrix, grid.center_index, chunk_evaluations, on_progress, should_stop,
+                  top)
+    note = '' if bounded_by_rows(matrix) else (
+        f'; every design evaluated: the {params.criterion.criterion_aggregate.value} '
+        'aggregate gives culling no bound')
     return grid_search_result(Method.CULLING, grid, params, search,
-                              time.perf_counter() - started)
+                              time.perf_counter() - started, note)

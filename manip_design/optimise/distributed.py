@@ -37,11 +37,12 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from .brute import brute_force, grid_search_result
+from .brute import brute_force, design_values, grid_search_result, search_matrix
 from .grid import DesignGrid
-from .grid_matrix import GridMatrix
+from .matrix import JMatrix
 from .results import (GridSearch, ignore_progress, Method, never_stop, OptimisationResult,
-                      Phase, Progress, ProgressCallback, StopRequest)
+                      Phase, Progress, ProgressCallback, ranked, shortlist_size, StopRequest)
+from ..criteria.criterion import criterion_sites
 from ..errors import ClusterError, ParameterError
 from ..model.params import ModelParams
 from ..validation import positive_number, whole_number
@@ -213,7 +214,8 @@ class SweepCluster:
 
     def brute_force(self, grid: DesignGrid, params: ModelParams, chunk_evaluations: int,
                     on_progress: ProgressCallback | None = None,
-                    should_stop: StopRequest | None = None) -> OptimisationResult:
+                    should_stop: StopRequest | None = None,
+                    top: int = 1) -> OptimisationResult:
         """Run Algorithm 1 on `grid` with its tasks on the cluster.
 
         Parameters
@@ -227,11 +229,15 @@ class SweepCluster:
         should_stop : callable() -> bool, optional
             Asked every POLL_INTERVAL_S; on True the tasks not yet done are cancelled and
             the best design of the tasks done so far is returned.
+        top : int
+            How many of the best designs to return (each task returns its own shortlist;
+            the client merges them in brute force's order).
 
         Returns
         -------
         OptimisationResult
-            The serial run's result (design, min_J, evaluations), but for `seconds`.
+            The serial run's result (design, min_J, evaluations, shortlist), but for
+            `seconds`.
 
         Raises
         ------
@@ -240,18 +246,20 @@ class SweepCluster:
             losing their workers).
         """
         started = time.perf_counter()
-        search = self.search(grid, params, chunk_evaluations, on_progress, should_stop)
+        search = self.search(grid, params, chunk_evaluations, on_progress, should_stop, top)
         result = grid_search_result(Method.BRUTE, grid, params, search,
                                     time.perf_counter() - started)
         return replace(result, message=f'{result.message} on {self.description}')
 
     def search(self, grid: DesignGrid, params: ModelParams, chunk_evaluations: int,
                on_progress: ProgressCallback | None = None,
-               should_stop: StopRequest | None = None) -> GridSearch:
+               should_stop: StopRequest | None = None, top: int = 1) -> GridSearch:
         """Return the GridSearch of brute force over `grid` (see `brute_force`)."""
         on_progress = on_progress or ignore_progress
         should_stop = should_stop or never_stop
-        n_points = len(params.criterion.workspace.points())
+        top = shortlist_size(top)
+        # The criterion's points: the workspace grid, or a task path's samples.
+        n_points = len(criterion_sites(params.criterion))
         best = GridSearch(grid.center_index, -math.inf, 0, cancelled=False)
         if should_stop():
             return replace(best, cancelled=True)
@@ -260,7 +268,7 @@ class SweepCluster:
         for start, stop in task_ranges(grid.size, n_points, self.spec.task_evaluations,
                                        max(1, self.workers)):
             future = self.client.submit(search_designs, grid, params, start, stop,
-                                        chunk_evaluations, pure=False)
+                                        chunk_evaluations, top, pure=False)
             future.add_done_callback(finished.put)
             pending.add(future)
         try:
@@ -272,7 +280,7 @@ class SweepCluster:
                 except queue.Empty:
                     continue
                 pending.discard(future)
-                best = _better(best, self._result(future))
+                best = _better(best, self._result(future), top)
                 on_progress(Progress(Phase.BRUTE_FORCE, best.evaluations,
                                      tuple(grid.optimised_values(best.index).tolist()),
                                      best.min_J))
@@ -332,32 +340,41 @@ def task_ranges(n_designs: int, n_points: int, task_evaluations: int,
 
 
 def search_designs(grid: DesignGrid, params: ModelParams, start: int, stop: int,
-                   chunk_evaluations: int) -> GridSearch:
+                   chunk_evaluations: int, top: int = 1) -> GridSearch:
     """Run the serial brute force over designs start .. stop - 1 of `grid` (one task).
 
     Returns
     -------
     GridSearch
-        Its index is the grid's flat index.
+        Its index and shortlist hold the grid's flat indices.
     """
-    search = brute_force(_DesignRange(GridMatrix(grid, params), start, stop),
-                         chunk_evaluations)
-    return replace(search, index=search.index + start)
+    search = brute_force(_DesignRange(search_matrix(grid, params), start, stop),
+                         chunk_evaluations, top=top)
+    return replace(search, index=search.index + start, shortlist=tuple(
+        (index + start, value) for index, value in search.shortlist))
 
 
-def _better(best: GridSearch, found: GridSearch) -> GridSearch:
-    """Return the GridSearch of both: the larger min_J, then the lower index; counts add."""
+def _better(best: GridSearch, found: GridSearch, top: int = 1) -> GridSearch:
+    """Return the GridSearch of both: the larger min_J, then the lower index; counts add.
+
+    The shortlists merge in the same order, the `top` best of both kept.
+    """
     evaluations = best.evaluations + found.evaluations
-    if found.min_J > best.min_J or (found.min_J == best.min_J and found.index < best.index):
-        return replace(found, evaluations=evaluations)
-    return replace(best, evaluations=evaluations)
+    entries = best.shortlist + found.shortlist
+    if not entries:
+        return replace(best, evaluations=evaluations)
+    indices, values = ranked(np.array([index for index, _ in entries], dtype=np.int64),
+                             np.array([value for _, value in entries]), top)
+    shortlist = tuple(zip(indices.tolist(), values.tolist()))
+    return replace(best, index=shortlist[0][0], min_J=shortlist[0][1],
+                   evaluations=evaluations, shortlist=shortlist)
 
 
 @dataclass(frozen=True)
 class _DesignRange:
-    """Designs start .. stop - 1 of a GridMatrix, as a J matrix of their own."""
+    """Designs start .. stop - 1 of a grid's J matrix, as a J matrix of their own."""
 
-    matrix: GridMatrix
+    matrix: JMatrix
     start: int
     stop: int
 
@@ -368,8 +385,9 @@ class _DesignRange:
     def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         return self.matrix.values(np.asarray(design_index) + self.start, point_index)
 
-    def minima(self, design_index: np.ndarray) -> np.ndarray:
-        return self.matrix.minima(np.asarray(design_index) + self.start)
+    def design_values(self, design_index: np.ndarray) -> np.ndarray:
+        return design_values(self.matrix, np.asarray(design_index) + self.start,
+                             np.arange(self.matrix.shape[1]))
 
     def design(self, design_index: int) -> tuple[float, ...]:
         return self.matrix.design(design_index + self.start)

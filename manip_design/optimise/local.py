@@ -11,6 +11,19 @@ optimises:
   workspace point, both angle margins >= 0 at every point, every point within reach and the
   mechanism assemblable. Smooth constraints replace the non-smooth minimum and the penalty.
 
+Every criterion of the family works with both. Nelder-Mead maximises the design's J(xi)
+whatever it is. The epigraph form stays exact for each: with the MIN aggregate every
+(point, payload) pair's J_obj is a constraint of its own, so the maxima over the points
+and over a payload set add no kink; with MEAN or RMS the constraint is t >= that
+aggregate of J_obj, one per payload. A configured joint range adds range_i - |q_i - q_i0|
+>= 0 at every point (the kink of |.| lies at q_i = q_i0, where this constraint is slack).
+What is left non-smooth is inside J_obj itself: sigma_max of torque-bound where the two
+singular values of B J_man^-1 meet, the norm ||G + J^T F|| (static, torque-bound) and
+||tau|| (the path criteria) where it is zero, and worst-case and effort where the worst
+direction jumps between two equal maxima. There a central difference averages the two
+one-sided slopes and SLSQP may stop early; the run still returns its best iterate,
+feasible designs first, and says so in its message.
+
 Both keep the best of the designs they step to (the start included; not the perturbed
 designs of a finite difference), feasible designs first (domain.feasible: every point
 reachable, regular and within the angle limits), and return it: a run never ends worse
@@ -30,10 +43,10 @@ from .grid import DesignGrid
 from .results import (ignore_progress, make_result, Method, never_stop, OptimisationResult,
                       Phase, Progress, ProgressCallback, StopRequest, summary_of)
 from .settings import Bounds, EpigraphSettings, NelderMeadSettings
-from ..criteria.criterion import angle_margins, point_values
+from ..criteria.criterion import angle_margins, criterion_sites, point_values, range_margins
 from ..errors import InputError
 from ..model import domain
-from ..model.params import DESIGN_NAMES, ModelParams
+from ..model.params import Aggregate, DESIGN_NAMES, ModelParams
 from ..validation import as_vectors
 
 # Bounds when the box of the grid does not bound the search, inside the physical domain
@@ -60,7 +73,8 @@ class _Tracker:
     def __init__(self, grid, params, start_xi, phase, on_progress, should_stop):
         self.grid = grid
         self.params = params
-        self.points = params.criterion.workspace.points()
+        self.sites = criterion_sites(params.criterion)
+        self.points = self.sites.positions
         self.base_xi = as_vectors('start_xi', start_xi, len(DESIGN_NAMES))
         if self.base_xi.ndim != 1:
             raise InputError(f'start_xi must have shape (5,), got shape {self.base_xi.shape}')
@@ -91,7 +105,7 @@ class _Tracker:
             raise _Stopped
         xi = self.full_xi(x_batch)
         with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
-            values = point_values(self.points, xi[:, None, :], self.params.mass,
+            values = point_values(self.sites, xi[:, None, :], self.params.mass,
                                   self.params.criterion)
         self.evaluations += values.J.size
         if candidates:
@@ -105,7 +119,7 @@ class _Tracker:
 
     def _update_best(self, values, xi):
         feasible = domain.feasible(values.reachable, values.J_pen, values.J_obj, axis=1)
-        min_j = values.J.min(axis=1)
+        min_j = values.design_values()
         for k in range(len(xi)):
             # Feasible designs first, then the larger min_J; the earlier wins a tie.
             key = (bool(feasible[k]), float(min_j[k]))
@@ -153,7 +167,7 @@ def refine_nelder_mead(grid: DesignGrid, params: ModelParams, start_xi: npt.Arra
 
     def negative_min_j(x):
         values, _ = tracker.evaluate(x[None, :])
-        return -float(values.J.min())
+        return -float(values.design_values()[0])
 
     bounds = list(zip(grid.lower, grid.upper)) if settings.bounds is Bounds.GRID else None
     options = {'xatol': settings.xatol, 'fatol': settings.fatol,
@@ -176,10 +190,12 @@ def refine_epigraph(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLi
                     should_stop: StopRequest | None = None) -> OptimisationResult:
     """Refine a design by SLSQP on the epigraph form of the max-min problem.
 
-    Minimise t over (x, t) subject to J_obj(X_j, x) <= t, both angle margins
-    >= `settings.margin_buffer`, the wrist of every X_j within reach of links 1 and 4, and
-    L3 - l sin(alpha) > 0. The constraint Jacobian is a central difference whose 2 m
-    perturbed designs are evaluated in one vectorised call.
+    Minimise t over (x, t) subject to J_obj(X_j, x) <= t (for the MIN aggregate; for MEAN
+    and RMS, that aggregate of J_obj <= t; with a payload set, for every payload), both
+    angle margins >= `settings.margin_buffer`, the joint ranges if configured, the wrist of
+    every X_j within reach of links 1 and 4, and L3 - l sin(alpha) > 0. The constraint
+    Jacobian is a central difference whose 2 m perturbed designs are evaluated in one
+    vectorised call.
 
     Parameters
     ----------
@@ -202,9 +218,10 @@ def refine_epigraph(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLi
     x0 = grid.optimised_part(tracker.base_xi)
     try:
         values, _ = tracker.evaluate(x0[None, :])
-        finite = values.J_obj[np.isfinite(values.J_obj)]
-        tau_scale = float(finite.max()) if finite.size else 1.0
-        problem = _Epigraph(tracker, params, tau_scale, settings)
+        problem = _Epigraph(tracker, params, 1.0, settings)
+        start_torques = problem.torques(values)
+        finite = start_torques[np.isfinite(start_torques)]
+        problem.tau_scale = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
         solution = minimize(
             _last, np.append(x0, 1.0), jac=_last_gradient, method='SLSQP',
             bounds=_epigraph_bounds(grid, settings.bounds),
@@ -262,16 +279,36 @@ class _Epigraph:
         self.tracker = tracker
         self.points = tracker.points
         self.gamma_min = params.criterion.gamma_min
+        self.aggregate = params.criterion.criterion_aggregate
+        self.joint_range = params.criterion.joint_range
         self.tau_scale = tau_scale
         self.settings = settings
 
+    def torques(self, values):
+        """Return the torque measures t must bound, unscaled, shape (K, C).
+
+        MIN: J_obj at every (payload, point) pair; MEAN, RMS: its aggregate over the points,
+        one per payload. NaN or inf where a point fails.
+        """
+        costs = np.moveaxis(values.costs_by_payload(), 0, 1)  # (K, payloads, M)
+        if self.aggregate is Aggregate.MIN:
+            return costs.reshape(len(costs), -1)
+        with np.errstate(invalid='ignore', over='ignore'):
+            if self.aggregate is Aggregate.MEAN:
+                return costs.mean(axis=-1)
+            return np.sqrt((costs ** 2).mean(axis=-1))
+
     def parts(self, x_batch, candidates=True):
-        """Return (scaled torques, shape (K, M); other constraints, shape (K, 4 M + 1))."""
+        """Return (scaled torques, shape (K, C); other constraints, shape (K, R))."""
         values, xi = self.tracker.evaluate(x_batch, candidates)
-        torque = np.where(np.isfinite(values.J_obj), values.J_obj / self.tau_scale,
+        torques = self.torques(values)
+        torque = np.where(np.isfinite(torques), torques / self.tau_scale,
                           UNREACHABLE_TORQUE_SCALE)
         margins = np.concatenate(
             angle_margins(values.q_active, xi[:, None, :], self.gamma_min), axis=1)
+        if self.joint_range is not None:
+            margins = np.concatenate(
+                [margins, *range_margins(values.q_active, self.joint_range)], axis=1)
         margins = np.where(np.isnan(margins), UNREACHABLE_MARGIN, margins)
         L1, L2, L3 = (xi[:, k, None] for k in range(3))
         reach_sq, _ = domain.wrist_reach(self.points[:, 0], self.points[:, 1], L1, L2, L3)
@@ -283,12 +320,12 @@ class _Epigraph:
         return torque, others
 
     def constraints(self, z):
-        """Return g(z), shape (5 M + 1,), for z = [x, t / tau_scale]."""
+        """Return g(z) for z = [x, t / tau_scale]: the torque rows, then the others."""
         torque, others = self.parts(z[None, :-1])
         return np.concatenate([z[-1] - torque[0], others[0]])
 
     def jacobian(self, z):
-        """Return dg/dz, shape (5 M + 1, m + 1), by central differences in x."""
+        """Return dg/dz, shape (rows of g, m + 1), by central differences in x."""
         x, step = z[:-1], self.settings.fd_step
         shifts = step * np.eye(len(x))
         torque, others = self.parts(np.vstack([x + shifts, x - shifts]), candidates=False)

@@ -1,8 +1,10 @@
-"""The matrix J_val of eq. (70): the criterion at every (design, workspace point) pair.
+"""The matrix J_val of eq. (70): the criterion at every (design, point) pair.
 
-The grid searches read it through one method, `values(design_index, point_index)`, that
-computes only the block asked for; they never hold the whole matrix. Here it is stored
-designs x points (the transpose of the report's J_val, whose columns are designs).
+The grid searches read it through `values(design_index, point_index)`, which computes only
+the block asked for, and `design_values(design_index)`, each design's criterion J(xi) over
+all its points; they never hold the whole matrix. Here it is stored designs x points (the
+transpose of the report's J_val, whose columns are designs). The points are the
+criterion's sites: the workspace grid, or a task path's samples for the path criteria.
 """
 
 from __future__ import annotations
@@ -13,13 +15,19 @@ from typing import Protocol
 import numpy as np
 
 from .grid import DesignGrid
-from ..criteria.criterion import point_values
+from ..criteria.criterion import criterion_sites, point_values
+from ..criteria.sites import Sites
 from ..errors import InputError
-from ..model.params import ModelParams
+from ..model.params import Aggregate, ModelParams
 
 
 class JMatrix(Protocol):
-    """What the grid searches read: a J matrix of shape (N designs, M points)."""
+    """What the grid searches read: a J matrix of shape (N designs, M points).
+
+    A matrix may also have `aggregate` (Aggregate; MIN if absent) and
+    `design_values(design_index)`, each design's criterion over all its points (the
+    minimum of its row if absent).
+    """
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -41,21 +49,30 @@ class CriterionMatrix:
     grid : DesignGrid
     params : ModelParams
         Mass model and criterion settings; its design is not used (the grid supplies it).
+    sites : Sites
+        The criterion's sites, M of them.
     points : ndarray, shape (M, 2)
-        The workspace points (m, F0).
+        Their positions (m, F0).
     """
 
     grid: DesignGrid
     params: ModelParams
+    sites: Sites = field(init=False, repr=False)
     points: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        object.__setattr__(self, 'points', self.params.criterion.workspace.points())
+        object.__setattr__(self, 'sites', criterion_sites(self.params.criterion))
+        object.__setattr__(self, 'points', self.sites.positions)
 
     @property
     def shape(self) -> tuple[int, int]:
         """(number of designs N, number of points M)."""
         return (self.grid.size, len(self.points))
+
+    @property
+    def aggregate(self) -> Aggregate:
+        """How a design's points make its criterion."""
+        return self.params.criterion.criterion_aggregate
 
     def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         """Return J at every pair of the given designs and points.
@@ -71,8 +88,14 @@ class CriterionMatrix:
             J (1/(N m)).
         """
         xi = self.grid.designs(design_index)
-        return point_values(self.points[point_index], xi[:, None, :], self.params.mass,
+        return point_values(self.sites.take(point_index), xi[:, None, :], self.params.mass,
                             self.params.criterion).J
+
+    def design_values(self, design_index: np.ndarray) -> np.ndarray:
+        """Return the criterion J(xi) of the given designs over all the points, shape (K,)."""
+        xi = self.grid.designs(design_index)
+        return point_values(self.sites, xi[:, None, :], self.params.mass,
+                            self.params.criterion).design_values()
 
     def design(self, design_index: int) -> tuple[float, ...]:
         """Return the optimised parameters of design `design_index` as a tuple."""
@@ -90,6 +113,7 @@ class ArrayMatrix:
     """
 
     table: np.ndarray
+    aggregate = Aggregate.MIN
 
     def __post_init__(self):
         try:

@@ -34,18 +34,18 @@ def run_pipeline(grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
     Returns
     -------
     OptimisationResult
-        The local stage's design, with the evaluations and time of both stages and the
-        stages themselves in `stages`.
+        The local stage's design, with the evaluations and time of both stages, the stages
+        themselves in `stages`, and the culling's shortlist in `designs`.
     """
     started = time.perf_counter()
     stages = [optimise_culling(grid, params, config.search.chunk_evaluations, on_progress,
-                               should_stop)]
+                               should_stop, top=config.search.top)]
     if not stages[0].cancelled:
         stages.append(refine(config.pipeline_local, grid, params, stages[0].xi_full, config,
                              _offset(on_progress, stages[0].evaluations), should_stop))
     final = stages[-1]
     return replace(
-        final, method=Method.PIPELINE, stages=tuple(stages),
+        final, method=Method.PIPELINE, stages=tuple(stages), designs=stages[0].designs,
         evaluations=sum(stage.evaluations for stage in stages),
         seconds=time.perf_counter() - started,
         message=' -> '.join(f'{stage.method.value}: {stage.message}' for stage in stages))
@@ -96,13 +96,13 @@ def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config
     OptimisationResult
     """
     method = Method(method)
-    chunk = config.search.chunk_evaluations
+    chunk, top = config.search.chunk_evaluations, config.search.top
     if method is Method.BRUTE:
         if cluster is not None:
-            return cluster.brute_force(grid, params, chunk, on_progress, should_stop)
-        return optimise_brute_force(grid, params, chunk, on_progress, should_stop)
+            return cluster.brute_force(grid, params, chunk, on_progress, should_stop, top=top)
+        return optimise_brute_force(grid, params, chunk, on_progress, should_stop, top=top)
     if method is Method.CULLING:
-        return optimise_culling(grid, params, chunk, on_progress, should_stop)
+        return optimise_culling(grid, params, chunk, on_progress, should_stop, top=top)
     if method is Method.PIPELINE:
         return run_pipeline(grid, params, config, on_progress, should_stop)
     return refine(method, grid, params, params.design.xi, config, on_progress, should_stop)

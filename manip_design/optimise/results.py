@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import enum
 import math
-from typing import Any, Callable, TYPE_CHECKING
+from typing import Any, Callable, Sequence, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
-from ..criteria.criterion import DesignSummary, point_values, Summarised, summary_of
+from ..criteria.criterion import (criterion_sites, DesignSummary, point_values, Summarised,
+                                  summary_of)
+from ..errors import ParameterError
 from ..model.params import ModelParams
+from ..validation import whole_number
 
 if TYPE_CHECKING:
     from .grid import DesignGrid
+
+# The longest shortlist a grid search returns: each entry is summarised separately.
+MAX_TOP = 1000
 
 
 class Method(str, enum.Enum):
@@ -84,10 +90,66 @@ def summarise_design(xi_full: npt.ArrayLike, params: ModelParams) -> DesignSumma
     -------
     DesignSummary
     """
-    points = params.criterion.workspace.points()
-    values = point_values(points, np.asarray(xi_full, dtype=float), params.mass,
-                          params.criterion)
+    values = point_values(criterion_sites(params.criterion), np.asarray(xi_full, dtype=float),
+                          params.mass, params.criterion)
     return summary_of(values)
+
+
+def shortlist_size(value: Any) -> int:
+    """Return a shortlist length as an int; raise ParameterError unless 1 .. MAX_TOP."""
+    top = whole_number('top', value, minimum=1)
+    if top > MAX_TOP:
+        raise ParameterError(f'top must be at most {MAX_TOP}, got {top}')
+    return top
+
+
+def ranked(indices: np.ndarray, values: np.ndarray,
+           top: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return the `top` best of designs `indices` with criteria `values`, best first.
+
+    The order of brute force: the largest value first, the lowest index among equal values.
+
+    Parameters
+    ----------
+    indices : ndarray of int, shape (K,)
+    values : ndarray, shape (K,)
+    top : int
+
+    Returns
+    -------
+    indices, values : ndarray, shape (min(top, K),)
+    """
+    order = np.lexsort((indices, -values))[:top]
+    return indices[order], values[order]
+
+
+@dataclass(frozen=True)
+class RankedDesign(Summarised):
+    """One entry of a grid search's shortlist.
+
+    Attributes
+    ----------
+    rank : int
+        1 for the best design.
+    index : int
+        Its flat index in the grid.
+    xi : tuple of float
+        The optimised parameters (m, rad).
+    xi_full : tuple of float
+        [L1 L2 L3 l alpha].
+    summary : DesignSummary
+    """
+
+    rank: int
+    index: int
+    xi: tuple[float, ...]
+    xi_full: tuple[float, ...]
+    summary: DesignSummary
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the entry as a mapping of plain values (the JSON fields)."""
+        return {'rank': self.rank, 'index': self.index, 'xi': list(self.xi),
+                'xi_full': list(self.xi_full), **self.summary.as_dict()}
 
 
 @dataclass(frozen=True)
@@ -115,6 +177,11 @@ class OptimisationResult(Summarised):
         How the run ended.
     stages : tuple of OptimisationResult
         The stages of a pipeline, in order; empty for a single method.
+    designs : tuple of RankedDesign
+        The shortlist of a grid search, best first (the first is the result's design); a
+        pipeline's is its grid search's; empty for a local method.
+    criterion : dict
+        The criterion the run optimised (CriterionSettings.describe).
     """
 
     method: Method
@@ -127,6 +194,8 @@ class OptimisationResult(Summarised):
     cancelled: bool
     message: str = ''
     stages: tuple[OptimisationResult, ...] = ()
+    designs: tuple[RankedDesign, ...] = ()
+    criterion: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         """Return the result as a mapping of plain values (the JSON fields)."""
@@ -141,13 +210,15 @@ class OptimisationResult(Summarised):
             'cancelled': self.cancelled,
             'message': self.message,
             'stages': [stage.as_dict() for stage in self.stages],
+            'designs': [design.as_dict() for design in self.designs],
+            'criterion': self.criterion,
         }
 
 
 def make_result(method: Method | str, grid: DesignGrid, xi_full: npt.ArrayLike,
                 params: ModelParams, evaluations: int, seconds: float, cancelled: bool,
-                message: str = '',
-                stages: tuple[OptimisationResult, ...] = ()) -> OptimisationResult:
+                message: str = '', stages: tuple[OptimisationResult, ...] = (),
+                designs: Sequence[RankedDesign] = ()) -> OptimisationResult:
     """Build an OptimisationResult for the design `xi_full`, shape (5,).
 
     The design's figures come from one more evaluation over the workspace, not counted in
@@ -165,6 +236,8 @@ def make_result(method: Method | str, grid: DesignGrid, xi_full: npt.ArrayLike,
         cancelled=bool(cancelled),
         message=message,
         stages=tuple(stages),
+        designs=tuple(designs),
+        criterion=params.criterion.describe(),
     )
 
 
@@ -198,9 +271,13 @@ class GridSearch:
         Matrix entries computed, each (design, point) pair once.
     cancelled : bool
         The search was stopped by `should_stop`.
+    shortlist : tuple of (int, float)
+        (index, value) of the best designs, best first, as many as asked for (fewer if the
+        search stopped early or the grid is smaller); its first is (index, min_J).
     """
 
     index: int
     min_J: float
     evaluations: int
     cancelled: bool
+    shortlist: tuple[tuple[int, float], ...] = ()

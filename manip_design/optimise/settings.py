@@ -12,7 +12,7 @@ from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
 from .grid import DesignGrid, make_grid, require_grid_size
-from .results import LOCAL_METHODS, Method
+from .results import LOCAL_METHODS, Method, shortlist_size
 from ..config_files import load_layered, packaged_defaults
 from ..errors import ParameterError
 from ..model.params import DESIGN_NAMES
@@ -140,13 +140,18 @@ class SearchSettings:
     ----------
     chunk_evaluations : int
         Criterion evaluations per vectorised call; bounds the memory of a search.
+    top : int
+        How many of the best designs brute force and culling return (a shortlist),
+        1 to MAX_TOP.
     """
 
     chunk_evaluations: int = _DEFAULTS['search']['chunk_evaluations']
+    top: int = _DEFAULTS['search']['top']
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'chunk_evaluations',
                            positive_integer('search.chunk_evaluations', self.chunk_evaluations))
+        object.__setattr__(self, 'top', shortlist_size(self.top))
 
 
 @dataclass(frozen=True)

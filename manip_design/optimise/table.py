@@ -15,7 +15,7 @@ from .grid import DesignGrid
 from .local import refine_epigraph, refine_nelder_mead
 from .results import OptimisationResult, ProgressCallback, StopRequest, summarise_design
 from .settings import Bounds, OptimiseConfig
-from ..criteria.criterion import DesignSummary, Summarised
+from ..criteria.criterion import criterion_sites, DesignSummary, Summarised
 from ..model.params import InertiaReading, ModelParams
 
 
@@ -113,17 +113,19 @@ def table3(grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
         nominal; grid optimum by brute force and by culling; Nelder-Mead from the grid
         optimum; the epigraph method from the grid optimum within the grid box and without.
     """
-    chunk = config.search.chunk_evaluations
-    # The printed values were computed with the report's reading of the inertias only.
-    compared = params.mass.inertia is InertiaReading.REPORT
+    chunk, top = config.search.chunk_evaluations, config.search.top
+    # The printed values were computed with the report's reading of the inertias and the
+    # report's criterion only.
+    compared = (params.mass.inertia is InertiaReading.REPORT
+                and params.criterion.is_report_criterion)
 
     def key(name):
         return name if compared else ''
 
     rows = [_nominal_row(grid, params, key('nominal'))]
-    brute = optimise_brute_force(grid, params, chunk, on_progress, should_stop)
+    brute = optimise_brute_force(grid, params, chunk, on_progress, should_stop, top=top)
     rows.append(_row('grid optimum (brute force)', key('brute force'), brute))
-    culling = optimise_culling(grid, params, chunk, on_progress, should_stop)
+    culling = optimise_culling(grid, params, chunk, on_progress, should_stop, top=top)
     rows.append(_row('grid optimum (culling)', key('culling'), culling))
     start = culling.xi_full
     rows.append(_row('Nelder-Mead from the grid optimum', key('nelder-mead'), refine_nelder_mead(
@@ -142,7 +144,7 @@ def _nominal_row(grid, params, key):
     return TableRow(
         label='nominal (grid centre)', key=key,
         xi=tuple(grid.optimised_part(xi_full).tolist()), xi_full=tuple(xi_full.tolist()),
-        summary=summary, evaluations=len(params.criterion.workspace.points()),
+        summary=summary, evaluations=len(criterion_sites(params.criterion)),
         seconds=time.perf_counter() - started)
 
 

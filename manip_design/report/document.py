@@ -9,7 +9,7 @@ is computed by this run. Lengths in m, angles in rad, torques in N m, times in s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import enum
 import os
 from pathlib import Path
@@ -21,9 +21,11 @@ import numpy.typing as npt
 
 from . import animation, figures
 from .animation import AnimationData
-from ..criteria.criterion import DesignSummary, evaluate_design, Summarised
+from ..criteria.criterion import criterion_sites, DesignSummary, evaluate_design, Summarised
 from ..errors import ParameterError
-from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
+from ..model.params import (
+    CriterionName, CriterionSettings, Design, DESIGN_NAMES, InertiaReading, MASS_NAMES,
+    ModelParams)
 from ..motion.trajectory import sample_trajectory, TrajectoryConfig, TrajectorySamples
 from ..optimise.grid import DesignGrid
 from ..optimise.pipeline import optimise
@@ -283,13 +285,28 @@ def distinct_poses(points: npt.ArrayLike,
     return kept
 
 
+def map_settings(settings: CriterionSettings) -> tuple[CriterionSettings, str]:
+    """Return the criterion settings the workspace maps show, and what they call J_obj.
+
+    A workspace criterion is shown itself; a path criterion, which has no workspace grid,
+    by the report's torque bound (with its force and payloads).
+    """
+    if settings.name.on_path:
+        return replace(settings, name=CriterionName.TORQUE_BOUND,
+                       aggregate=None), 'torque bound J_obj'
+    if settings.name is CriterionName.TORQUE_BOUND:
+        return settings, 'torque bound J_obj'
+    return settings, f'{settings.name.value} J_obj'
+
+
 def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
     """Draw every ReportFigure; return what each plotted."""
     runs, evaluations = {}, {}
+    settings, measure = map_settings(params.criterion)
     for row in (nominal, grid_row, local):
         runs[row.label] = row.samples
         evaluations[row.label] = evaluate_design(Design.from_xi(row.xi_full), params.mass,
-                                                 params.criterion)
+                                                 settings)
     shape = params.criterion.workspace.shape
     units = tuple('rad' if name in ANGLE_NAMES else 'm' for name in grid.names)
     data: dict[ReportFigure, Any] = {}
@@ -298,7 +315,8 @@ def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
         data[ReportFigure[f'CRITERION_{kind}']] = figures.criterion_map_figure(
             [evaluations[label] for label in labels], labels, shape,
             out_dir / ReportFigure[f'CRITERION_{kind}'].file_name,
-            f'Torque bound J_obj over the workspace grid: {labels[0]} and {labels[1]}')
+            f'{measure[0].upper() + measure[1:]} over the workspace grid: {labels[0]} and '
+            f'{labels[1]}', measure, settings.name.unit)
         data[ReportFigure[f'TORQUES_{kind}']] = figures.torque_figure(
             runs[labels[0]], runs[labels[1]], labels, plan.stop_times_s,
             out_dir / ReportFigure[f'TORQUES_{kind}'].file_name,
@@ -328,11 +346,8 @@ def report_markdown(params: ModelParams, grid: DesignGrid, trajectory_config: Tr
         'Every number and figure here was computed by `manip-design report` from the '
         'model, the design grid and the demo trajectory listed under Parameters.',
         '## Table 3, recomputed',
-        _table3(grid, rows, params.mass.inertia),
-        'min_J is the smallest criterion value J = 1 / (J_pen + J_obj) over the '
-        f'{len(params.criterion.workspace.points())} workspace points; tau_max = 1 / min_J '
-        'is the worst-case torque bound (N m). Evaluations count criterion values J(X, xi), '
-        'one per (design, point) pair.',
+        _table3(grid, rows, params.mass.inertia, params.criterion),
+        _criterion_note(params.criterion),
         '## Peak torques along the demo trajectory',
         _peak_table(rows, plan),
         '## Figures',
@@ -366,22 +381,41 @@ def _markdown_table(header, rows):
     return '\n'.join(lines)
 
 
-def _table3(grid, rows, inertia):
-    header = ('design', 'method', f'[{" ".join(grid.names)}]', 'min_J (1/(N m))',
-              'tau_max (N m)', 'feasible (min margin)', 'evaluations', 'time (s)',
+def _criterion_note(settings):
+    if settings.is_report_criterion:
+        return ('min_J is the smallest criterion value J = 1 / (J_pen + J_obj) over the '
+                f'{len(settings.workspace.points())} workspace points; tau_max = 1 / min_J '
+                'is the worst-case torque bound (N m). Evaluations count criterion values '
+                'J(X, xi), one per (design, point) pair.')
+    where = (f'{len(criterion_sites(settings))} samples of the task path'
+             if settings.name.on_path else f'{len(settings.workspace.points())} workspace points')
+    payloads = _vector(settings.payloads) if settings.payloads else 'that of the mass model'
+    return (f'The criterion: {settings.name.value}, aggregate '
+            f'{settings.criterion_aggregate.value}, force {_vector(settings.force)} N, '
+            f'payload {payloads} kg. min_J is the criterion J(xi) of the design over the '
+            f'{where}; tau_max = 1 / min_J ({settings.name.unit}). Evaluations count '
+            'criterion values J(X, xi), one per (design, point) pair.')
+
+
+def _table3(grid, rows, inertia, settings):
+    unit = settings.name.unit
+    header = ('design', 'method', f'[{" ".join(grid.names)}]', f'min_J (1/({unit}))',
+              f'tau_max ({unit})', 'feasible (min margin)', 'evaluations', 'time (s)',
               "report's printed tau_max (N m)")
     return _markdown_table(header, [
         (row.label, row.method, _vector(grid.optimised_part(row.xi_full)),
          f'{row.min_J:.4e}', f'{row.tau_max:.1f}',
          f'{"yes" if row.feasible else "no"} ({row.min_margin:.4f})', str(row.evaluations),
-         f'{row.seconds:.3f}', _printed_tau_max(row.method, inertia)) for row in rows])
+         f'{row.seconds:.3f}', _printed_tau_max(row.method, inertia, settings))
+        for row in rows])
 
 
-def _printed_tau_max(method, inertia):
-    # The report's numbers were computed with its own reading of the inertias only; they are
-    # shown for comparison, never used.
+def _printed_tau_max(method, inertia, settings):
+    # The report's numbers were computed with its own reading of the inertias and its own
+    # criterion only; they are shown for comparison, never used.
     reported = REPORTED.get(method)
-    if reported is None or inertia is not InertiaReading.REPORT:
+    if (reported is None or inertia is not InertiaReading.REPORT
+            or not settings.is_report_criterion):
         return '-'
     return f'{reported.tau_max:.1f}'
 

@@ -106,7 +106,8 @@ class CriterionMapData:
 
 def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequence[str],
                          grid_shape: tuple[int, int], path: str | os.PathLike[str],
-                         title: str) -> CriterionMapData:
+                         title: str, measure: str = 'torque bound J_obj',
+                         unit: str = 'N m') -> CriterionMapData:
     """Draw J_obj over the workspace grid, one panel per design, and their difference.
 
     Parameters
@@ -121,6 +122,8 @@ def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequen
         PNG to write.
     title : str
         Figure title.
+    measure, unit : str
+        What J_obj is (the criterion's name) and its unit, for the colour bars.
 
     Returns
     -------
@@ -141,9 +144,9 @@ def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequen
         mesh = _grid_panel(ax, xs, ys, values.reshape(grid_shape), CRITERION_COLOURMAP, norm,
                            '{:.0f}')
         _mark_cells(ax, points, cell_size, flags, worst_index)
-        ax.set_title(f'{label}\nworst (red frame): {values[worst_index]:.1f} N m',
+        ax.set_title(f'{label}\nworst (red frame): {values[worst_index]:.1f} {unit}',
                      fontsize=TITLE_SIZE)
-    figure.colorbar(mesh, ax=axes[:len(evaluations)], label='torque bound J_obj (N m)',
+    figure.colorbar(mesh, ax=axes[:len(evaluations)], label=f'{measure} ({unit})',
                     shrink=0.9)
     if change is not None:
         limit = max(float(np.nanmax(np.abs(change))), np.finfo(float).tiny)
@@ -151,7 +154,7 @@ def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequen
         mesh = _grid_panel(axes[-1], xs, ys, change.reshape(grid_shape), CHANGE_COLOURMAP,
                            change_norm, '{:+.0f}')
         axes[-1].set_title(f'change: {labels[1]}\nminus {labels[0]}', fontsize=TITLE_SIZE)
-        figure.colorbar(mesh, ax=axes[-1], label='change of J_obj (N m)', shrink=0.9)
+        figure.colorbar(mesh, ax=axes[-1], label=f'change of J_obj ({unit})', shrink=0.9)
     axes[0].set_ylabel('y (m)', fontsize=LABEL_SIZE)
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
     _save(figure, path)

@@ -22,7 +22,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from manip_design.action import OptimiseDesign
-from manip_design.msg import CriterionPoint, Design as DesignMsg, OptimisationResult
+from manip_design.msg import (
+    CriterionPoint, Design as DesignMsg, OptimisationResult, RankedDesign as RankedDesignMsg)
 from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
 from .codes import fail, guard, RequestError, ResultCode
 from .parameters import core_design_names, DOMAIN, require_in_domain, ros_design_name
@@ -31,13 +32,15 @@ from ..errors import (
     AngleLimitError, ParameterError, PathSegmentError, SingularityError, UnreachableError)
 from ..model.domain import bounded_floats, FORCE_N
 from ..model.kinematics import Branch, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
-from ..model.params import Design, DESIGN_NAMES, MassModel, ModelParams, parse_inertia_reading
+from ..model.params import (
+    CriterionSettings, Design, DESIGN_NAMES, MassModel, MAX_PAYLOADS, ModelParams,
+    parse_inertia_reading, payload_set)
 from ..model.urdf import base_link_points
 from ..motion.trajectory import (
     plan_trajectory, TrajectoryConfig, TrajectoryPlan, TrajectorySamples)
 from ..optimise import Bounds, DesignGrid, GridSpec, Method, OptimisationResult as CoreResult
 from ..optimise.grid import MAX_SEARCH_GRID_DESIGNS
-from ..optimise.results import Progress
+from ..optimise.results import Progress, RankedDesign, shortlist_size
 from ..validation import parse_choice
 
 __all__ = ['fail', 'RequestError', 'ResultCode']
@@ -244,6 +247,51 @@ def evaluate_request(request: EvaluateDesign.Request, default_design: Design,
             requested_mass(request.inertia, default_mass))
 
 
+def requested_criterion(request: Any, default: CriterionSettings) -> CriterionSettings:
+    """Return the criterion settings a request or goal asks for (raises RequestError).
+
+    Its fields criterion, aggregate, force, payloads and path override those of `default`
+    (the node's CriterionSettings) where they are not empty; anything invalid is
+    INVALID_INPUT. Array lengths are checked before their values are converted.
+    """
+    changes: dict = {}
+    if choice_text('criterion', request.criterion):
+        changes['name'] = request.criterion
+    if choice_text('aggregate', request.aggregate):
+        changes['aggregate'] = request.aggregate
+    force = end_effector_force(request.force)
+    if force is not None:
+        changes['force'] = force
+    if len(request.payloads) > MAX_PAYLOADS:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'payloads holds {len(request.payloads)} masses, more than '
+                           f'{MAX_PAYLOADS}')
+    if len(request.payloads):
+        changes['payloads'] = guard(ResultCode.INVALID_INPUT, payload_set,
+                                    [float(v) for v in request.payloads])
+    if len(request.path):
+        changes['path'] = _criterion_path(request.path, default)
+    if not changes:
+        return default
+    return guard(ResultCode.INVALID_INPUT, lambda: replace(default, **changes))
+
+
+def _criterion_path(values: Sequence[float], default: CriterionSettings) -> Any:
+    if len(values) > 2 * MAX_PLAN_POINTS or len(values) % 2:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'path must hold pairs x y, at most {MAX_PLAN_POINTS}, got '
+                           f'{len(values)} values')
+    numbers = [float(v) for v in values]
+    path = guard(ResultCode.INVALID_INPUT, lambda: replace(
+        default.path, points=tuple(zip(numbers[::2], numbers[1::2]))))
+    plan = plan_trajectory(np.array(path.points), path.v_max, path.a_max)
+    if plan.duration_s * path.rate > MAX_PLAN_SAMPLES:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'the path would make {plan.duration_s * path.rate:.0f} samples at '
+                           f'{path.rate:g} Hz, more than {MAX_PLAN_SAMPLES}')
+    return path
+
+
 def criterion_point(evaluation: DesignEvaluation, index: int) -> CriterionPoint:
     """Return the CriterionPoint message of point `index` of a DesignEvaluation."""
     values = evaluation.values
@@ -256,14 +304,18 @@ def criterion_point(evaluation: DesignEvaluation, index: int) -> CriterionPoint:
         criterion=float(values.J[index]))
 
 
-def fill_evaluate_response(response: EvaluateDesign.Response,
-                           evaluation: DesignEvaluation) -> EvaluateDesign.Response:
-    """Fill an EvaluateDesign response with a DesignEvaluation.
+def fill_evaluate_response(response: EvaluateDesign.Response, evaluation: DesignEvaluation,
+                           settings: Optional[CriterionSettings] = None
+                           ) -> EvaluateDesign.Response:
+    """Fill an EvaluateDesign response with a DesignEvaluation (of the criterion `settings`).
 
     A design that fails a workspace point (out of reach, or singular there) has no finite
     torque bound: its answer is UNREACHABLE or SINGULAR, naming the first such point, with
     every point's values as computed.
     """
+    settings = settings or CriterionSettings()
+    response.criterion = settings.name.value
+    response.unit = settings.name.unit
     values = evaluation.values
     response.min_j = evaluation.min_J
     response.tau_max = evaluation.tau_max
@@ -308,6 +360,8 @@ class OptimiserDefaults:
         Bounds of the local method; None keeps those of its configured settings.
     max_designs : int
         The largest grid a goal may ask for: a node must not run out of memory.
+    criterion : CriterionSettings or None
+        The node's criterion; None: the packaged default.
     """
 
     design: Design
@@ -315,6 +369,7 @@ class OptimiserDefaults:
     grid: GridSpec
     bounds: Optional[Bounds] = None
     max_designs: int = DEFAULT_MAX_GOAL_DESIGNS
+    criterion: Optional[CriterionSettings] = None
 
 
 @dataclass(frozen=True)
@@ -326,6 +381,8 @@ class OptimiseRequest:
     base_design: Design
     mass: MassModel
     bounds: Optional[Bounds]
+    criterion: CriterionSettings = CriterionSettings()
+    top: int = 1
 
 
 def optimise_request(goal: OptimiseDesign.Goal,
@@ -358,8 +415,11 @@ def optimise_request(goal: OptimiseDesign.Goal,
         n_max=_per_parameter('n_max', goal.n_max, names)))
     require_grid_size(grid, defaults.max_designs)
     guard(ResultCode.INVALID_GRID, require_grid_in_domain, grid)
-    return OptimiseRequest(method=method, grid=grid, base_design=base,
-                           mass=requested_mass(goal.inertia, defaults.mass), bounds=bounds)
+    return OptimiseRequest(
+        method=method, grid=grid, base_design=base,
+        mass=requested_mass(goal.inertia, defaults.mass), bounds=bounds,
+        criterion=requested_criterion(goal, defaults.criterion or CriterionSettings()),
+        top=guard(ResultCode.INVALID_INPUT, shortlist_size, goal.top))
 
 
 def require_grid_size(grid: DesignGrid, max_designs: int) -> None:
@@ -420,6 +480,8 @@ def fill_optimise_result(result_msg: OptimiseDesign.Result,
     did) has no finite torque bound: it ends UNREACHABLE or SINGULAR, not SUCCESS.
     """
     result_msg.outcome = optimisation_outcome(result)
+    result_msg.designs = [ranked_design_msg(entry) for entry in result.designs]
+    result_msg.criterion = str(result.criterion.get('name', ''))
     result_msg.message = result.message or ('cancelled' if result.cancelled else 'done')
     if result.cancelled:
         result_msg.code = int(ResultCode.CANCELED)
@@ -433,6 +495,14 @@ def fill_optimise_result(result_msg: OptimiseDesign.Result,
             code, f'no design found keeps every workspace point regular and in reach: a '
                   f'point is {what} the best one, {list(result.xi_full)}'))
     return result_msg
+
+
+def ranked_design_msg(entry: RankedDesign) -> RankedDesignMsg:
+    """Return the manip_design/RankedDesign message of a shortlist's RankedDesign."""
+    return RankedDesignMsg(
+        rank=int(entry.rank), grid_index=int(entry.index), design=design_to_msg(entry.xi_full),
+        min_j=float(entry.min_J), tau_max=float(entry.tau_max), feasible=bool(entry.feasible),
+        min_margin=float(entry.min_margin))
 
 
 def latch_rank(result_msg: OptimiseDesign.Result) -> int:

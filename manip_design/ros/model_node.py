@@ -113,8 +113,9 @@ def solve_idm(request, response, params):
 def evaluate(request, response, params):
     """Answer an EvaluateDesign request with the model `params`."""
     design, mass = conversions.evaluate_request(request, params.design, params.mass)
+    settings = conversions.requested_criterion(request, params.criterion)
     return conversions.fill_evaluate_response(
-        response, evaluate_design(design, mass, params.criterion))
+        response, evaluate_design(design, mass, settings), settings)
 
 
 def main(args=None):

@@ -132,11 +132,16 @@ def require_default_goal(params: ModelParams, config: OptimiseConfig,
                          max_designs: int) -> None:
     """Raise ParameterError unless an empty goal could run with these settings."""
     defaults = OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid,
-                                 max_designs=max_designs)
+                                 max_designs=max_designs, criterion=params.criterion)
     try:
         conversions.optimise_request(OptimiseDesign.Goal(), defaults)
     except RequestError as error:
         raise ParameterError(f'the default goal could not run: {error}') from None
+
+
+def with_top(config: OptimiseConfig, top: int) -> OptimiseConfig:
+    """Return `config` whose grid searches return the `top` best designs."""
+    return replace(config, search=replace(config.search, top=top))
 
 
 class _Run:
@@ -286,16 +291,17 @@ class OptimiserNode(Node):
         request = conversions.optimise_request(
             run.goal_handle.request,
             OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid,
-                              max_designs=self._max_designs))
+                              max_designs=self._max_designs, criterion=params.criterion))
         run.grid = request.grid
         self.get_logger().info(
             f'goal {run.name}: {request.method.value} over {" ".join(request.grid.names)}, '
-            f'a grid of {request.grid.size} designs')
+            f'a grid of {request.grid.size} designs, criterion {request.criterion.name.value}')
         try:
             result = optimise(
                 request.method, request.grid,
-                replace(params, design=request.base_design, mass=request.mass),
-                with_bounds(config, request.bounds), run.store,
+                replace(params, design=request.base_design, mass=request.mass,
+                        criterion=request.criterion),
+                with_top(with_bounds(config, request.bounds), request.top), run.store,
                 lambda: self._should_stop(run.goal_handle),
                 cluster=self._sweep_cluster(request.method))
         except ClusterError:
