@@ -9,7 +9,7 @@ import yaml
 
 from manip_design.errors import ParameterError
 from manip_design.model.params import (
-    CriterionSettings, Design, DESIGN_NAMES, MassModel, Workspace)
+    CriterionSettings, Design, DESIGN_NAMES, MassModel, PathSpec, Workspace)
 from manip_design.model.urdf import ActuatorLimits, load_actuator_limits
 from manip_design.motion.trajectory import load_trajectory_config, TrajectoryConfig
 from manip_design.optimise import brute
@@ -37,8 +37,21 @@ def test_model_defaults_are_those_of_model_yaml():
     assert {name: list(getattr(workspace, name)) for name in ('lower_left', 'upper_right', 'step')
             } == model['criterion']['workspace']
     criterion = CriterionSettings()
-    assert {name: getattr(criterion, name) for name in ('gamma_min', 'K2', 'K3', 'a_nom')} == {
-        name: value for name, value in model['criterion'].items() if name != 'workspace'}
+    numbers = ('gamma_min', 'K2', 'K3', 'a_nom')
+    assert {name: getattr(criterion, name) for name in numbers} == {
+        name: model['criterion'][name] for name in numbers}
+    assert criterion.name.value == model['criterion']['name']
+    assert criterion.aggregate is model['criterion']['aggregate'] is None
+    assert list(criterion.force) == model['criterion']['force']
+    assert criterion.joint_range is model['criterion']['joint_range'] is None
+    assert model['criterion']['path'] is None
+    assert criterion.path == PathSpec()
+    trajectory = config('trajectory.yaml')
+    assert [list(point) for point in criterion.path.points] == trajectory['points']
+    assert (criterion.path.v_max, criterion.path.a_max, criterion.path.rate) == (
+        trajectory['v_max'], trajectory['a_max'], trajectory['rate'])
+    assert set(model['criterion']) == {field.name for field in fields(criterion)} - {
+        'payloads'}
 
 
 def test_optimiser_defaults_are_those_of_optimise_yaml():
@@ -49,6 +62,7 @@ def test_optimiser_defaults_are_those_of_optimise_yaml():
     assert list(defaults.grid.optimise) == optimise['grid']['optimise']
     assert set(defaults.grid.step.values()) == {optimise['grid']['step']}
     assert SearchSettings().chunk_evaluations == optimise['search']['chunk_evaluations']
+    assert SearchSettings().top == optimise['search']['top'] == 1
     # The grid searches' default chunk is the configured one, not a number of their own.
     assert brute.DEFAULT_CHUNK_EVALUATIONS == optimise['search']['chunk_evaluations']
     nelder_mead, epigraph = NelderMeadSettings(), EpigraphSettings()
