@@ -15,6 +15,10 @@ Prints three tables and writes bench/results/optimise.json:
    the Dask runs are timed from the first task submitted (the cluster is started first) and
    report the client's peak RSS and the largest worker's.
 3. The speed-up of 2 workers over one process and an extrapolation to a cluster of 64.
+4. Criteria: brute force and culling on the report's grid for the criteria of the family
+   that cost more per point than the report's bound (worst-case, path-peak; the general
+   path, criteria/criterion.py), beside the torque bound (the grid kernel), with F = 0 and
+   F = [0, -200] N.
 
 --skip-largest leaves out the brute force on the three largest grids (4 parameters at step
 0.005, 5 parameters at 0.01 and 0.0075), which take most of the time (the full run: about 5
@@ -43,9 +47,10 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
-from manip_design.model.params import load_params  # noqa: E402
+from manip_design.model.params import CriterionName, load_params  # noqa: E402
 from manip_design.optimise import (brute_force, CriterionMatrix, cull,  # noqa: E402
-                                   load_optimise_config, refine_epigraph, refine_nelder_mead,
+                                   load_optimise_config, optimise_brute_force,
+                                   optimise_culling, refine_epigraph, refine_nelder_mead,
                                    REPORTED)
 from manip_design.optimise.distributed import (ClusterSpec, SweepCluster,  # noqa: E402
                                                task_ranges)
@@ -64,6 +69,14 @@ WORKER_SPEED_UP_TARGET = 1.6
 SPEED_UP_MIN_S = 20.0
 # The report's Nelder-Mead point, as printed (N m): the target the epigraph method must beat.
 REPORT_NELDER_MEAD_TAU = REPORTED['nelder-mead'].tau_max
+CRITERION_CASES = (
+    # (criterion, end-effector force F (N))
+    (CriterionName.TORQUE_BOUND, (0.0, 0.0)),
+    (CriterionName.WORST_CASE, (0.0, 0.0)),
+    (CriterionName.WORST_CASE, (0.0, -200.0)),
+    (CriterionName.PATH_PEAK, (0.0, 0.0)),
+    (CriterionName.PATH_PEAK, (0.0, -200.0)),
+)
 SCALING_CASES = (
     # (label, optimised parameters, step, values each side of the centre, largest)
     ('4 params, step 0.02', ('L1', 'L2', 'L3', 'alpha'), 0.02, 5, False),
@@ -258,6 +271,46 @@ def extrapolation(rows):
     return estimates
 
 
+def criteria(params, config):
+    """Benchmark brute force and culling on the report's grid per criterion; return the rows."""
+    grid = config.grid.grid(params.design.xi)
+    chunk = config.search.chunk_evaluations
+    rows = []
+    for name, force in CRITERION_CASES:
+        run_params = replace(params, criterion=replace(params.criterion, name=name,
+                                                       force=force))
+        brute, brute_s = timed(lambda: optimise_brute_force(grid, run_params, chunk), 1)
+        culling, culling_s = timed(lambda: optimise_culling(grid, run_params, chunk))
+        points = brute.evaluations // grid.size
+        rows.append({
+            'criterion': name.value, 'force': list(force), 'points': points,
+            'brute_evaluations': brute.evaluations, 'brute_seconds': brute_s,
+            'culling_evaluations': culling.evaluations, 'culling_seconds': culling_s,
+            'culling_fraction': culling.evaluations / brute.evaluations,
+            'same_optimum': brute.xi == culling.xi, 'optimum': list(culling.xi),
+            'tau_max': culling.tau_max, 'unit': name.unit,
+            'us_per_evaluation': 1e6 * brute_s / brute.evaluations})
+        print(f'  measured {name.value}, F = {list(force)}', file=sys.stderr)
+    return rows
+
+
+def format_criteria(rows):
+    """Return the criteria table as text."""
+    header = ('criterion', 'F (N)', 'points', 'brute evals', 'brute time (s)', 'us/eval',
+              'culling evals', 'culling %', 'culling time (s)', 'same optimum', 'optimum',
+              'tau_max')
+    lines = [header]
+    for row in rows:
+        lines.append((
+            row['criterion'], '[' + ' '.join(f'{value:g}' for value in row['force']) + ']',
+            str(row['points']), str(row['brute_evaluations']), f'{row["brute_seconds"]:.3f}',
+            f'{row["us_per_evaluation"]:.3f}', str(row['culling_evaluations']),
+            f'{100 * row["culling_fraction"]:.2f}', f'{row["culling_seconds"]:.3f}',
+            'yes' if row['same_optimum'] else 'NO', _vector(row['optimum']),
+            f'{row["tau_max"]:.2f} {row["unit"]}'))
+    return _columns(lines)
+
+
 def format_report(rows):
     """Return the first table as text."""
     header = ('method', 'xi', 'tau_max (N m)', 'evaluations', 'time (s)',
@@ -370,6 +423,7 @@ def main():
     grid, rows = report_problem(params, config)
     scaling_rows = scaling(params, config, args.skip_largest)
     estimates = extrapolation(scaling_rows)
+    criteria_rows = criteria(params, config)
     targets = _targets(rows, scaling_rows)
     brute, brute_base = rows[0], rows[2]
     print(f"The report's problem: {grid.size} designs x 45 points, one core "
@@ -387,6 +441,9 @@ def main():
     print(f'\nExtrapolated to {CLUSTER_WORKERS} workers (each at the CPU efficiency of the '
           f'{LOCAL_WORKERS}-worker runs, 1 ms of scheduling per task)')
     print(format_extrapolation(estimates))
+    print("\nCriteria on the report's grid: brute force (one run) and culling (median of "
+          f'{REPEATS}); the path criteria evaluate the samples of the demo path')
+    print(format_criteria(criteria_rows))
     print('\nTargets: ' + ', '.join(
         f'{name}: {"not measured" if met is None else "met" if met else "MISSED"}'
         for name, met in targets.items()))
@@ -400,7 +457,7 @@ def main():
                     'cores': os.cpu_count(), 'load_average': [load_before[0],
                                                               os.getloadavg()[0]]},
         'report_problem': rows, 'scaling': scaling_rows, 'extrapolation': estimates,
-        'targets': targets, 'total_seconds': total_s,
+        'criteria': criteria_rows, 'targets': targets, 'total_seconds': total_s,
         'report_note': "report = the report's printed values, for comparison only",
     }, indent=2) + '\n', encoding='utf-8')
     print(f'Wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}')

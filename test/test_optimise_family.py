@@ -143,3 +143,16 @@ def test_bad_shortlist_lengths_are_refused(top):
         brute_force(matrix, top=top)
     with pytest.raises(ParameterError, match='top'):
         cull(matrix, top=top)
+
+
+def test_epigraph_goes_on_from_its_best_design_when_slsqp_fails(params, config):
+    # From this grid optimum of path-peak, SLSQP's first step goes far beyond where its
+    # linearisation holds and the line search fails; the restarts go on from the best
+    # feasible design inside the grid's extent around it.
+    start = replace(params, criterion=replace(params.criterion, name='path-peak')).with_design(
+        params.design.__class__(0.52, 0.44, 0.3, 0.15, -0.1))
+    grid = config.grid.grid(start.design.xi)
+    before = summarise_design(start.design.xi, start)
+    result = optimise('epigraph', grid, start, config)
+    assert result.feasible and result.tau_max < before.tau_max - 100.0
+    assert 'restarts from the best feasible design' in result.message

@@ -61,6 +61,11 @@ ASSEMBLY_CLEARANCE_M = 1e-4
 UNREACHABLE_TORQUE_SCALE = 10.0
 UNREACHABLE_MARGIN = -1.0
 LENGTH_NAMES = ('L1', 'L2', 'L3', 'l')
+# SLSQP runs that end in failure (a line search that cannot progress) are restarted from
+# the best feasible design at most this many times.
+EPIGRAPH_RESTARTS = 10
+# A solution this close to an edge of a restart's box (m, rad) lies on it.
+TRUST_EDGE_TOLERANCE = 1e-9
 
 
 class _Stopped(Exception):
@@ -222,17 +227,56 @@ def refine_epigraph(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLi
         start_torques = problem.torques(values)
         finite = start_torques[np.isfinite(start_torques)]
         problem.tau_scale = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
-        solution = minimize(
-            _last, np.append(x0, 1.0), jac=_last_gradient, method='SLSQP',
-            bounds=_epigraph_bounds(grid, settings.bounds),
-            constraints=[{'type': 'ineq', 'fun': problem.constraints,
-                          'jac': problem.jacobian}],
-            options={'ftol': settings.ftol, 'maxiter': settings.max_iterations})
-        tracker.evaluate(solution.x[None, :-1])
+        bounds = _epigraph_bounds(grid, settings.bounds)
+        box, z0, restarts = bounds, np.append(x0, 1.0), 0
+        while True:
+            solution = _slsqp(problem, z0, box, settings)
+            tracker.evaluate(solution.x[None, :-1])
+            done = solution.success and not _on_narrowed_edge(solution.x, box, bounds)
+            if done or restarts == EPIGRAPH_RESTARTS or not tracker.best_key[0]:
+                break
+            # SLSQP has no trust region: a first step far beyond where its linearisation
+            # holds can end the line search. Go on from the best feasible design, inside a
+            # box of the grid's extent around it (moved on while the solution ends on it).
+            restarts += 1
+            x_best = grid.optimised_part(tracker.best_xi)
+            box = _trust_box(bounds, x_best, grid)
+            best_values, _ = tracker.evaluate(x_best[None, :])
+            z0 = np.append(x_best, np.nanmax(problem.torques(best_values)) / problem.tau_scale)
     except _Stopped:
         return tracker.result(Method.EPIGRAPH, started, True, 'stopped: best design so far')
+    note = '' if not restarts else (
+        f' (after {restarts} restart{"s" if restarts > 1 else ""} from the best feasible '
+        "design, inside the grid's extent around it)")
     return tracker.result(Method.EPIGRAPH, started, False,
-                          _ending(solution, tracker, solution.x[:-1]))
+                          _ending(solution, tracker, solution.x[:-1]) + note)
+
+
+def _slsqp(problem, z0, box, settings):
+    return minimize(
+        _last, z0, jac=_last_gradient, method='SLSQP', bounds=box,
+        constraints=[{'type': 'ineq', 'fun': problem.constraints, 'jac': problem.jacobian}],
+        options={'ftol': settings.ftol, 'maxiter': settings.max_iterations})
+
+
+def _trust_box(box, x_best, grid):
+    """Return `box` narrowed to the grid's extent (n_min, n_max steps) around x_best."""
+    center = np.array(grid.center)
+    lower, upper = x_best - (center - grid.lower), x_best + (grid.upper - center)
+    narrowed = []
+    for (low, high), near_low, near_high in zip(box[:-1], lower, upper):
+        narrowed.append((near_low if low is None else max(low, near_low),
+                         near_high if high is None else min(high, near_high)))
+    return narrowed + [box[-1]]
+
+
+def _on_narrowed_edge(z, box, bounds):
+    """Return whether z lies on an edge of `box` that is not one of the `bounds`."""
+    for value, (low, high), (bound_low, bound_high) in zip(z[:-1], box, bounds):
+        if (low is not None and low != bound_low and value <= low + TRUST_EDGE_TOLERANCE) or (
+                high is not None and high != bound_high and value >= high - TRUST_EDGE_TOLERANCE):
+            return True
+    return False
 
 
 def _ending(solution, tracker, x_final):

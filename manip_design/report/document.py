@@ -389,10 +389,11 @@ def _criterion_note(settings):
                 'J(X, xi), one per (design, point) pair.')
     where = (f'{len(criterion_sites(settings))} samples of the task path'
              if settings.name.on_path else f'{len(settings.workspace.points())} workspace points')
-    payloads = _vector(settings.payloads) if settings.payloads else 'that of the mass model'
+    payloads = (f'the payload set {_vector(settings.payloads)} kg' if settings.payloads
+                else "the mass model's payload")
     return (f'The criterion: {settings.name.value}, aggregate '
             f'{settings.criterion_aggregate.value}, force {_vector(settings.force)} N, '
-            f'payload {payloads} kg. min_J is the criterion J(xi) of the design over the '
+            f'{payloads}. min_J is the criterion J(xi) of the design over the '
             f'{where}; tau_max = 1 / min_J ({settings.name.unit}). Evaluations count '
             'criterion values J(X, xi), one per (design, point) pair.')
 
