@@ -88,7 +88,7 @@ def test_readable_criterion_output(capsys):
 @pytest.mark.parametrize('argv, named', [
     (('criterion', '--force', 'nan', 0), 'not a finite number'),
     (('criterion', '--force', 'inf', 0), 'not a finite number'),
-    (('criterion', '--force', 0, 2e6), 'force[1] must lie in'),
+    (('criterion', '--force', 0, 1e13), 'force[1] must lie in'),
     (('criterion', '--force', 1), 'expected 2 arguments'),
     (('criterion', '--criterion', 'bogus'), 'invalid choice'),
     (('summary', '--aggregate', 'median'), 'invalid choice'),

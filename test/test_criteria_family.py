@@ -299,7 +299,7 @@ def test_joint_range_penalty_of_example_1(params):
     ({'name': 'path-rms', 'aggregate': 'mean'}, 'takes no aggregate'),
     ({'force': (float('nan'), 0.0)}, 'finite'),
     ({'force': (float('inf'), 0.0)}, 'finite'),
-    ({'force': (0.0, 2e6)}, r'force\[1\] must lie in'),
+    ({'force': (0.0, 1e13)}, r'force\[1\] must lie in'),
     ({'force': (1.0,)}, '2 numbers'),
     ({'payloads': (50.0, -1.0)}, r'M\[1\] must lie in'),
     ({'payloads': tuple(range(17))}, 'more than 16'),

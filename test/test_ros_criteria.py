@@ -31,7 +31,7 @@ BAD_FIELDS = [
     ({'criterion': 'path-rms', 'aggregate': 'mean'}, 'path-rms'),
     ({'force': [math.nan, 0.0]}, 'finite'),
     ({'force': [math.inf, 0.0]}, 'finite'),
-    ({'force': [0.0, 1e9]}, 'force[1]'),
+    ({'force': [0.0, 1e13]}, 'force[1]'),
     ({'force': [1.0]}, '2 numbers'),
     ({'payloads': [50.0, -5.0]}, 'M[1]'),
     ({'payloads': [math.nan]}, 'finite'),

@@ -330,7 +330,8 @@ def force_vector(value: Any) -> tuple[float, float]:
     values = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else (value,)
     if len(values) != 2:
         raise ParameterError(f'force must hold 2 numbers [Fx, Fy] (N), got {len(values)}')
-    first, second = (FORCE_N.check(f'force[{i}]', v) for i, v in enumerate(values))
+    first, second = (FORCE_N.check(f'force[{i}]', v, ParameterError)
+                     for i, v in enumerate(values))
     return first, second
 
 
