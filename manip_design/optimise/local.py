@@ -131,6 +131,14 @@ class _Tracker:
             if self.best_key is None or key > self.best_key:
                 self.best_key, self.best_xi = key, xi[k].copy()
 
+    def best_is_feasible(self) -> bool:
+        """Return whether the best design so far is feasible."""
+        return self.best_key is not None and self.best_key[0]
+
+    def best_full_xi(self) -> np.ndarray:
+        """Return the best design so far (the start before any), shape (5,)."""
+        return self.base_xi if self.best_xi is None else self.best_xi
+
     def best_optimised(self):
         """Return the optimised parameters of the best design so far, a tuple."""
         xi = self.base_xi if self.best_xi is None else self.best_xi
@@ -233,13 +241,13 @@ def refine_epigraph(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLi
             solution = _slsqp(problem, z0, box, settings)
             tracker.evaluate(solution.x[None, :-1])
             done = solution.success and not _on_narrowed_edge(solution.x, box, bounds)
-            if done or restarts == EPIGRAPH_RESTARTS or not tracker.best_key[0]:
+            if done or restarts == EPIGRAPH_RESTARTS or not tracker.best_is_feasible():
                 break
             # SLSQP has no trust region: a first step far beyond where its linearisation
             # holds can end the line search. Go on from the best feasible design, inside a
             # box of the grid's extent around it (moved on while the solution ends on it).
             restarts += 1
-            x_best = grid.optimised_part(tracker.best_xi)
+            x_best = grid.optimised_part(tracker.best_full_xi())
             box = _trust_box(bounds, x_best, grid)
             best_values, _ = tracker.evaluate(x_best[None, :])
             z0 = np.append(x_best, np.nanmax(problem.torques(best_values)) / problem.tau_scale)
