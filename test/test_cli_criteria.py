@@ -33,12 +33,13 @@ def without_times(value):
     return value
 
 
-def test_path_peak_is_the_trajectory_commands_peak(capsys):
+@pytest.mark.parametrize('force', [[], ['--force', 0, -200]])
+def test_path_peak_is_the_trajectory_commands_peak(capsys, force):
     for xi in ([], ['--xi', 0.62, 0.46, 0.28, 0.15, -0.1]):
         trajectory = run_json(capsys, 'trajectory', '--points', *PATH, '--vmax', 0.3,
-                              '--amax', 1.5, *xi)
+                              '--amax', 1.5, *xi, *force)
         criterion = run_json(capsys, 'criterion', '--criterion', 'path-peak', '--path', *PATH,
-                             '--path-vmax', 0.3, '--path-amax', 1.5, *xi)
+                             '--path-vmax', 0.3, '--path-amax', 1.5, *xi, *force)
         assert criterion['tau_max'] == pytest.approx(trajectory['peak_tau_norm'], rel=1e-12)
         assert len(criterion['points']) == len(trajectory['samples'])
         assert criterion['grid_shape'] is None

@@ -10,7 +10,7 @@ from manip_design.criteria.criterion import (
     criterion_sites, evaluate_design, min_criterion, point_values, torque_bound)
 from manip_design.criteria.worst_case import worst_case_norm, worst_case_norm_sq
 from manip_design.errors import ParameterError
-from manip_design.model.dynamics import gravity_torques, mass_matrix
+from manip_design.model.dynamics import gravity_torques, inverse_dynamics, mass_matrix
 from manip_design.model.kinematics import igm, jacobian
 from manip_design.model.params import (
     Aggregate, CriterionName, CriterionSettings, Design, InertiaReading, JointRange,
@@ -79,6 +79,10 @@ def test_static_is_the_norm_of_gravity_plus_the_force_torques(rng, params):
         values = point_values(points, xi, params.mass, settings)
         _, static = dynamics_at(xi, q_active, params.mass, force, 1.0)
         np.testing.assert_allclose(values.J_obj, np.linalg.norm(static, axis=1), rtol=1e-12)
+        # At rest the IDM with F is the static part (eq. 57).
+        model = arm(xi, params.mass)
+        tau = inverse_dynamics(*model, q_active, np.zeros(2), np.zeros(2), np.array(force))
+        np.testing.assert_allclose(values.J_obj, np.linalg.norm(tau, axis=1), rtol=1e-12)
 
 
 def test_torque_bound_takes_the_force_into_its_static_part(rng, params):
@@ -193,18 +197,15 @@ def test_singular_configurations_fail_every_criterion(params):
 def test_path_peak_and_rms_are_those_of_the_sampled_trajectory(params, force):
     settings = settings_of(params, name=CriterionName.PATH_PEAK, force=force)
     path = settings.path
-    plan = plan_trajectory(np.array(path.points), path.v_max, path.a_max)
+    # The trajectory carries the force itself (eq. 44), computed by the dynamics module.
+    plan = plan_trajectory(np.array(path.points), path.v_max, path.a_max, force)
     for design in (params.design, GRID_OPTIMUM):
         samples = sample_trajectory(plan, params.with_design(design), path.rate)
-        tau = samples.tau_nm + np.einsum(
-            'kji,j->ki', jacobian(samples.q_active, design), np.array(force))
-        norms = np.linalg.norm(tau, axis=1)
+        norms = np.linalg.norm(samples.tau_nm, axis=1)
         peak = evaluate_design(design, params.mass, settings)
         assert peak.feasible
         np.testing.assert_allclose(peak.values.J_obj, norms, rtol=1e-12)
-        assert peak.tau_max == pytest.approx(norms.max(), rel=1e-12)
-        if force == (0.0, 0.0):
-            assert peak.tau_max == pytest.approx(samples.peak_tau_norm_nm, rel=1e-12)
+        assert peak.tau_max == pytest.approx(samples.peak_tau_norm_nm, rel=1e-12)
         rms = evaluate_design(design, params.mass, replace(settings,
                                                            name=CriterionName.PATH_RMS))
         assert rms.tau_max == pytest.approx(np.sqrt(np.mean(norms ** 2)), rel=1e-12)

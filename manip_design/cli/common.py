@@ -79,27 +79,35 @@ def add_criterion_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         'criterion', "the design criterion (default: from the parameters, the report's "
                      'torque bound of eq. 65)')
-    group.add_argument('--criterion', choices=[name.value for name in CriterionName],
+    # Their dests are their own: other commands' --force (idm, trajectory) mean other things.
+    group.add_argument('--criterion', dest='criterion_name',
+                       choices=[name.value for name in CriterionName],
                        help='torque-bound: eq. (65); worst-case: the exact worst torque norm '
                             'over every acceleration direction; static: eq. (57) '
                             '||G + J^T F||; effort: eq. (53) tau1^2 + tau2^2 in the worst '
                             'direction (N^2 m^2); path-peak, path-rms: the torque norm along '
                             'the task path (--path)')
-    group.add_argument('--aggregate', choices=[aggregate.value for aggregate in Aggregate],
+    group.add_argument('--aggregate', dest='criterion_aggregate',
+                       choices=[aggregate.value for aggregate in Aggregate],
                        help="how the points make a design's J: min (the report's max-min), "
                             'mean or rms of J_pen + J_obj')
-    group.add_argument('--force', nargs=2, type=finite_float, metavar=('FX', 'FY'),
+    group.add_argument('--force', dest='criterion_force', nargs=2, type=finite_float,
+                       metavar=('FX', 'FY'),
                        help='the force F the end effector must exert (N, frame F0); adds '
                             'J^T F to the static torques')
-    group.add_argument('--payload', nargs='+', type=finite_float, metavar='KG',
+    group.add_argument('--payload', dest='criterion_payload', nargs='+', type=finite_float,
+                       metavar='KG',
                        help='a payload set M (kg): the criterion is the worst case over it '
                             "(one motion, as the summary's sample, carries the heaviest)")
-    group.add_argument('--path', nargs='+', type=finite_float, metavar='X Y',
+    group.add_argument('--path', dest='criterion_path', nargs='+', type=finite_float,
+                       metavar='X Y',
                        help='the task path of the path criteria, X1 Y1 X2 Y2 ... (m, inside '
                             'the workspace; default: config/trajectory.yaml)')
-    group.add_argument('--path-vmax', type=finite_float, metavar='V',
+    group.add_argument('--path-vmax', dest='criterion_path_vmax', type=finite_float,
+                       metavar='V',
                        help='speed limit along the task path (m/s)')
-    group.add_argument('--path-amax', type=finite_float, metavar='A',
+    group.add_argument('--path-amax', dest='criterion_path_amax', type=finite_float,
+                       metavar='A',
                        help='acceleration limit along the task path (m/s^2)')
 
 
@@ -126,18 +134,18 @@ def params_from_args(args: argparse.Namespace) -> ModelParams:
 
 def _criterion_changes(args: argparse.Namespace, criterion: Any) -> dict[str, Any]:
     changes: dict[str, Any] = {}
-    for option, name in (('criterion', 'name'), ('aggregate', 'aggregate'),
-                         ('force', 'force')):
-        if getattr(args, option, None) is not None:
-            changes[name] = getattr(args, option)
-    if getattr(args, 'payload', None) is not None:
-        changes['payloads'] = payload_set(args.payload)
-    path = {}
-    if getattr(args, 'path', None) is not None:
-        if len(args.path) % 2:
-            raise InputError(f'--path needs pairs X Y, got {len(args.path)} numbers')
-        path['points'] = tuple(zip(args.path[::2], args.path[1::2]))
-    for option, name in (('path_vmax', 'v_max'), ('path_amax', 'a_max')):
+    for name in ('name', 'aggregate', 'force'):
+        if getattr(args, f'criterion_{name}', None) is not None:
+            changes[name] = getattr(args, f'criterion_{name}')
+    if getattr(args, 'criterion_payload', None) is not None:
+        changes['payloads'] = payload_set(args.criterion_payload)
+    path: dict[str, Any] = {}
+    points = getattr(args, 'criterion_path', None)
+    if points is not None:
+        if len(points) % 2:
+            raise InputError(f'--path needs pairs X Y, got {len(points)} numbers')
+        path['points'] = tuple(zip(points[::2], points[1::2]))
+    for option, name in (('criterion_path_vmax', 'v_max'), ('criterion_path_amax', 'a_max')):
         if getattr(args, option, None) is not None:
             path[name] = getattr(args, option)
     if path:

@@ -42,7 +42,8 @@ MASS_MEANINGS = (
 TRANSLATING_LINKS = ('link3', 'link6')
 # The summary's sample motion: the end effector, at rest, lifts at a_nom along +y0.
 SAMPLE_DIRECTION = np.array([0.0, 1.0])
-# The criteria whose J_obj is at least |tau| of every acceleration of norm a_nom at rest.
+# The criteria whose J_obj is at least |tau| of every acceleration of norm a_nom at rest,
+# with the criterion's force.
 BOUNDING_CRITERIA = (CriterionName.TORQUE_BOUND, CriterionName.WORST_CASE)
 INERTIA_READING_NOTES = {
     InertiaReading.REPORT: 'eq. (12) as printed (reproduces the published table)',
@@ -387,13 +388,15 @@ def _sample(evaluation, params):
     except SingularityError:
         sample['singular'] = True
         return sample
-    terms = idm_terms(IdmMethod.CLOSED_FORM, params, q_active, qd_active, qdd_active)
+    # The end effector exerts the criterion's force F, as the criterion assumes.
+    force = np.array(params.criterion.force) if params.criterion.has_force else None
+    terms = idm_terms(IdmMethod.CLOSED_FORM, params, q_active, qd_active, qdd_active, force)
     sample.update(qd=qd_active, qdd=qdd_active, tau=terms['tau'], G=terms['G'],
                   tau_norm=np.linalg.norm(terms['tau']),
                   J_obj=evaluation.values.J_obj[evaluation.worst_index])
-    # Only these criteria bound the torque of every direction at rest without F.
-    sample['bounds_sample'] = (params.criterion.name in BOUNDING_CRITERIA
-                               and not params.criterion.has_force)
+    # Only these criteria bound the torque of every direction at rest (with a payload set
+    # J_obj is the largest over it, the sample's payload included).
+    sample['bounds_sample'] = params.criterion.name in BOUNDING_CRITERIA
     return sample
 
 

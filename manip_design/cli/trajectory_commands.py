@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+from dataclasses import replace
 import os
 import sys
 from typing import Any
@@ -165,7 +166,11 @@ def _pair(values, decimals=3):
 
 def _run_report(args):
     params = params_from_args(args)
-    result = write_report(args.out, params, load_optimise_config(), load_trajectory_config(),
+    trajectory_config = load_trajectory_config()
+    if params.criterion.has_force:
+        # The end effector exerts the criterion's force along the demo path too.
+        trajectory_config = replace(trajectory_config, force_n=params.criterion.force)
+    result = write_report(args.out, params, load_optimise_config(), trajectory_config,
                           on_progress=_print_step)
     rows = [{'design': row.label, 'method': row.method, 'xi_full': row.xi_full,
              'min_J': row.min_J, 'tau_max': row.tau_max, 'feasible': row.feasible,
