@@ -102,7 +102,8 @@ def test_the_optimisation_outcome_is_a_message_of_its_own():
     # inner types.
     assert OptimisationResult.__module__.startswith('manip_design.msg')
     assert OptimiseDesign.Result.get_fields_and_field_types() == {
-        'code': 'uint8', 'message': 'string', 'outcome': 'manip_design/OptimisationResult'}
+        'code': 'uint8', 'message': 'string', 'outcome': 'manip_design/OptimisationResult',
+        'designs': 'sequence<manip_design/RankedDesign>', 'criterion': 'string'}
     fields = OptimisationResult.get_fields_and_field_types()
     assert list(fields) == ['complete', 'method', 'optimised', 'design', 'min_j', 'tau_max',
                             'feasible', 'min_margin', 'evaluations', 'seconds']

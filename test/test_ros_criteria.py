@@ -31,8 +31,8 @@ BAD_FIELDS = [
     ({'criterion': 'path-rms', 'aggregate': 'mean'}, 'path-rms'),
     ({'force': [math.nan, 0.0]}, 'finite'),
     ({'force': [math.inf, 0.0]}, 'finite'),
-    ({'force': [0.0, 1e13]}, 'force[1]'),
-    ({'force': [1.0]}, '2 numbers'),
+    ({'force': [0.0, 1e13]}, 'force must lie in'),
+    ({'force': [1.0]}, 'force must hold 2 values'),
     ({'payloads': [50.0, -5.0]}, 'M[1]'),
     ({'payloads': [math.nan]}, 'finite'),
     ({'criterion': 'path-peak', 'path': [-0.85, 0.25, -1.3, 0.25]}, 'leaves the workspace'),
@@ -82,12 +82,12 @@ def test_the_result_carries_the_shortlist(params):
     grid = config.grid.grid(params.design.xi, count=3)
     result = optimise('culling', grid, params, replace(
         config, search=replace(config.search, top=3)))
-    message = conversions.fill_optimise_result(OptimiseDesign.Result(), result, False)
+    message = conversions.fill_optimise_result(OptimiseDesign.Result(), result)
     assert [entry.rank for entry in message.designs] == [1, 2, 3]
     assert [entry.grid_index for entry in message.designs] == [
         entry.index for entry in result.designs]
-    assert message.designs[0].tau_max == result.tau_max
-    assert message.designs[0].design == message.design
+    assert message.designs[0].tau_max == message.outcome.tau_max == result.tau_max
+    assert message.designs[0].design == message.outcome.design
     assert message.criterion == 'torque-bound'
 
 
