@@ -4,6 +4,7 @@ One LocalCluster of two worker processes, on loopback, serves the whole module; 
 that need another cluster connect to its scheduler with other settings.
 """
 
+from dataclasses import replace
 import functools
 import json
 import os
@@ -94,6 +95,23 @@ def test_ties_go_to_the_lowest_index_as_in_the_serial_run(cluster, params, confi
     assert (serial.index, serial.min_J) == (0, 0.0)
     with connect(cluster, task_evaluations=45) as one_design_per_task:
         assert one_design_per_task.search(grid, params, CHUNK) == serial
+
+
+@pytest.mark.parametrize('changes', [{'name': 'worst-case', 'force': (0.0, -200.0)},
+                                     {'name': 'path-peak', 'payloads': (0.0, 80.0)}])
+def test_every_criterion_and_its_shortlist_equal_the_serial_run(
+        cluster, params, config, changes):
+    # The tasks take the criterion's own J matrix (the general path), and each returns its
+    # shortlist: merged in brute force's order, they are the serial run's.
+    run_params = replace(params, criterion=replace(params.criterion, **changes))
+    grid = config.grid.grid(params.design.xi, count=5)
+    serial = optimise_brute_force(grid, run_params, CHUNK, top=7)
+    with connect(cluster, task_evaluations=20_000) as small_tasks:
+        result = small_tasks.brute_force(grid, run_params, CHUNK, top=7)
+    assert (result.xi, result.min_J, result.evaluations) == (
+        serial.xi, serial.min_J, serial.evaluations)
+    assert [(entry.index, entry.min_J) for entry in result.designs] == [
+        (entry.index, entry.min_J) for entry in serial.designs]
 
 
 def test_progress_as_tasks_complete(cluster, params, fine_grid, fine_serial):

@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 
 from manip_design.errors import ParameterError
-from manip_design.model.params import Aggregate, CriterionName, load_params
+from manip_design.model.params import Aggregate, CriterionName, JointRange, load_params
 from manip_design.optimise import (
     ArrayMatrix, brute_force, CriterionMatrix, cull, load_optimise_config, optimise,
     optimise_brute_force, optimise_culling)
+from manip_design.optimise.brute import design_values, search_matrix
+from manip_design.optimise.grid_matrix import GridMatrix
 from manip_design.optimise.results import MAX_TOP, summarise_design
 
 PROPERTY = settings(max_examples=150, deadline=None, derandomize=True,
@@ -156,3 +158,17 @@ def test_epigraph_goes_on_from_its_best_design_when_slsqp_fails(params, config):
     result = optimise('epigraph', grid, start, config)
     assert result.feasible and result.tau_max < before.tau_max - 100.0
     assert 'restarts from the best feasible design' in result.message
+
+
+@pytest.mark.parametrize('changes', [{}, {'name': 'worst-case'}, {'force': FORCE},
+                                     {'payloads': (50.0,)}, {'aggregate': 'mean'},
+                                     {'joint_range': JointRange()}])
+def test_the_grid_kernel_serves_the_reports_criterion_and_the_rest_the_general_path(
+        params, small_grid, changes):
+    run_params = replace(params, criterion=replace(params.criterion, **changes))
+    matrix = search_matrix(small_grid, run_params)
+    assert isinstance(matrix, GridMatrix if not changes else CriterionMatrix)
+    # Either way, the same design values as the general path's, to the bit.
+    designs = np.arange(small_grid.size)
+    assert np.array_equal(design_values(matrix, designs, np.arange(matrix.shape[1])),
+                          CriterionMatrix(small_grid, run_params).design_values(designs))
