@@ -16,6 +16,7 @@ from manip_design.model.params import (
     Aggregate, CriterionName, CriterionSettings, Design, InertiaReading, JointRange,
     load_params, MassModel, params_from_dict, PathSpec)
 from manip_design.motion.trajectory import plan_trajectory, sample_trajectory
+from manip_design.report.document import map_settings
 
 # 2^19 directions: the dense sampling misses the maximum by at most (pi / 2^19)^2 / 2 of the
 # curvature, a few 1e-11 relative.
@@ -324,3 +325,14 @@ def test_bad_paths_are_refused():
     # A path outside the workspace is only refused where a path criterion uses it.
     outside = PathSpec(points=((-0.5, 0.3), (-1.5, 0.3)))
     assert CriterionSettings(path=outside).name is CriterionName.TORQUE_BOUND
+
+
+def test_the_reports_figures_show_the_reports_criterion_by_default(params):
+    settings, measure = map_settings(params.criterion)
+    assert settings is params.criterion and measure == 'torque bound J_obj'
+    # A path criterion has no workspace grid: its maps show the torque bound, with its force.
+    path = settings_of(params, name=CriterionName.PATH_PEAK, force=FORCE)
+    shown, measure = map_settings(path)
+    assert shown.name is CriterionName.TORQUE_BOUND and shown.force == FORCE
+    assert measure == 'torque bound J_obj'
+    assert map_settings(settings_of(params, name=CriterionName.STATIC))[1] == 'static J_obj'

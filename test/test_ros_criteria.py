@@ -157,7 +157,8 @@ def test_the_action_returns_the_shortlist_of_the_criterion(ros, params):
     assert result.criterion == 'worst-case'
 
 
-@pytest.mark.parametrize('fields, named', BAD_FIELDS[:4] + [({'top': 0}, 'top')])
+@pytest.mark.parametrize('fields, named', BAD_FIELDS[:5] + BAD_FIELDS[7:10] + [
+    ({'top': 0}, 'top'), ({'top': -2}, 'top')])
 def test_bad_criterion_goals_are_aborted_with_invalid_input(ros, fields, named):
     status, result = run_goal(ros, **fields, **SMALL_GOAL)
     assert (status, result.code) == (GoalStatus.STATUS_ABORTED, ResultCode.INVALID_INPUT)
