@@ -71,6 +71,8 @@ def node_environment(discovery=LOCALHOST, environ=None, duplicate_wait_s=None):
         env.setdefault(DUPLICATE_WAIT_VARIABLE, str(QUICK_DUPLICATE_WAIT_S))
     # Log lines reach a pipe as they are written, not when a buffer fills.
     env['PYTHONUNBUFFERED'] = '1'
+    # A crash in the middleware's C code leaves the Python stacks of every thread in the log.
+    env['PYTHONFAULTHANDLER'] = '1'
     return env
 
 
