@@ -18,10 +18,10 @@ from matplotlib.patches import Polygon, Rectangle
 import numpy as np
 import numpy.typing as npt
 
+from .scene import arm_geometry, ArmGeometry
 from ..criteria.criterion import DesignEvaluation
 from ..errors import InputError, UnreachableError
-from ..model.chains import chain_coordinates, loop_geometry
-from ..model.kinematics import Branch, igm, passive_joints
+from ..model.kinematics import Branch, igm
 from ..model.params import Design, DESIGN_NAMES, Workspace
 from ..motion.trajectory import TrajectorySamples
 from ..validation import as_vectors
@@ -366,54 +366,6 @@ def parameter_change_figure(names: Sequence[str], units: Sequence[str], before: 
 
 
 # --- the arm in the workspace (like the report's Figures 2 and 9) -------------------------
-
-@dataclass(frozen=True)
-class ArmGeometry:
-    """Joint points of both chains at K configurations, each of shape (K, 2) (m, F0).
-
-    Chain 1: the base joint O0, the elbow O1, the wrist O2, the end point O3 (links 1, 4
-    and 6). Chain 2: the base offset p0, then P, Q and R, the joints of links 2, 3 and 5,
-    and `cut_end`, where the massless cut link from R ends: on O3 when the loop closes.
-    """
-
-    O0: np.ndarray  # noqa: N815 (the report's names)
-    O1: np.ndarray  # noqa: N815
-    O2: np.ndarray  # noqa: N815
-    O3: np.ndarray  # noqa: N815
-    p0: np.ndarray
-    P: np.ndarray  # noqa: N815
-    Q: np.ndarray  # noqa: N815
-    R: np.ndarray  # noqa: N815
-    cut_end: np.ndarray
-
-
-def arm_geometry(q_active: npt.ArrayLike, design: Design) -> ArmGeometry:
-    """Return the joint points of both D-H chains at configurations q_active.
-
-    The chains are walked from the base by chains.loop_geometry with the passive joints of
-    kinematics.passive_joints, so the closure of Chain 2 on O3 checks both.
-
-    Parameters
-    ----------
-    q_active : array-like, shape (K, 2)
-        Active joints (rad).
-    design : params.Design
-
-    Returns
-    -------
-    ArmGeometry
-        Each point of shape (K, 2) (m, F0).
-    """
-    q_active = np.atleast_2d(as_vectors('q_active', q_active, 2))
-    q_chains = chain_coordinates(q_active, passive_joints(q_active, design))
-    geometry = loop_geometry(q_chains, design)
-    chain_1_points = geometry.frames_1[..., :2, 3]
-    chain_2_points = geometry.frames_2[..., :2, 3]
-    return ArmGeometry(
-        O0=chain_1_points[:, 0], O1=chain_1_points[:, 1], O2=chain_1_points[:, 2],
-        O3=chain_1_points[:, 3], p0=chain_2_points[:, 0], P=chain_2_points[:, 1],
-        Q=chain_2_points[:, 2], R=chain_2_points[:, 3], cut_end=chain_2_points[:, 4])
-
 
 @dataclass(frozen=True)
 class ArmFigureData:
