@@ -23,7 +23,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml') + glob.glob('config/*.rviz')),
     ],
-    install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib'],
+    install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib', 'pymoo'],
     # Brute force on a Dask cluster: pip install 'manip_design[distributed]'.
     extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0']},
     zip_safe=True,

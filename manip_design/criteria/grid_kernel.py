@@ -289,6 +289,21 @@ def table_minima(kin: KinematicTable, inverse: np.ndarray, terms: DesignTerms,
     return minima
 
 
+def penalised(kin: KinematicTable, inverse: np.ndarray, terms: DesignTerms,
+              settings: CriterionSettings) -> np.ndarray:
+    """Return where a design's J_pen is nonzero at some usable point, shape (K,) of bool.
+
+    Parameters are those of `table_values`. The same screen and arithmetic as the minima
+    (J_pen is exactly zero wherever the screen clears a pair): with every point usable
+    (J > 0 throughout) a design is feasible exactly where this is False.
+    """
+    found = np.zeros(len(inverse), dtype=bool)
+    penalties = _penalties(kin, inverse, terms, settings)
+    if penalties is not None:
+        found[penalties.design[penalties.value > 0.0]] = True
+    return found
+
+
 def _block_minima(block: _Block) -> np.ndarray:
     total = block.total
     with np.errstate(invalid='ignore'):

@@ -263,33 +263,56 @@ class SweepCluster:
         best = GridSearch(grid.center_index, -math.inf, 0, cancelled=False)
         if should_stop():
             return replace(best, cancelled=True)
+        ranges = self.ranges(grid.size, n_points)
+        tasks = [(grid, params, start, stop, chunk_evaluations, top) for start, stop in ranges]
+        done = 0
+        for found in self.task_results(search_designs, tasks, should_stop):
+            done += 1
+            best = _better(best, found, top)
+            on_progress(Progress(Phase.BRUTE_FORCE, best.evaluations,
+                                 tuple(grid.optimised_values(best.index).tolist()),
+                                 best.min_J))
+        return replace(best, cancelled=done < len(tasks))
+
+    def ranges(self, n_designs: int, n_points: int) -> list[tuple[int, int]]:
+        """Return the design ranges of the tasks over a grid of `n_designs` (task_ranges)."""
+        return task_ranges(n_designs, n_points, self.spec.task_evaluations,
+                           max(1, self.workers))
+
+    def task_results(self, function: Any, tasks: list[tuple[Any, ...]],
+                     should_stop: StopRequest) -> Iterator[Any]:
+        """Yield function(*arguments) of every task as it completes, in any order.
+
+        Asks should_stop() every POLL_INTERVAL_S; on True it returns early, the tasks not yet
+        done cancelled (so do they when the caller stops iterating). A task is a pure function
+        of its arguments: one whose worker is lost is run again elsewhere.
+
+        Raises
+        ------
+        ClusterError
+            If the cluster fails during the run.
+        """
         finished: queue.SimpleQueue[Any] = queue.SimpleQueue()
         pending = set()
-        for start, stop in task_ranges(grid.size, n_points, self.spec.task_evaluations,
-                                       max(1, self.workers)):
-            future = self.client.submit(search_designs, grid, params, start, stop,
-                                        chunk_evaluations, top, pure=False)
+        for arguments in tasks:
+            future = self.client.submit(function, *arguments, pure=False)
             future.add_done_callback(finished.put)
             pending.add(future)
         try:
             while pending:
                 if should_stop():
-                    return replace(best, cancelled=True)
+                    return
                 try:
                     future = finished.get(timeout=POLL_INTERVAL_S)
                 except queue.Empty:
                     continue
                 pending.discard(future)
-                best = _better(best, self._result(future), top)
-                on_progress(Progress(Phase.BRUTE_FORCE, best.evaluations,
-                                     tuple(grid.optimised_values(best.index).tolist()),
-                                     best.min_J))
+                yield self._result(future)
         finally:
             if pending:
                 self.client.cancel(list(pending))
-        return best
 
-    def _result(self, future: Any) -> GridSearch:
+    def _result(self, future: Any) -> Any:
         try:
             return future.result()
         except self._distributed.scheduler.KilledWorker as error:

@@ -1,0 +1,158 @@
+"""NSGA-II over the continuous box of a design grid (pymoo), feasibility as a constraint.
+
+The box is the grid's [lower, upper] per optimised parameter; the other parameters keep the
+grid's base design. Each generation's designs are evaluated by objectives.evaluate_designs
+(the criterion's own point_values, any criterion of the family); the constraint is the
+violation measure of objectives.evaluate_with_violation (<= 0 exactly for the feasible
+designs). The front returned is the non-dominated set of every feasible design the run
+evaluated (an external archive, as pareto.FrontSet merges it), not only the last
+population's: a stop returns the front of the generations done. Runs are reproducible:
+pymoo draws from a generator seeded with `seed`, and the objectives are deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from .grid import DesignGrid
+from .objectives import evaluate_with_violation, Objective, parse_objectives
+from .pareto import (front_result, FrontMethod, FrontProgress, FrontProgressCallback,
+                     FrontSet, ParetoFront)
+from .results import ignore_progress, never_stop, StopRequest
+from ..criteria.criterion import criterion_sites
+from ..errors import ParameterError
+from ..model.params import ModelParams
+from ..validation import whole_number
+
+# What pymoo's survival sees in place of an infeasible design's non-finite objective: its
+# constraint violation ranks it, this value only keeps the arithmetic finite.
+INFEASIBLE_COST = 1.0e12
+# The largest run one request may ask for (designs evaluated).
+MAX_NSGA2_DESIGNS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Nsga2Settings:
+    """NSGA-II's settings.
+
+    Attributes
+    ----------
+    population : int
+        Designs per generation (pymoo's pop_size; also its offspring count).
+    generations : int
+        Generations, the first (random) one included.
+    seed : int
+        The seed of pymoo's random draws.
+    """
+
+    population: int = 100
+    generations: int = 200
+    seed: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'population',
+                           whole_number('population', self.population, minimum=4))
+        object.__setattr__(self, 'generations',
+                           whole_number('generations', self.generations, minimum=1))
+        object.__setattr__(self, 'seed', whole_number('seed', self.seed))
+        if self.population * self.generations > MAX_NSGA2_DESIGNS:
+            raise ParameterError(f'population x generations must be at most '
+                                 f'{MAX_NSGA2_DESIGNS}, got {self.population * self.generations}')
+
+    @property
+    def designs(self) -> int:
+        """Designs the run evaluates."""
+        return self.population * self.generations
+
+
+class _Archive:
+    """The non-dominated set of every feasible design evaluated, and their count."""
+
+    def __init__(self, objectives: Sequence[Objective]) -> None:
+        self.objectives = objectives
+        self.front = FrontSet.empty()
+        self.designs = 0
+
+    def add(self, xi: np.ndarray, table: Any) -> None:
+        index = np.arange(self.designs, self.designs + len(xi))
+        self.front = self.front.merged(FrontSet(index, xi, table), self.objectives)
+        self.designs += len(xi)
+
+
+def nsga2_front(grid: DesignGrid, params: ModelParams,
+                objectives: Sequence[Any] | None = None,
+                settings: Nsga2Settings | None = None,
+                on_progress: FrontProgressCallback | None = None,
+                should_stop: StopRequest | None = None) -> ParetoFront:
+    """Run NSGA-II over the box of `grid` and return its front.
+
+    Parameters
+    ----------
+    grid : DesignGrid
+        Supplies the box [lower, upper] of the optimised parameters and the base design.
+    params : ModelParams
+    objectives : sequence of str or Objective, optional
+        Two or more; default tau_max and moving_mass.
+    settings : Nsga2Settings, optional
+    on_progress : callable(FrontProgress), optional
+        Called after every generation.
+    should_stop : callable() -> bool, optional
+        Asked before every generation; once True the front so far is returned.
+
+    Returns
+    -------
+    ParetoFront
+        Unmeasured (no hypervolume): measure it from the reference point of the comparison.
+    """
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.problem import Problem
+
+    chosen = parse_objectives(objectives)
+    settings = settings or Nsga2Settings()
+    on_progress = on_progress or ignore_progress
+    should_stop = should_stop or never_stop
+    n_points = len(criterion_sites(params.criterion))
+    archive = _Archive(chosen)
+
+    class BoxProblem(Problem):
+        """The grid's box; every design evaluated joins the archive."""
+
+        def _evaluate(self, x: np.ndarray, out: dict[str, Any], *args: Any,
+                      **kwargs: Any) -> None:
+            xi = grid.full_xi(x)
+            table, violation = evaluate_with_violation(xi, params)
+            costs = table.minimised(chosen)
+            out['F'] = np.where(np.isfinite(costs), costs, INFEASIBLE_COST)
+            out['G'] = violation[:, None]
+            archive.add(xi, table)
+
+    started = time.perf_counter()
+    problem = BoxProblem(n_var=len(grid.names), n_obj=len(chosen), n_ieq_constr=1,
+                         xl=grid.lower, xu=grid.upper)
+    algorithm = NSGA2(pop_size=settings.population)
+    algorithm.setup(problem, termination=('n_gen', settings.generations), seed=settings.seed,
+                    verbose=False)
+    cancelled = False
+    generation = 0
+    while algorithm.has_next():
+        if should_stop():
+            cancelled = True
+            break
+        algorithm.next()
+        generation += 1
+        on_progress(FrontProgress(FrontMethod.NSGA2, archive.designs * n_points,
+                                  archive.designs, settings.designs, len(archive.front),
+                                  generation))
+    seconds = time.perf_counter() - started
+    message = (f'stopped after {generation} generations: the front so far' if cancelled
+               else f'NSGA-II: {generation} generations of {settings.population}, seed '
+                    f'{settings.seed}')
+    return front_result(FrontMethod.NSGA2, grid, chosen, archive.front,
+                        archive.designs * n_points, archive.designs, seconds, cancelled,
+                        message, extra={'nsga2': {'population': settings.population,
+                                                  'generations': generation,
+                                                  'seed': settings.seed}})
