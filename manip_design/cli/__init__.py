@@ -24,6 +24,7 @@ COMMAND_MODULES = {
     'simulate': 'simulate_commands',
     'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
     'optimise': 'optimise_commands', 'table': 'optimise_commands',
+    'pareto': 'pareto_commands',
     'urdf': 'urdf_commands',
     # The ROS commands import rclpy inside their handlers only.
     'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',

@@ -263,9 +263,28 @@ class ParetoFront:
             'names': list(self.names), 'front': [member.as_dict() for member in self.members],
             'hypervolume': _plain(self.hypervolume),
             'reference_point': list(self.reference_point), 'knee': knee,
-            'knee_rank': self.knee, 'evaluations': self.evaluations, 'designs': self.designs,
+            'knee_rank': self.knee,
+            'named': {name: member.as_dict() for name, member in named_members(self).items()},
+            'evaluations': self.evaluations, 'designs': self.designs,
             'seconds': self.seconds, 'cancelled': self.cancelled, 'message': self.message,
             **self.extra}
+
+
+def named_members(front: ParetoFront) -> dict[str, FrontMember]:
+    """Return the front's named designs: least_tau_max, lightest and knee ({} if empty).
+
+    The least tau_max and the lightest are the first members (front order) of the least
+    value; on a grid front with tau_max among the objectives the first is brute force's
+    optimum of the feasible designs, the second the lightest feasible design of the grid.
+    """
+    if not front.members:
+        return {}
+    members = front.members
+    return {
+        'least_tau_max': members[int(np.argmin(front.values(Objective.TAU_MAX)))],
+        'lightest': members[int(np.argmin(front.values(Objective.MOVING_MASS)))],
+        'knee': members[knee_index(front.costs())],
+    }
 
 
 def _plain(value: float) -> float | None:

@@ -536,3 +536,184 @@ def _fit_view(ax, geometries, workspace, path_points):
     margin = ARM_VIEW_MARGIN * (high - low)
     ax.set_xlim(low[0] - margin[0], high[0] + margin[0])
     ax.set_ylim(low[1] - margin[1], high[1] + margin[1])
+
+
+# --- the design trade-offs: a Pareto front and its designs ---------------------------------
+
+PARETO_FIGURE_SIZE_IN = (14.0, 9.0)
+PARALLEL_FIGURE_SIZE_IN = (9.0, 5.0)
+MARK_STYLES = (('*', 'tab:red'), ('D', 'tab:green'), ('s', 'tab:purple'), ('P', 'tab:orange'))
+
+
+@dataclass(frozen=True)
+class ParetoFigureData:
+    """What `pareto_front_figure` plotted.
+
+    Attributes
+    ----------
+    tau_max, moving_mass : ndarray, shape (F,)
+        The front's members (N m, kg), in front order.
+    marks : tuple of (str, float, float)
+        The named designs: label, tau_max, moving_mass.
+    arm_labels : tuple of str
+        The designs drawn as arms, one panel each.
+    geometry : tuple of ArmGeometry
+        Their joint points at the poses drawn, each array of shape (P, 2) (m).
+    path : str
+        The PNG written.
+    """
+
+    tau_max: np.ndarray
+    moving_mass: np.ndarray
+    marks: tuple[tuple[str, float, float], ...]
+    arm_labels: tuple[str, ...]
+    geometry: tuple[ArmGeometry, ...]
+    path: str
+
+
+def pareto_front_figure(tau_max: npt.ArrayLike, moving_mass: npt.ArrayLike,
+                        marks: Sequence[tuple[str, float, float]],
+                        arms: Sequence[tuple[str, Design]], pose_points: npt.ArrayLike,
+                        workspace: Workspace, path: str | os.PathLike[str], title: str,
+                        unit: str = 'N m') -> ParetoFigureData:
+    """Draw a front, torque against moving mass, its named designs, and some as arms.
+
+    Parameters
+    ----------
+    tau_max, moving_mass : array-like, shape (F,)
+        The members (unit, kg).
+    marks : sequence of (str, float, float)
+        Named designs (label, tau_max, moving_mass), marked on the plane (four at most).
+    arms : sequence of (str, params.Design)
+        Designs drawn below the front, one panel each, at `pose_points`.
+    pose_points : array-like, shape (P, 2)
+        End-effector points of the poses drawn (m).
+    workspace : params.Workspace
+    path : str or Path
+        PNG to write.
+    title : str
+    unit : str
+        The unit of tau_max.
+
+    Returns
+    -------
+    ParetoFigureData
+
+    Raises
+    ------
+    UnreachableError
+        If a design drawn cannot reach a pose.
+    """
+    tau_max = np.asarray(tau_max, dtype=float).reshape(-1)
+    moving_mass = np.asarray(moving_mass, dtype=float).reshape(-1)
+    if tau_max.shape != moving_mass.shape:
+        raise InputError('tau_max and moving_mass must have the same length')
+    pose_points = np.atleast_2d(as_vectors('pose_points', pose_points, 2))
+    figure = _new_figure(PARETO_FIGURE_SIZE_IN)
+    layout = figure.add_gridspec(2, max(1, len(arms)), height_ratios=(1.2, 1.0))
+    ax = figure.add_subplot(layout[0, :])
+    order = np.argsort(moving_mass, kind='stable')
+    ax.plot(moving_mass[order], tau_max[order], '-o', color='0.4', markersize=4,
+            linewidth=1.0, label=f'front ({len(tau_max)} designs)')
+    for (label, tau, mass), (marker, colour) in zip(marks, MARK_STYLES):
+        ax.plot(mass, tau, marker, color=colour, markersize=13, linestyle='none',
+                markeredgecolor='black', label=f'{label}: {tau:.1f} {unit}, {mass:.2f} kg')
+    ax.set_xlabel('moving mass without the payload (kg)', fontsize=LABEL_SIZE)
+    ax.set_ylabel(f'tau_max ({unit})', fontsize=LABEL_SIZE)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=CELL_TEXT_SIZE + 1, loc='upper right')
+    geometries = []
+    for column, (label, design) in enumerate(arms):
+        panel = figure.add_subplot(layout[1, column])
+        geometry = arm_geometry(_pose_joints(pose_points, design), design)
+        geometries.append(geometry)
+        _draw_scene(panel, workspace, pose_points[:0], pose_points[:0])
+        for pose in range(len(pose_points)):
+            _draw_pose(panel, geometry, pose, POSE_COLOURS[pose % len(POSE_COLOURS)],
+                       f'pose {pose + 1}')
+        _fit_view(panel, [geometry], workspace, pose_points)
+        panel.set_aspect('equal')
+        panel.grid(True, alpha=0.25)
+        panel.set_title(f'{label}\n{design_label(design.xi)}', fontsize=TITLE_SIZE - 2)
+    figure.suptitle(title, fontsize=TITLE_SIZE + 1)
+    _save(figure, path)
+    return ParetoFigureData(tau_max=tau_max, moving_mass=moving_mass,
+                            marks=tuple((label, float(tau), float(mass))
+                                        for label, tau, mass in marks),
+                            arm_labels=tuple(label for label, _ in arms),
+                            geometry=tuple(geometries), path=str(path))
+
+
+@dataclass(frozen=True)
+class ParallelCoordinatesData:
+    """What `parallel_coordinates_figure` plotted.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The axes, left to right.
+    values : ndarray, shape (F, n)
+        The members' values in their own units.
+    scaled : ndarray, shape (F, n)
+        The same scaled to [0, 1] per axis (the lines drawn).
+    highlight : int
+        The member drawn in colour (-1 for none).
+    path : str
+    """
+
+    names: tuple[str, ...]
+    values: np.ndarray
+    scaled: np.ndarray
+    highlight: int
+    path: str
+
+
+def parallel_coordinates_figure(values: npt.ArrayLike, names: Sequence[str],
+                                units: Sequence[str], highlight: int,
+                                path: str | os.PathLike[str],
+                                title: str) -> ParallelCoordinatesData:
+    """Draw a front in parallel coordinates, one axis per objective.
+
+    Parameters
+    ----------
+    values : array-like, shape (F, n)
+        The members' objectives in their own units and sense.
+    names, units : sequence of str
+        One per objective.
+    highlight : int
+        A member drawn in colour (the knee); -1 for none.
+    path : str or Path
+    title : str
+
+    Returns
+    -------
+    ParallelCoordinatesData
+    """
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    if values.shape[1] != len(names) or len(units) != len(names):
+        raise InputError('one name and one unit per objective (column of values)')
+    low, high = values.min(axis=0), values.max(axis=0)
+    scaled = (values - low) / np.where(high > low, high - low, 1.0)
+    figure = _new_figure(PARALLEL_FIGURE_SIZE_IN)
+    ax = figure.subplots()
+    axes = np.arange(len(names))
+    for line in scaled:
+        ax.plot(axes, line, '-', color='0.6', linewidth=0.8, alpha=0.6)
+    if 0 <= highlight < len(values):
+        ax.plot(axes, scaled[highlight], '-o', color='tab:red', linewidth=2.5,
+                label='knee')
+        ax.legend(fontsize=LABEL_SIZE)
+    ax.set_xticks(axes, [f'{name}\n({unit})' for name, unit in zip(names, units)],
+                  fontsize=LABEL_SIZE)
+    for axis, (bottom, top) in enumerate(zip(low, high)):
+        ax.axvline(axis, color='black', linewidth=1.0)
+        ax.annotate(f'{top:.4g}', (axis, 1.0), xytext=(4, 4), textcoords='offset points',
+                    fontsize=CELL_TEXT_SIZE + 1)
+        ax.annotate(f'{bottom:.4g}', (axis, 0.0), xytext=(4, -12), textcoords='offset points',
+                    fontsize=CELL_TEXT_SIZE + 1)
+    ax.set_ylim(-0.08, 1.08)
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=TITLE_SIZE)
+    _save(figure, path)
+    return ParallelCoordinatesData(names=tuple(names), values=values, scaled=scaled,
+                                   highlight=int(highlight), path=str(path))
