@@ -36,8 +36,8 @@ from ..errors import ParameterError
 from ..model.params import ModelParams
 
 DEFAULT_CHUNK_EVALUATIONS = SearchSettings().chunk_evaluations
-# Pairs of (front member, candidate) compared at once by the general dominance test.
-COMPARISON_BLOCK = 1 << 22
+# Rows the dominance test of three or more objectives compares at once with the front kept.
+DOMINANCE_BLOCK = 256
 # How far the default reference point lies beyond the front's nadir, per objective, as a
 # fraction of the front's range of that objective.
 REFERENCE_OFFSET = 0.1
@@ -103,14 +103,23 @@ def non_dominated(costs: np.ndarray, keys: np.ndarray) -> np.ndarray:
     if costs.shape[1] == 2:
         previous = np.minimum.accumulate(np.concatenate([[math.inf], ordered[:-1, 1]]))
         return order[ordered[:, 1] < previous]
-    kept: list[int] = []
-    for position in range(len(ordered)):
-        if kept:
-            members = ordered[kept]
-            if np.any(np.all(members <= ordered[position], axis=1)):
-                continue
-        kept.append(position)
-    return order[np.array(kept, dtype=np.int64)]
+    kept = np.zeros(0, dtype=np.int64)
+    per_block = max(1, min(DOMINANCE_BLOCK, len(ordered)))
+    for start in range(0, len(ordered), per_block):
+        block = ordered[start:start + per_block]
+        # Dominated by (or equal to) a member kept so far, or by an earlier row of the block.
+        beaten = _covered(ordered[kept], block).any(axis=0)
+        beaten |= np.triu(_covered(block, block), k=1).any(axis=0)
+        kept = np.concatenate([kept, start + np.flatnonzero(~beaten)])
+    return order[kept]
+
+
+def _covered(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Return where row i of `first` is <= row j of `second` in every column, shape (I, J)."""
+    covered = np.ones((len(first), len(second)), dtype=bool)
+    for column in range(first.shape[1]):
+        covered &= first[:, column, None] <= second[None, :, column]
+    return covered
 
 
 @dataclass(frozen=True)
