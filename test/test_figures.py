@@ -31,6 +31,8 @@ EXPECTED_SIZE_IN = {
     ReportFigure.PARAMETERS_LOCAL: figures.PARAMETER_FIGURE_SIZE_IN,
     # Three designs: two columns, two rows.
     ReportFigure.ARM: tuple(2 * side for side in figures.ARM_PANEL_SIZE_IN),
+    ReportFigure.PARETO_FRONT: figures.PARETO_FIGURE_SIZE_IN,
+    ReportFigure.PARETO_PARALLEL: figures.PARALLEL_FIGURE_SIZE_IN,
 }
 COMPARISONS = {
     ReportFigure.CRITERION_GLOBAL: (0, 1), ReportFigure.TORQUES_GLOBAL: (0, 1),

@@ -19,7 +19,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from . import animation, figures
+from . import animation, figures, tradeoffs
 from .animation import AnimationData
 from ..criteria.criterion import criterion_sites, DesignSummary, evaluate_design, Summarised
 from ..errors import ParameterError
@@ -52,6 +52,8 @@ class ReportFigure(str, enum.Enum):
     CRITERION_LOCAL = 'criterion_grid_optimum_vs_local_optimum'
     TORQUES_LOCAL = 'torques_grid_optimum_vs_local_optimum'
     PARAMETERS_LOCAL = 'parameters_grid_optimum_to_local_optimum'
+    PARETO_FRONT = tradeoffs.PARETO_FIGURE_STEM
+    PARETO_PARALLEL = tradeoffs.PARALLEL_FIGURE_STEM
 
     @property
     def file_name(self) -> str:
@@ -66,6 +68,7 @@ class ReportStep(str, enum.Enum):
     NELDER_MEAD = 'local refinement (nelder-mead)'
     EPIGRAPH = 'local refinement (epigraph)'
     FIGURES = 'figures'
+    TRADEOFFS = 'design trade-offs (exact grid fronts)'
     ANIMATION = 'animation'
     MARKDOWN = 'report.md'
 
@@ -216,6 +219,9 @@ def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
     compared = (rows[None], rows[ReportStep.GRID_SEARCH],
                 rows[LOCAL_STEPS[optimise_config.pipeline_local]])
     figure_data = _draw_figures(folder, params, grid, plan, *compared)
+    report_progress(ReportProgress(ReportStep.TRADEOFFS))
+    section = tradeoffs.tradeoff_section(grid, params, folder)
+    figure_data.update({ReportFigure(stem): data for stem, data in section.figure_data.items()})
     report_progress(ReportProgress(ReportStep.ANIMATION))
     moving = animation.arm_animation(
         [(row.label, Design.from_xi(row.xi_full), row.samples)
@@ -225,7 +231,8 @@ def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
     report_progress(ReportProgress(ReportStep.MARKDOWN))
     markdown = folder / REPORT_FILE_NAME
     markdown.write_text(
-        report_markdown(params, grid, trajectory_config, tuple(rows.values()), compared[-1]),
+        report_markdown(params, grid, trajectory_config, tuple(rows.values()), compared[-1],
+                        section.markdown),
         encoding='utf-8')
     return ReportResult(markdown=markdown,
                         figures={key: Path(data.path) for key, data in figure_data.items()},
@@ -338,8 +345,8 @@ def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
 
 
 def report_markdown(params: ModelParams, grid: DesignGrid, trajectory_config: TrajectoryConfig,
-                    rows: Sequence[DesignRow], local: DesignRow) -> str:
-    """Return the text of report.md for the computed rows."""
+                    rows: Sequence[DesignRow], local: DesignRow, tradeoff_text: str = '') -> str:
+    """Return the text of report.md for the computed rows (and the trade-offs' section)."""
     plan = trajectory_config.plan()
     sections = [
         '# Design report: the planar parallelogram arm (pallet loader)',
@@ -369,6 +376,7 @@ def report_markdown(params: ModelParams, grid: DesignGrid, trajectory_config: Tr
         _figure_block(ReportFigure.PARAMETERS_LOCAL, f'The parameters of the grid optimum '
                       f'and of the {local.label}; a local method may leave the grid box '
                       f'(Figure 20).'),
+        *([tradeoff_text] if tradeoff_text else []),
         '## Parameters',
         _parameter_text(params, grid, trajectory_config),
     ]
