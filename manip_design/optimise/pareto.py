@@ -32,6 +32,7 @@ from .objectives import (evaluate_designs, GridObjectives, Objective, ObjectiveT
                          parse_objectives)
 from .results import ignore_progress, never_stop, StopRequest
 from .settings import SearchSettings
+from ..criteria.criterion import criterion_sites
 from ..errors import ParameterError
 from ..model.params import ModelParams
 
@@ -443,7 +444,7 @@ def grid_front(grid: DesignGrid, params: ModelParams,
     on_progress = on_progress or ignore_progress
     should_stop = should_stop or never_stop
     started = time.perf_counter()
-    n_points = GridObjectives(grid, params).n_points
+    n_points = len(criterion_sites(params.criterion))
     if cluster is None:
         def on_chunk(front: FrontSet, done: int) -> None:
             on_progress(FrontProgress(FrontMethod.GRID, done * n_points, done, grid.size,
@@ -468,7 +469,7 @@ def cluster_front(cluster: Any, grid: DesignGrid, params: ModelParams,
                   on_progress: FrontProgressCallback,
                   should_stop: StopRequest) -> tuple[FrontSet, int, bool]:
     """Return (front, designs, cancelled) of `grid` from tasks on a SweepCluster."""
-    n_points = GridObjectives(grid, params).n_points
+    n_points = len(criterion_sites(params.criterion))
     ranges = cluster.ranges(grid.size, n_points)
     tasks = [(grid, params, tuple(objectives), start, stop, chunk_evaluations)
              for start, stop in ranges]
