@@ -17,7 +17,7 @@ from .optimise_commands import (_add_common_options, _grid_payload, _interrupt_r
                                 _setup, _worker_count, INTERRUPTED_EXIT_CODE)
 from ..errors import ParameterError
 from ..optimise.distributed import ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, SweepCluster
-from ..optimise.nsga2 import nsga2_front, Nsga2Settings
+from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
 from ..optimise.objectives import parse_objectives
 from ..optimise.pareto import FrontMethod, grid_front, named_members, ParetoFront
 
@@ -100,8 +100,8 @@ def _run_pareto(args: argparse.Namespace) -> int:
         else:
             front = nsga2_front(grid, params, objectives, settings, on_progress,
                                 interrupted.is_set)
-            front = _beside_grid_front(front, args, grid, params, objectives, chunk,
-                                       interrupted.is_set)
+            front = measured_beside_grid(front, grid, params, chunk, args.reference,
+                                         interrupted.is_set)
     if args.plot:
         _plot(args.plot, front, params)
     payload = front.as_dict()
@@ -119,21 +119,6 @@ def _grid_front(args, grid, params, objectives, chunk, on_progress, should_stop)
     with SweepCluster(spec) as cluster:
         return grid_front(grid, params, objectives, chunk, on_progress, should_stop,
                           cluster=cluster)
-
-
-def _beside_grid_front(front, args, grid, params, objectives, chunk, should_stop):
-    """Measure NSGA-II's front from the grid front's reference point (or --reference)."""
-    if args.reference is not None:
-        return front.measured(args.reference)
-    exact = grid_front(grid, params, objectives, chunk, should_stop=should_stop)
-    if not exact.members:
-        raise ParameterError('the grid has no feasible design, so no reference point: '
-                             'give --reference')
-    measured = front.measured(exact.reference_point)
-    ratio = measured.hypervolume / exact.hypervolume if exact.hypervolume > 0 else None
-    return ParetoFront(**{**vars(measured), 'extra': {
-        **measured.extra, 'grid_hypervolume': exact.hypervolume,
-        'grid_front_size': len(exact.members), 'hypervolume_ratio': ratio}})
 
 
 def _front_progress_printer():
@@ -173,7 +158,7 @@ def _front_text(front: ParetoFront, grid, params) -> str:
         lines.append(format_table(header, rows))
     lines.append(f'hypervolume {front.hypervolume:.6g} from the reference point '
                  f'{vector_text(front.reference_point)} [{objectives}]')
-    if 'grid_hypervolume' in front.extra:
+    if front.extra.get('hypervolume_ratio') is not None:
         lines.append(f"  the exact grid front's: {front.extra['grid_hypervolume']:.6g} "
                      f"({front.extra['grid_front_size']} designs); ratio "
                      f"{front.extra['hypervolume_ratio']:.4f}")

@@ -12,7 +12,7 @@ pymoo draws from a generator seeded with `seed`, and the objectives are determin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import time
 from typing import Any, Sequence
 
@@ -20,8 +20,8 @@ import numpy as np
 
 from .grid import DesignGrid
 from .objectives import evaluate_with_violation, Objective, parse_objectives
-from .pareto import (front_result, FrontMethod, FrontProgress, FrontProgressCallback,
-                     FrontSet, ParetoFront)
+from .pareto import (DEFAULT_CHUNK_EVALUATIONS, front_result, FrontMethod, FrontProgress,
+                     FrontProgressCallback, FrontSet, grid_front, ParetoFront)
 from .results import ignore_progress, never_stop, StopRequest
 from ..criteria.criterion import criterion_sites
 from ..errors import ParameterError
@@ -156,3 +156,32 @@ def nsga2_front(grid: DesignGrid, params: ModelParams,
                         message, extra={'nsga2': {'population': settings.population,
                                                   'generations': generation,
                                                   'seed': settings.seed}})
+
+
+def measured_beside_grid(front: ParetoFront, grid: DesignGrid, params: ModelParams,
+                         chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+                         reference: Sequence[float] | None = None,
+                         should_stop: StopRequest | None = None) -> ParetoFront:
+    """Return NSGA-II's `front` measured from the exact grid front's reference point.
+
+    The exact front of `grid` (the same objectives) gives the reference point, and its
+    hypervolume is kept beside in `extra` (grid_hypervolume, grid_front_size,
+    hypervolume_ratio). A given `reference` is used instead, with no grid front. A front
+    that was stopped, or a grid front stopped or empty, is measured from its own reference
+    point; an empty front is returned as it is.
+    """
+    if reference is not None:
+        return front.measured(reference)
+    if not front.members:
+        return front
+    exact = None
+    if not front.cancelled:
+        exact = grid_front(grid, params, front.objectives, chunk_evaluations,
+                           should_stop=should_stop)
+    if exact is None or exact.cancelled or not exact.members:
+        return front.measured()
+    measured = front.measured(exact.reference_point)
+    ratio = measured.hypervolume / exact.hypervolume if exact.hypervolume > 0.0 else None
+    return replace(measured, extra={
+        **measured.extra, 'grid_hypervolume': exact.hypervolume,
+        'grid_front_size': len(exact.members), 'hypervolume_ratio': ratio})
