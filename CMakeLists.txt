@@ -35,6 +35,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/CriterionPoint.msg
   msg/Design.msg
   msg/OptimisationResult.msg
+  msg/ParetoFront.msg
+  msg/ParetoMember.msg
   msg/RankedDesign.msg
   srv/EvaluateDesign.srv
   srv/PlanTrajectory.srv
@@ -42,6 +44,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   srv/SolveIDM.srv
   srv/SolveIGM.srv
   action/OptimiseDesign.action
+  action/OptimisePareto.action
   DEPENDENCIES geometry_msgs trajectory_msgs
 )
 ament_export_dependencies(rosidl_default_runtime)

@@ -134,7 +134,7 @@ def _plot(path, front, params):
     front_figure(front, params, path)
 
 
-def _front_text(front: ParetoFront, grid, params) -> str:
+def _front_text(front: ParetoFront, grid: Any, params: Any) -> str:
     unit = params.criterion.name.unit
     objectives = ' '.join(o.value for o in front.objectives)
     header = ('', f'xi [{" ".join(grid.names)}]', f'tau_max ({unit})', 'moving_mass (kg)',

@@ -404,7 +404,7 @@ def range_front(grid: DesignGrid, params: ModelParams, objectives: Sequence[Obje
         xi = grid.designs(index)
         front = front.merged(FrontSet(index, xi, evaluator.evaluate(index, xi, margins)),
                              objectives)
-        done = index[-1] + 1 - start
+        done = int(index[-1]) + 1 - start
         if on_chunk is not None:
             on_chunk(front, done)
     front = FrontSet(front.index, front.xi, evaluator.complete(front.xi, front.table))

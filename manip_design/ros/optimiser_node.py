@@ -43,6 +43,7 @@ from .conversions import (
 from .health import Health, OK, Report
 from .names import OPTIMISE_ACTION, RESULT_QOS, RESULT_TOPIC
 from .parameters import declare, declare_model, Interval, ParameterSpec
+from .pareto_server import ParetoServer
 from .runtime import run_nodes
 from ..errors import ClusterError, ParameterError
 from ..model.params import ModelParams
@@ -198,6 +199,9 @@ class OptimiserNode(Node):
                                     callback_group=group, cancel_callback=_accept_cancel)
         self.create_timer(1.0 / options['feedback_rate_hz'], self._publish_feedback,
                           callback_group=group)
+        # The design trade-offs: the action optimise_pareto and the topic pareto_front.
+        self._pareto = ParetoServer(self, lambda: (self._params, self._config, self._max_designs),
+                                    lambda: self._stop_reason is not None, group)
         self._health = Health(self, 'optimiser', self._report)
         self.get_logger().info(
             f'optimising designs around {self._params.design.xi.tolist()} '
@@ -210,17 +214,18 @@ class OptimiserNode(Node):
         if not self._idle.wait(timeout=GOAL_STOP_WAIT_S):
             self.get_logger().warning('a goal did not stop in time; destroying its server')
         self._close_cluster()
+        self._pareto.destroy()
         self._server.destroy()
         super().destroy_node()
 
     def stop_work(self, reason: str) -> bool:
         """End a running goal soon, aborted with `reason`; return True if one was running."""
         self._stop_reason = reason
-        return not self._idle.is_set()
+        return not self.work_done()
 
     def work_done(self) -> bool:
         """Return True once no goal runs."""
-        return self._idle.is_set()
+        return self._idle.is_set() and self._pareto.idle()
 
     def _check_options(self, values) -> None:
         cluster_spec(values)

@@ -1,0 +1,232 @@
+"""The design trade-offs as an action of the optimiser node: OptimisePareto.
+
+In the node's namespace (/manip_design in the launch file and the bring-up):
+  optimise_pareto  action manip_design/action/OptimisePareto  the exact grid front or
+                                                               NSGA-II's, with feedback
+  pareto_front     topic  manip_design/msg/ParetoFront         the latest non-empty front
+                                                               (transient local, depth 1)
+
+The optimiser node mounts a ParetoServer on itself; the server reads the node's model,
+grid settings and max_grid_designs at each goal. One trade-off goal at a time (a second
+one ends at once with BUSY); it runs beside an OptimiseDesign goal, in the node's reentrant
+callback group. Feedback is published as each chunk of the grid (each Dask task) or each
+NSGA-II generation completes; a cancel ends the search within a chunk or a generation, and
+the result holds the front of the designs evaluated so far (code CANCELED). The goal's grid
+fields mean what they mean in OptimiseDesign, and are checked by the same conversion.
+"""
+
+from dataclasses import replace
+import threading
+import time
+from typing import Any, Callable, Optional, Sequence
+
+from rclpy.action import ActionServer, CancelResponse
+
+from manip_design.action import OptimiseDesign, OptimisePareto
+from manip_design.msg import ParetoFront as ParetoFrontMsg, ParetoMember
+from . import conversions
+from .codes import answer, fail, guard, RequestError, ResultCode
+from .conversions import design_to_msg, OptimiserDefaults
+from .names import RESULT_QOS
+from .parameters import ros_design_name
+from ..model.params import ModelParams
+from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
+from ..optimise.objectives import parse_objectives
+from ..optimise.pareto import FrontMethod, FrontProgress, grid_front, ParetoFront
+from ..optimise.settings import OptimiseConfig
+from ..validation import parse_choice
+
+PARETO_ACTION = 'optimise_pareto'
+PARETO_TOPIC = 'pareto_front'
+# How long destroy() waits for a running goal to see the shutdown (s).
+GOAL_STOP_WAIT_S = 10.0
+# The goal fields that mean what they mean in an OptimiseDesign goal.
+GRID_FIELDS = ('optimise', 'use_centre', 'centre', 'step', 'n_min', 'n_max', 'inertia',
+               'criterion', 'aggregate', 'force', 'payloads', 'path')
+
+# What the node gives the server at each goal: its model, its optimiser settings and the
+# largest grid it accepts.
+NodeSettings = Callable[[], 'tuple[ModelParams, OptimiseConfig, int]']
+
+
+class ParetoServer:
+    """Serves OptimisePareto on `node` and latches its fronts on pareto_front.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    settings : callable() -> (ModelParams, OptimiseConfig, int)
+        The node's model, optimiser settings and max_grid_designs, read at each goal.
+    stopping : callable() -> bool
+        True once the node stops (a shutdown): a running goal ends.
+    callback_group : rclpy callback group
+        Reentrant: cancel requests are served while a goal runs.
+    """
+
+    def __init__(self, node: Any, settings: NodeSettings, stopping: Callable[[], bool],
+                 callback_group: Any) -> None:
+        self._node = node
+        self._settings = settings
+        self._stopping = stopping
+        self._lock = threading.Lock()
+        self._running: Optional[tuple] = None
+        self._idle = threading.Event()
+        self._idle.set()
+        self._publisher = node.create_publisher(ParetoFrontMsg, PARETO_TOPIC, RESULT_QOS)
+        self._server = ActionServer(node, OptimisePareto, PARETO_ACTION, self._execute,
+                                    callback_group=callback_group,
+                                    cancel_callback=lambda request: CancelResponse.ACCEPT)
+
+    def idle(self) -> bool:
+        """Return True while no trade-off goal runs."""
+        return self._idle.is_set()
+
+    def destroy(self) -> None:
+        """Let a running goal see the shutdown, then destroy the action server."""
+        if not self._idle.wait(timeout=GOAL_STOP_WAIT_S):
+            self._node.get_logger().warning('a trade-off goal did not stop in time')
+        self._server.destroy()
+
+    def _execute(self, goal_handle: Any) -> OptimisePareto.Result:
+        name = conversions.goal_name(goal_handle.goal_id)
+        started = time.monotonic()
+        with self._lock:
+            running = self._running
+            if running is None:
+                self._running = (name, started)
+                self._idle.clear()
+        if running is not None:
+            error = conversions.busy(running[0], started - running[1])
+            goal_handle.abort()
+            return fail(OptimisePareto.Result(), error)
+        try:
+            result = answer(OptimisePareto.Result(),
+                            lambda: self._search(goal_handle, started),
+                            self._node.get_logger(), f'trade-off goal {name}')
+            return self._finish(goal_handle, name, result)
+        finally:
+            with self._lock:
+                self._running = None
+            self._idle.set()
+
+    def _finish(self, goal_handle: Any, name: str,
+                result: OptimisePareto.Result) -> OptimisePareto.Result:
+        code = ResultCode(result.code)
+        if not self._node.context.ok():
+            return result
+        if code is ResultCode.SUCCESS:
+            goal_handle.succeed()
+        elif code is ResultCode.CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        front = result.front
+        if code in (ResultCode.SUCCESS, ResultCode.CANCELED):
+            self._node.get_logger().info(
+                f'trade-off goal {name}: {code.name.lower()}, {len(front.members)} designs on '
+                f'the {front.method} front after {front.evaluations} evaluations in '
+                f'{front.seconds:.2f} s')
+            if front.members:
+                self._publisher.publish(front)
+        return result
+
+    def _search(self, goal_handle: Any, started: float) -> OptimisePareto.Result:
+        """Run the goal; return its result message (raises RequestError)."""
+        goal = goal_handle.request
+        params, config, max_designs = self._settings()
+        request = conversions.optimise_request(
+            _design_goal(goal), OptimiserDefaults(design=params.design, mass=params.mass,
+                                                  grid=config.grid, max_designs=max_designs,
+                                                  criterion=params.criterion))
+        method = guard(ResultCode.INVALID_INPUT, parse_choice, 'method',
+                       conversions.choice_text('method', goal.method) or FrontMethod.GRID.value,
+                       FrontMethod)
+        objectives = guard(ResultCode.INVALID_INPUT, parse_objectives,
+                           [conversions.choice_text('objective', name)
+                            for name in goal.objectives] or None)
+        reference = _reference(goal.reference_point, len(objectives))
+        defaults = Nsga2Settings()
+        settings = guard(ResultCode.INVALID_INPUT, Nsga2Settings,
+                         goal.population or defaults.population,
+                         goal.generations or defaults.generations, goal.seed)
+        params = replace(params, design=request.base_design, mass=request.mass,
+                         criterion=request.criterion)
+
+        def on_progress(progress: FrontProgress) -> None:
+            goal_handle.publish_feedback(_feedback(progress, time.monotonic() - started))
+
+        def should_stop() -> bool:
+            return (self._stopping() or not self._node.context.ok()
+                    or goal_handle.is_cancel_requested)
+
+        chunk = config.search.chunk_evaluations
+        self._node.get_logger().info(
+            f'trade-off goal: {method.value} front of {" ".join(o.value for o in objectives)} '
+            f'over a grid of {request.grid.size} designs')
+        if method is FrontMethod.GRID:
+            front = grid_front(request.grid, params, objectives, chunk, on_progress,
+                               should_stop)
+            if reference is not None and front.members:
+                front = guard(ResultCode.INVALID_INPUT, front.measured, reference)
+        else:
+            front = nsga2_front(request.grid, params, objectives, settings, on_progress,
+                                should_stop)
+            front = guard(ResultCode.INVALID_INPUT, measured_beside_grid, front,
+                          request.grid, params, chunk, reference, should_stop)
+        return fill_result(OptimisePareto.Result(), front, request.criterion.name.value)
+
+
+def _design_goal(goal: Any) -> OptimiseDesign.Goal:
+    """Return the OptimiseDesign goal of a trade-off goal's grid and criterion fields."""
+    return OptimiseDesign.Goal(method=OptimiseDesign.Goal.METHOD_BRUTE,
+                               **{name: getattr(goal, name) for name in GRID_FIELDS})
+
+
+def _reference(values: Sequence[float], size: int) -> Optional[list]:
+    if not len(values):
+        return None
+    if len(values) != size:
+        raise RequestError(ResultCode.INVALID_INPUT,
+                           f'reference_point needs {size} values, one per objective, got '
+                           f'{len(values)}')
+    return [float(value) for value in values]
+
+
+def _feedback(progress: FrontProgress, seconds: float) -> OptimisePareto.Feedback:
+    # Plain ints: the generated C conversion takes no numpy integers.
+    return OptimisePareto.Feedback(
+        method=progress.method.value, evaluations=int(progress.evaluations),
+        designs=int(progress.designs), total_designs=int(progress.total_designs),
+        front_size=int(progress.front_size), generation=int(progress.generation),
+        seconds=float(seconds))
+
+
+def front_msg(front: ParetoFront, criterion: str) -> ParetoFrontMsg:
+    """Return the ParetoFront message of a core ParetoFront."""
+    grid_hypervolume = front.extra.get('grid_hypervolume') or 0.0
+    return ParetoFrontMsg(
+        complete=not front.cancelled, method=front.method.value,
+        objectives=[objective.value for objective in front.objectives],
+        optimised=[ros_design_name(name) for name in front.names],
+        members=[ParetoMember(grid_index=member.index, design=design_to_msg(member.xi_full),
+                              tau_max=member.tau_max, moving_mass=member.moving_mass,
+                              min_margin=member.min_margin, feasible=member.feasible)
+                 for member in front.members],
+        knee=front.knee, reference_point=list(front.reference_point),
+        hypervolume=front.hypervolume if front.members else 0.0,
+        grid_hypervolume=float(grid_hypervolume), evaluations=front.evaluations,
+        designs=front.designs, seconds=front.seconds, criterion=criterion)
+
+
+def fill_result(result: OptimisePareto.Result, front: ParetoFront,
+                criterion: str) -> OptimisePareto.Result:
+    """Fill a result message with `front`: SUCCESS, or CANCELED for a stopped search."""
+    result.front = front_msg(front, criterion)
+    if front.cancelled:
+        result.code = int(ResultCode.CANCELED)
+        result.message = (f'cancelled: the front of the {front.designs} designs evaluated so '
+                          f'far ({len(front.members)} on it)')
+    else:
+        result.code = int(ResultCode.SUCCESS)
+        result.message = front.message + ('' if front.members else '; no feasible design')
+    return result

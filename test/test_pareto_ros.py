@@ -1,0 +1,171 @@
+"""The design trade-offs as the optimiser node's action: the core's fronts, feedback, cancel."""
+
+from action_msgs.msg import GoalStatus
+import numpy as np
+import pytest
+from rclpy.action import ActionClient
+from ros_helpers import RosHarness
+
+from manip_design.action import OptimisePareto
+from manip_design.model.params import load_params
+from manip_design.msg import ParetoFront
+from manip_design.optimise import load_optimise_config
+from manip_design.optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
+from manip_design.optimise.pareto import grid_front
+from manip_design.ros.conversions import ResultCode
+from manip_design.ros.names import RESULT_QOS
+from manip_design.ros.optimiser_node import OptimiserNode
+
+ACTION = '/manip_design/optimise_pareto'
+TOPIC = '/manip_design/pareto_front'
+# 41^4 designs near the nominal one: a grid front of minutes, ended only by a cancel.
+LONG_GOAL = {'n_min': [20], 'n_max': [20], 'step': [0.001]}
+LONG_GOAL_DESIGNS = 41 ** 4
+
+
+@pytest.fixture(scope='module')
+def ros():
+    harness = RosHarness([OptimiserNode])
+    harness.action = ActionClient(harness.client_node, OptimisePareto, ACTION)
+    harness.spin_until(harness.action.server_is_ready)
+    yield harness
+    harness.context.try_shutdown()
+    harness.close()
+
+
+@pytest.fixture(scope='module')
+def core():
+    params, config = load_params(), load_optimise_config()
+    return params, config, config.grid.grid(params.design.xi)
+
+
+def send(ros, feedback=None, **fields):
+    callback = None if feedback is None else (lambda message: feedback.append(message.feedback))
+    future = ros.action.send_goal_async(OptimisePareto.Goal(**fields),
+                                        feedback_callback=callback)
+    ros.spin_until(future.done)
+    assert future.result().accepted
+    return future.result()
+
+
+def result_of(ros, handle, deadline_s=60.0):
+    future = handle.get_result_async()
+    ros.spin_until(future.done, deadline_s)
+    return future.result().status, future.result().result
+
+
+def latched(ros):
+    received = []
+    subscription = ros.client_node.create_subscription(ParetoFront, TOPIC, received.append,
+                                                       RESULT_QOS)
+    try:
+        ros.spin_until(lambda: received)
+    finally:
+        ros.client_node.destroy_subscription(subscription)
+    return received[0]
+
+
+def members(front_msg):
+    return [(member.grid_index, member.design.l1, member.design.l2, member.design.l3,
+             member.design.l, member.design.alpha, member.tau_max, member.moving_mass,
+             member.min_margin, member.feasible) for member in front_msg.members]
+
+
+def core_members(front):
+    return [(member.index, *member.xi_full, member.tau_max, member.moving_mass,
+             member.min_margin, member.feasible) for member in front.members]
+
+
+def test_the_default_goal_is_the_exact_front_of_the_reports_grid(ros, core):
+    params, config, grid = core
+    expected = grid_front(grid, params)
+    feedback = []
+    status, result = result_of(ros, send(ros, feedback))
+    assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
+    front = result.front
+    assert members(front) == core_members(expected)
+    assert front.members[0].tau_max == pytest.approx(676.73, abs=0.005)
+    assert (front.method, list(front.objectives)) == ('grid', ['tau_max', 'moving_mass'])
+    assert list(front.optimised) == ['l1', 'l2', 'l3', 'alpha']
+    assert front.hypervolume == expected.hypervolume and front.knee == expected.knee
+    assert list(front.reference_point) == list(expected.reference_point)
+    assert front.complete and front.evaluations == 45 * grid.size
+    assert front.criterion == 'torque-bound' and front.grid_hypervolume == 0.0
+    # Feedback as chunks complete: the designs done grow to the whole grid.
+    designs = [message.designs for message in feedback]
+    assert designs == sorted(designs) and designs[-1] == grid.size
+    assert all(message.total_designs == grid.size for message in feedback)
+    assert latched(ros) == front
+
+
+def test_nsga2_is_the_cores_under_its_seed_beside_the_grid_front(ros, core):
+    params, config, grid = core
+    settings = Nsga2Settings(population=20, generations=6, seed=3)
+    expected = measured_beside_grid(nsga2_front(grid, params, THREE, settings), grid, params)
+    feedback = []
+    status, result = result_of(ros, send(ros, feedback, method='nsga2',
+                                         objectives=list(THREE), population=20,
+                                         generations=6, seed=3))
+    assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
+    front = result.front
+    assert members(front) == core_members(expected)
+    assert all(member.grid_index == -1 for member in front.members)
+    assert front.hypervolume == expected.hypervolume
+    assert front.grid_hypervolume == expected.extra['grid_hypervolume'] > 0.0
+    assert [message.generation for message in feedback] == list(range(1, 7))
+    assert front.designs == 120
+
+
+THREE = ('tau_max', 'moving_mass', 'min_margin')
+
+
+def test_cancel_returns_the_front_so_far_and_busy_refuses_a_second_goal(ros, core):
+    params, _, _ = core
+    feedback = []
+    handle = send(ros, feedback, **LONG_GOAL)
+    ros.spin_until(lambda: len(feedback) >= 2)
+    status, busy = result_of(ros, send(ros))
+    assert (status, busy.code) == (GoalStatus.STATUS_ABORTED, ResultCode.BUSY)
+    assert 'busy' in busy.message and not busy.front.members
+    cancel = handle.cancel_goal_async()
+    ros.spin_until(cancel.done)
+    status, result = result_of(ros, handle)
+    assert (status, result.code) == (GoalStatus.STATUS_CANCELED, ResultCode.CANCELED)
+    front = result.front
+    assert not front.complete
+    assert feedback[-1].designs <= front.designs < LONG_GOAL_DESIGNS
+    assert front.members and all(0 <= member.grid_index < front.designs
+                                 for member in front.members)
+    # The front so far is the exact front of the designs done.
+    grid = load_optimise_config().grid.grid(params.design.xi, step=0.001, n_min=20, n_max=20)
+    prefix = grid_front(grid, params, should_stop=_after(front.designs))
+    assert [m.grid_index for m in front.members] == [m.index for m in prefix.members]
+    assert latched(ros) == front
+
+
+def _after(designs):
+    """Return a should_stop that stops the default chunks once `designs` are done."""
+    per_chunk = load_optimise_config().search.chunk_evaluations // 45
+    calls = []
+    return lambda: calls.append(1) or (len(calls) - 1) * per_chunk >= designs
+
+
+@pytest.mark.parametrize('fields, code, words', [
+    ({'objectives': ['tau_max']}, ResultCode.INVALID_INPUT, 'at least two'),
+    ({'objectives': ['tau_max', 'cost']}, ResultCode.INVALID_INPUT, "unknown objective 'cost'"),
+    ({'method': 'simplex'}, ResultCode.INVALID_INPUT, 'method must be one of'),
+    ({'reference_point': [700.0]}, ResultCode.INVALID_INPUT, 'reference_point needs 2'),
+    ({'reference_point': [np.nan, 70.0]}, ResultCode.INVALID_INPUT, 'finite'),
+    ({'step': [0.0]}, ResultCode.INVALID_GRID, 'step'),
+    ({'step': [0.001], 'n_min': [30], 'n_max': [30]}, ResultCode.INVALID_GRID,
+     'max_grid_designs'),
+    ({'step': [0.0001], 'n_min': [200], 'n_max': [200]}, ResultCode.INVALID_GRID,
+     'more than the 20000000'),
+    ({'method': 'nsga2', 'population': 2}, ResultCode.INVALID_INPUT, 'population'),
+])
+def test_bad_goals_get_a_typed_code_and_the_node_keeps_serving(ros, fields, code, words):
+    status, result = result_of(ros, send(ros, **fields))
+    assert (status, result.code) == (GoalStatus.STATUS_ABORTED, code)
+    assert words in result.message and not result.front.members
+    status, result = result_of(ros, send(ros, n_min=[1], n_max=[1]))
+    assert result.code == ResultCode.SUCCESS
