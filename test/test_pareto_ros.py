@@ -169,3 +169,21 @@ def test_bad_goals_get_a_typed_code_and_the_node_keeps_serving(ros, fields, code
     assert words in result.message and not result.front.members
     status, result = result_of(ros, send(ros, n_min=[1], n_max=[1]))
     assert result.code == ResultCode.SUCCESS
+
+
+def test_the_interfaces_share_the_packages_codes_and_carry_msg_types():
+    result = OptimisePareto.Result
+    codes = {name: getattr(result, name) for name in dir(result)
+             if name.isupper() and isinstance(getattr(result, name), int)}
+    assert codes == {name: int(ResultCode[name]) for name in (
+        'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INVALID_GRID', 'CANCELED', 'BUSY',
+        'INTERNAL_ERROR')}
+    goal = OptimisePareto.Goal()
+    assert (goal.METHOD_GRID, goal.METHOD_NSGA2) == ('grid', 'nsga2')
+    assert {goal.OBJECTIVE_TAU_MAX, goal.OBJECTIVE_MOVING_MASS, goal.OBJECTIVE_MIN_MARGIN} == {
+        'tau_max', 'moving_mass', 'min_margin'}
+    assert (goal.method, list(goal.objectives), goal.seed) == ('', [], 1)
+    # The latched topic's type is a msg/ type (ros2cli cannot look up an action's inner one).
+    assert ParetoFront.__module__.startswith('manip_design.msg')
+    assert OptimisePareto.Result.get_fields_and_field_types()['front'] == (
+        'manip_design/ParetoFront')
