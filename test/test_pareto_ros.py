@@ -1,6 +1,7 @@
 """The design trade-offs as the optimiser node's action: the core's fronts, feedback, cancel."""
 
 from action_msgs.msg import GoalStatus
+from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 from rclpy.action import ActionClient
@@ -12,6 +13,7 @@ from manip_design.msg import ParetoFront
 from manip_design.optimise import load_optimise_config
 from manip_design.optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
 from manip_design.optimise.pareto import grid_front
+from manip_design.ros.codes import MAX_MESSAGE_CHARS, non_finite_fields
 from manip_design.ros.conversions import ResultCode
 from manip_design.ros.names import RESULT_QOS
 from manip_design.ros.optimiser_node import OptimiserNode
@@ -187,3 +189,48 @@ def test_the_interfaces_share_the_packages_codes_and_carry_msg_types():
     assert ParetoFront.__module__.startswith('manip_design.msg')
     assert OptimisePareto.Result.get_fields_and_field_types()['front'] == (
         'manip_design/ParetoFront')
+
+
+def some(good, bad):
+    """Mostly `good` values, sometimes `bad` ones."""
+    return st.one_of(good, good, good, bad)
+
+
+goals = st.builds(
+    OptimisePareto.Goal,
+    method=some(st.sampled_from(['', 'grid', 'nsga2']), st.text(max_size=40)),
+    objectives=some(st.lists(st.sampled_from(THREE), min_size=2, max_size=3, unique=True),
+                    st.lists(st.sampled_from([*THREE, '', 'mass', 'x' * 5000]), max_size=5)),
+    n_min=some(st.lists(st.integers(0, 2), min_size=1, max_size=1),
+               st.lists(st.sampled_from([0, 1000, 2 ** 32 - 1]), max_size=5)),
+    n_max=st.lists(st.integers(0, 2), min_size=1, max_size=1),
+    step=some(st.lists(st.floats(0.001, 0.05), max_size=1),
+              st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=5)),
+    reference_point=some(st.just([]), st.lists(st.floats(allow_nan=True, allow_infinity=True),
+                                               max_size=4)),
+    population=some(st.integers(0, 30), st.integers(0, 2 ** 32 - 1)),
+    generations=st.integers(0, 3),
+    seed=st.integers(0, 2 ** 32 - 1),
+    inertia=some(st.sampled_from(['', 'report', 'physical']), st.text(max_size=40)))
+
+
+@pytest.mark.slow
+@settings(max_examples=40, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(goal=goals)
+def test_any_goal_gets_a_code_of_the_interface_and_the_node_keeps_serving(ros, goal):
+    handle = ros.action.send_goal_async(goal)
+    ros.spin_until(handle.done)
+    status, result = result_of(ros, handle.result(), deadline_s=120.0)
+    assert result.code in {getattr(OptimisePareto.Result, name) for name in dir(
+        OptimisePareto.Result) if name.isupper() and name != 'SLOT_TYPES'}
+    assert result.code != ResultCode.INTERNAL_ERROR, result.message
+    assert result.message and len(result.message) <= MAX_MESSAGE_CHARS
+    if result.code == ResultCode.SUCCESS:
+        assert status == GoalStatus.STATUS_SUCCEEDED
+        assert list(non_finite_fields(result)) == []
+        assert all(member.feasible for member in result.front.members)
+    else:
+        assert status == GoalStatus.STATUS_ABORTED and not result.front.members
+    status, good = result_of(ros, send(ros, n_min=[1], n_max=[1]))
+    assert good.code == ResultCode.SUCCESS
