@@ -187,6 +187,8 @@ def test_a_stop_returns_the_front_of_the_designs_done(grid, params, pair):
     assert front.cancelled
     assert front.designs == 3000 and len(progress) == 3
     assert progress[-1].designs == 3000 and progress[-1].total_designs == grid.size
+    assert [report.generation for report in progress] == [1, 2, 3]
+    assert [report.evaluations for report in progress] == [45000, 90000, 135000]
     assert all(member.index < 3000 for member in front.members)
     first = design_front(grid.designs(np.arange(3000)), params)
     assert [member.index for member in front.members] == first.index.tolist()

@@ -446,10 +446,12 @@ def grid_front(grid: DesignGrid, params: ModelParams,
     started = time.perf_counter()
     n_points = len(criterion_sites(params.criterion))
     if cluster is None:
+        # range_front's chunks: all full but the last.
+        per_chunk = max(1, int(chunk_evaluations) // n_points)
+
         def on_chunk(front: FrontSet, done: int) -> None:
             on_progress(FrontProgress(FrontMethod.GRID, done * n_points, done, grid.size,
-                                      len(front), math.ceil(done * n_points
-                                                            / max(1, chunk_evaluations))))
+                                      len(front), -(-done // per_chunk)))
 
         front, designs, cancelled = range_front(grid, params, objectives, 0, grid.size,
                                                 chunk_evaluations, on_chunk, should_stop)

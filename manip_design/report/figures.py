@@ -702,7 +702,8 @@ def parallel_coordinates_figure(values: npt.ArrayLike, names: Sequence[str],
     if 0 <= highlight < len(values):
         ax.plot(axes, scaled[highlight], '-o', color='tab:red', linewidth=2.5,
                 label='knee')
-        ax.legend(fontsize=LABEL_SIZE)
+        # Outside the axes: inside, it would hide an axis' end values.
+        ax.legend(fontsize=LABEL_SIZE, loc='upper left', bbox_to_anchor=(1.02, 1.0))
     ax.set_xticks(axes, [f'{name}\n({unit})' for name, unit in zip(names, units)],
                   fontsize=LABEL_SIZE)
     for axis, (bottom, top) in enumerate(zip(low, high)):

@@ -104,8 +104,8 @@ def tradeoff_section(grid: DesignGrid, params: ModelParams,
             [o.value for o in PARALLEL_OBJECTIVES],
             [o.unit(params) for o in PARALLEL_OBJECTIVES], triple.knee,
             folder / f'{PARALLEL_FIGURE_STEM}.png',
-            f'The exact grid front of three objectives ({len(triple.members)} designs), '
-            'each axis from its least to its largest value')
+            f'Exact grid front of three objectives, {len(triple.members)} designs '
+            '(axes: least to largest value)')
     return TradeoffSection(pair, triple, data, _markdown(pair, triple, params))
 
 
@@ -123,7 +123,7 @@ def _markdown(pair: ParetoFront, triple: ParetoFront, params: ModelParams) -> st
         f'(links 1-6 and the motor, without the payload), {len(triple.members)} when the '
         'smallest angle margin over the workspace is a third objective. Hypervolume '
         f'{pair.hypervolume:.4g} {unit} kg from the reference point '
-        f'{_vector(pair.reference_point, 2)} (the nadir of the front pushed out by a tenth '
+        f'{_vector(pair.reference_point, 5)} (the nadir of the front pushed out by a tenth '
         'of its range); the knee is the member nearest the ideal point once each objective '
         'is scaled to [0, 1] over the front.',
         table,
