@@ -53,3 +53,10 @@ class AngleLimitError(PathSegmentError):
 
 class ClusterError(ManipDesignError):
     """A compute cluster cannot be started or reached, or it failed during a run."""
+
+
+class MechanismFileError(ParameterError):
+    """A mechanism file is missing a field, names something unknown or cannot be assembled.
+
+    The message is one line naming the file and the field.
+    """

@@ -1,0 +1,90 @@
+# The report's pallet loader (Svejda, WP5-DV026, 2015), declared: Chain 1 (links 1, 4, 6) and
+# Chain 2 (links 2, 3, 5 and the massless cut link) of Tables 1 and 2, closed by the two loops
+# of Figure 4. Its closed forms (model.kinematics, model.dynamics, the grid kernel) are the
+# fast path; this file is what the generic solver reads.
+name: pallet-loader
+description: >-
+  Planar arm of the pallet loader: R3 at the base (q1) and R4 carried on link 1 (q2, with its
+  motor mass Mmot); the parallelogram of links 2, 3, 5 keeps link 6 horizontal.
+fast_path: pallet-loader
+parameters:
+  - {name: L1, unit: m, nominal: 0.6, interval: [1.0e-6, 100.0], meaning: 'link 1, base joint to elbow', grid: {step: 0.02, count: 11}}
+  - {name: L2, unit: m, nominal: 0.5, interval: [1.0e-6, 100.0], meaning: 'link 4, elbow to wrist', grid: {step: 0.02, count: 11}}
+  - {name: L3, unit: m, nominal: 0.2, interval: [1.0e-6, 100.0], meaning: 'link 6, wrist to the end point O3', grid: {step: 0.02, count: 11}}
+  - {name: l, unit: m, nominal: 0.15, interval: [1.0e-6, 100.0], meaning: parallelogram offset}
+  - {name: alpha, unit: rad, nominal: 0.0, interval: [-1.5707963267948966, 1.5707963267948966], meaning: orientation of the offset at the base, grid: {step: 0.02, count: 11}}
+constants:
+  r1: 0.05      # radius of the rods of links 1 and 4; thickness of plate 6 (m)
+  r2: 0.03      # radius of the rods of links 2 and 5; thickness of plate 3 (m)
+  rho: 2800.0   # density (kg/m^3)
+  M: 50.0       # payload on link 6 (kg)
+  Mmot: 30.0    # the actuator of q2, carried at the elbow of link 1 (kg)
+derived:
+  # The cut link of Chain 2 and its end correction (eq. 4).
+  L: sqrt(L3**2 + l**2 - 2*L3*l*sin(alpha))
+  beta: asin(l*cos(alpha)/L)
+  # The masses of eq. (10) and link 1's centre of mass (eq. 11).
+  m1link: pi*r1**2*L1*rho
+  m1: m1link + Mmot
+  com1: -m1link/m1*L1/2
+  m2: pi*r2**2*L1*rho
+  m3: 0.5*l**2*r2*rho
+  m4: pi*r1**2*L2*rho
+  m5: pi*r2**2*L2*rho
+  m6: 0.5*L3*l*cos(alpha)*r1*rho + M
+gravity: 9.81
+chains:
+  - name: chain1
+    joints:
+      - {name: q1, active: true, length: L1}
+      - {name: q2, active: true, length: L2}
+      - {name: q3, length: L3}
+  - name: chain2
+    base: {x: l*cos(alpha), y: l*sin(alpha)}
+    joints:
+      - {name: q1b, length: L1}
+      - {name: q2b, length: sqrt(2)*l}
+      - {name: q3b, length: L2}
+      - {name: q4b, length: L}
+cuts:
+  # Loop 1: both chains' F3 coincide, position and angle (eq. 17).
+  - name: F3
+    angle: true
+    between: [{joint: q3}, {joint: q4b, angle: -beta}]
+  # Loop 2: the elbow O1 on the vertex of link 3, Rot(z, 3 pi/4) Trans(x, l) in F2bar (eq. 19).
+  - name: O1
+    between: [{joint: q1}, {joint: q2b, point: [l*cos(3*pi/4), l*sin(3*pi/4)]}]
+end_effector: {joint: q3, point: [0, 0]}
+points:
+  O1: {joint: q1}
+  O2: {joint: q2}
+  O3: {joint: q3}
+masses:
+  # Eqs. (10-12) exactly as printed (the reading that reproduces Table 3): Izz(rod) =
+  # 0.5 m (r^2 + L/3), link 1 with the motor in m1 plus the parallel-axis terms.
+  - {name: link1, joint: q1, type: rigid, mass: m1, at: [com1, 0],
+     izz: '0.5*m1*(r1**2 + L1/3) + (-L1/2 - com1)**2*m1link + com1**2*Mmot'}
+  - {name: link2, joint: q1b, type: rigid, mass: m2, at: [-L1/2, 0], izz: 0.5*m2*(r2**2 + L1/3)}
+  - {name: link3, joint: q2b, type: rigid, mass: m3, at: [-sqrt(2)/2*l, sqrt(2)/6*l], izz: 0}
+  - {name: link4, joint: q2, type: rigid, mass: m4, at: [-L2/2, 0], izz: 0.5*m4*(r1**2 + L2/3)}
+  - {name: link5, joint: q3b, type: rigid, mass: m5, at: [-L2/2, 0], izz: 0.5*m5*(r2**2 + L2/3)}
+  - {name: link6, joint: q3, type: rigid, mass: m6, at: ['(-2*L3 + l*sin(alpha))/3', -l*cos(alpha)/3], izz: 0}
+modes:
+  # Working mode: the report's IGM branch, s2 = +sqrt(1 - c2^2).
+  - {name: elbow branch q2 in (0, pi), expr: sin(q2), sign: positive}
+  # Assembly mode: the parallelograms, not crossed (link 2 parallel to link 1, link 5 to link 4).
+  - {name: link 2 parallel to link 1, expr: cos(q1b - q1), sign: positive}
+  - {name: link 5 parallel to link 4, expr: cos(q1b + q2b + q3b - q1 - q2), sign: positive}
+criterion:
+  a_nom: 1.0
+  gamma_min: 0.2617993877991494
+  margins:
+    - {name: base parallelogram (P2), expr: abs(sin(q1 - alpha)) - sin(gamma_min), weight: 1.0e+8}
+    - {name: elbow parallelogram (P3), expr: abs(cos(q1 + q2 - alpha)) - sin(gamma_min), weight: 1.0e+8}
+workspace:
+  lower_left: [-0.97, 0.2]
+  upper_right: [-0.12, 0.7]
+  step: [0.10625, 0.125]
+reference: {q1: 1.2, q2: 1.5, q3: 0.4416, q1b: 1.2, q2b: 1.1562, q3b: 0.3438, q4b: 1.0851}
+solver: {steps: 4, iterations_per_step: 2, polish_iterations: 6}
+joint_colours: {q1: '#1f77b4', q2: '#ff7f0e'}

@@ -1,0 +1,419 @@
+"""The report's general method for a declared planar mechanism (sections 2-3, eqs. 15-41).
+
+The mechanism is its open chains (spec.MechanismSpec) with the joint vector q_tree =
+[every chain's joints], active and passive. The cuts give the loop-closure equations
+Phi(q_tree) = 0, one per passive joint. Then, everything vectorised over a batch of
+configurations (designs and points; the batch axis is the last one throughout):
+
+- DGM: given the active joints, the passive ones by Newton on Phi = 0 (eqs. 27-36);
+- IGM: given the end-effector point X, all joints by Newton on [Phi; X(q) - X] = 0;
+- both start from the file's reference configuration at the nominal design and follow
+  the design and the target there in `steps` (continuation), so that Newton stays in the
+  declared working and assembly modes; the modes are then checked, and a configuration
+  that did not converge or left them is NaN (the criterion's J = 0 there);
+- J_PA = -Phi_P^-1 Phi_A by the implicit-function theorem, H = [I; J_PA] (eq. 50), and
+  Hdot qd_A = [0; -Phi_P^-1 (Phidot qd)] from the closure's second derivative;
+- J_man = (dX/dq_tree) H, Jdot_man qd, DIK and IIK (eqs. 39-41).
+
+Lengths in m, angles in rad, frames: the base frame F0 (y up) and each joint's frame F_i
+at the end of its link. Gravity acts along -y0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import functools
+from typing import Any, Mapping
+
+import numpy as np
+
+from .linalg import solve
+from .spec import Attachment, MechanismSpec
+from ..errors import InputError, MechanismFileError, SingularityError
+from ..validation import as_vectors
+
+# |det J_man| below this times ||J_man||_F^2 counts as singular, as the pallet loader's
+# |sin q2| < 1e-9.
+SINGULARITY_TOLERANCE = 1e-9
+
+
+def wrap(angle: Any) -> Any:
+    """Return angles wrapped into [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class Frames:
+    """The joints' frames at a batch of configurations, arrays of shape (n, N).
+
+    Attributes
+    ----------
+    phi : absolute angle of each joint's link in F0 (rad).
+    ox, oy : origin of each joint's frame F_i, the end of its link (m, F0).
+    px, py : each joint's pivot, the origin of F_{i-1} (m, F0).
+    """
+
+    phi: np.ndarray
+    ox: np.ndarray
+    oy: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """Solved configurations of a batch, with their velocity maps.
+
+    Attributes
+    ----------
+    q : ndarray, shape (n, N)
+        Every joint (rad); NaN where the solver failed or left the declared modes.
+    ok : ndarray of bool, shape (N,)
+    H : ndarray, shape (n, 2, N)
+        dq_tree / dq_active (eq. 50).
+    jacobian : ndarray, shape (2, 2, N)
+        J_man = dX / dq_active (m/rad).
+    """
+
+    q: np.ndarray
+    ok: np.ndarray
+    H: np.ndarray
+    jacobian: np.ndarray
+
+
+class Mechanism:
+    """A declared mechanism with its generic solver.
+
+    Parameters
+    ----------
+    spec : MechanismSpec
+
+    Raises
+    ------
+    MechanismFileError
+        If the loops do not close at the nominal design from the reference configuration,
+        or the reference lies outside the declared modes.
+    """
+
+    def __init__(self, spec: MechanismSpec) -> None:
+        self.spec = spec
+        joints = spec.joints
+        n = len(joints)
+        self.n = n
+        self.active = np.array(spec.active)
+        self.passive = np.array(spec.passive)
+        chain = np.array([joint.chain for joint in joints])
+        order = np.arange(n)
+        # S[j, k]: joint k turns the link of joint j (same chain, k <= j).
+        self.S = ((chain[:, None] == chain[None, :]) & (order[None, :] <= order[:, None])
+                  ).astype(float)
+        self.before = self.S * (order[None, :] < order[:, None])
+        self.chain_of = chain
+        self.nominal = np.array(spec.nominal)
+        self.q_ref = np.array([spec.reference[joint.name] for joint in joints])
+        self._close_reference()
+
+    # Geometry.
+
+    def values(self, xi: np.ndarray) -> dict[str, Any]:
+        """Return every geometric name (parameters, constants, derived) for designs (N, p)."""
+        values: dict[str, Any] = dict(self.spec.constants)
+        for index, name in enumerate(self.spec.parameter_names):
+            values[name] = xi[:, index]
+        for name, expression in self.spec.derived:
+            values[name] = expression(values)
+        return values
+
+    def design_batch(self, xi: Any) -> np.ndarray:
+        """Return designs as an array of shape (N, p), checked finite."""
+        xi = as_vectors('xi', xi, len(self.spec.parameters))
+        return xi.reshape(-1, xi.shape[-1])
+
+    def in_domain(self, xi: np.ndarray) -> np.ndarray:
+        """Return where designs (N, p) lie within every parameter's interval, shape (N,)."""
+        low = np.array([p.interval[0] for p in self.spec.parameters])
+        high = np.array([p.interval[1] for p in self.spec.parameters])
+        return np.all((xi >= low) & (xi <= high), axis=-1)
+
+    def geometry(self, values: Mapping[str, Any], batch: int) -> dict[str, np.ndarray]:
+        """Return the chains' geometry per joint, arrays of shape (n, N)."""
+        def full(expression):
+            return np.broadcast_to(np.asarray(expression(values), dtype=float), (batch,))
+
+        chains = self.spec.chains
+        return {
+            'length': np.stack([full(joint.length) for joint in self.spec.joints]),
+            'offset': np.stack([full(joint.offset) for joint in self.spec.joints]),
+            'bx': np.stack([full(chains[c].x) for c in self.chain_of]),
+            'by': np.stack([full(chains[c].y) for c in self.chain_of]),
+            'ba': np.stack([full(chains[c].angle) for c in self.chain_of]),
+        }
+
+    def attachment(self, attachment: Attachment, values: Mapping[str, Any],
+                   batch: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """Return (joint, u, v, angle) of an attachment, arrays of shape (N,)."""
+        return (attachment.joint,) + tuple(
+            np.broadcast_to(np.asarray(e(values), dtype=float), (batch,))
+            for e in (attachment.x, attachment.y, attachment.angle))
+
+    # Kinematics of the open chains.
+
+    def frames(self, geometry: Mapping[str, np.ndarray], q: np.ndarray) -> Frames:
+        """Return the frames of every joint at configurations q (n, N)."""
+        phi = geometry['ba'] + self.S @ (q + geometry['offset'])
+        length = geometry['length']
+        ox = geometry['bx'] + self.S @ (length * np.cos(phi))
+        oy = geometry['by'] + self.S @ (length * np.sin(phi))
+        return Frames(phi=phi, ox=ox, oy=oy, px=ox - length * np.cos(phi),
+                      py=oy - length * np.sin(phi))
+
+    @staticmethod
+    def point(frames: Frames, joint: int, u: np.ndarray,
+              v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the point at local (u, v) of joint `joint`'s frame in F0, two (N,)."""
+        c, s = np.cos(frames.phi[joint]), np.sin(frames.phi[joint])
+        return frames.ox[joint] + c * u - s * v, frames.oy[joint] + s * u + c * v
+
+    def point_jacobian(self, frames: Frames, joint: int, x: np.ndarray,
+                       y: np.ndarray) -> np.ndarray:
+        """Return d(point)/dq_tree of a point (x, y) moving with `joint`, shape (2, n, N)."""
+        mask = self.S[joint][:, None]
+        return np.stack([-(y - frames.py) * mask, (x - frames.px) * mask])
+
+    def pivot_velocities(self, frames: Frames, qd: np.ndarray) -> np.ndarray:
+        """Return every pivot's velocity for joint rates qd (n, N), shape (2, n, N)."""
+        dx = frames.px[:, None, :] - frames.px[None, :, :]
+        dy = frames.py[:, None, :] - frames.py[None, :, :]
+        weight = self.before[:, :, None] * qd[None, :, :]
+        return np.stack([-(dy * weight).sum(axis=1), (dx * weight).sum(axis=1)])
+
+    def point_bias(self, frames: Frames, joint: int, x: np.ndarray, y: np.ndarray,
+                   qd: np.ndarray, pivots: np.ndarray) -> np.ndarray:
+        """Return the point's acceleration at qdd = 0 (Jdot qd), shape (2, N) (m/s^2)."""
+        mask = self.S[joint][:, None] * qd
+        vx = (-(y - frames.py) * mask).sum(axis=0)
+        vy = ((x - frames.px) * mask).sum(axis=0)
+        rel_x, rel_y = vx - pivots[0], vy - pivots[1]
+        return np.stack([(-rel_y * mask).sum(axis=0), (rel_x * mask).sum(axis=0)])
+
+    # Loop closure.
+
+    def closure(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray],
+                q: np.ndarray, batch: int,
+                qd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return Phi (m, N), dPhi/dq_tree (m, n, N) and Phidot qd (m, N) (zeros without qd).
+
+        Position rows are (first point - second point) (m); angle rows the wrapped
+        difference of the attached angles (rad).
+        """
+        frames = self.frames(geometry, q)
+        pivots = None if qd is None else self.pivot_velocities(frames, qd)
+        residual, jacobian, bias = [], [], []
+        for cut in self.spec.cuts:
+            sides = []
+            for attachment in (cut.first, cut.second):
+                joint, u, v, angle = self.attachment(attachment, values, batch)
+                x, y = self.point(frames, joint, u, v)
+                sides.append((joint, x, y, angle))
+            (j1, x1, y1, a1), (j2, x2, y2, a2) = sides
+            residual += [x1 - x2, y1 - y2]
+            difference = (self.point_jacobian(frames, j1, x1, y1)
+                          - self.point_jacobian(frames, j2, x2, y2))
+            jacobian += [difference[0], difference[1]]
+            if qd is not None:
+                acc = (self.point_bias(frames, j1, x1, y1, qd, pivots)
+                       - self.point_bias(frames, j2, x2, y2, qd, pivots))
+                bias += [acc[0], acc[1]]
+            if cut.angle:
+                residual.append(wrap(frames.phi[j1] + a1 - frames.phi[j2] - a2))
+                jacobian.append(np.broadcast_to((self.S[j1] - self.S[j2])[:, None],
+                                                (self.n, batch)))
+                if qd is not None:
+                    bias.append(np.zeros(batch))
+        zeros = np.zeros((len(residual), batch))
+        return np.stack(residual), np.stack(jacobian), np.stack(bias) if bias else zeros
+
+    def end_effector(self, values: Mapping[str, Any], frames: Frames,
+                     batch: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """Return (joint, x, y) of the end-effector point X in F0, arrays (N,)."""
+        joint, u, v, _ = self.attachment(self.spec.end_effector, values, batch)
+        x, y = self.point(frames, joint, u, v)
+        return joint, x, y
+
+    # Newton with continuation from the reference configuration.
+
+    def _close_reference(self) -> None:
+        xi = self.nominal[None, :]
+        values = self.values(xi)
+        geometry = self.geometry(values, 1)
+        q = self.q_ref[:, None].copy()
+        for _ in range(4 * self.spec.solver.polish_iterations):
+            q = self._passive_step(values, geometry, q, 1)
+        residual = self.closure(values, geometry, q, 1)[0]
+        if not np.all(np.abs(residual) < self.spec.solver.tolerance):
+            raise MechanismFileError(
+                f'{self.spec.name}: reference: the loops cannot close at the nominal design '
+                f'from the reference configuration (residual {np.max(np.abs(residual)):.3g})')
+        if not np.all(self.in_modes(values, geometry, q, 1)):
+            raise MechanismFileError(f'{self.spec.name}: modes: the reference configuration '
+                                     'lies outside the declared modes')
+        self.q_ref = q[:, 0]
+        frames = self.frames(geometry, q)
+        _, x, y = self.end_effector(values, frames, 1)
+        self.x_ref = np.array([x[0], y[0]])
+
+    def _passive_step(self, values, geometry, q, batch):
+        residual, jacobian, _ = self.closure(values, geometry, q, batch)
+        step = solve(jacobian[:, self.passive, :], residual)
+        q = q.copy()
+        q[self.passive] -= step
+        return q
+
+    def _full_step(self, values, geometry, q, target, batch):
+        residual, jacobian, _ = self.closure(values, geometry, q, batch)
+        frames = self.frames(geometry, q)
+        joint, x, y = self.end_effector(values, frames, batch)
+        rows = np.concatenate([residual, np.stack([x - target[0], y - target[1]])])
+        matrix = np.concatenate([jacobian, self.point_jacobian(frames, joint, x, y)])
+        return q - solve(matrix, rows)
+
+    def _continuation(self, xi, step, finish):
+        """Follow the design from the nominal one to xi (N, p), `step` at each stage."""
+        batch = len(xi)
+        settings = self.spec.solver
+        q = np.repeat(self.q_ref[:, None], batch, axis=1)
+        for stage in range(1, settings.steps + 1):
+            s = stage / settings.steps
+            values = self.values(self.nominal + s * (xi - self.nominal))
+            geometry = self.geometry(values, batch)
+            iterations = settings.iterations_per_step + (
+                settings.polish_iterations if stage == settings.steps else 0)
+            for _ in range(iterations):
+                q = step(values, geometry, q, s, batch)
+        return finish(values, geometry, q, batch)
+
+    def solve_passive(self, xi: np.ndarray, q_active: np.ndarray) -> Configuration:
+        """DGM of the passive joints: q_active (2, N) for designs xi (N, p)."""
+        start = self.q_ref[self.active][:, None]
+        travel = wrap(q_active - start)
+
+        def step(values, geometry, q, s, batch):
+            q = q.copy()
+            q[self.active] = start + s * travel
+            return self._passive_step(values, geometry, q, batch)
+
+        def finish(values, geometry, q, batch):
+            q = q.copy()
+            q[self.active] = q_active
+            q = self._passive_step(values, geometry, q, batch)
+            return self._configuration(values, geometry, q, batch)
+
+        return self._continuation(xi, step, finish)
+
+    def solve_inverse(self, xi: np.ndarray, x_ee: np.ndarray) -> Configuration:
+        """IGM: every joint for end-effector points x_ee (2, N) of designs xi (N, p)."""
+        start = self.x_ref[:, None]
+
+        def step(values, geometry, q, s, batch):
+            return self._full_step(values, geometry, q, start + s * (x_ee - start), batch)
+
+        def finish(values, geometry, q, batch):
+            frames = self.frames(geometry, q)
+            _, x, y = self.end_effector(values, frames, batch)
+            configuration = self._configuration(values, geometry, q, batch)
+            on_target = np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
+            return self._masked(configuration, configuration.ok & on_target)
+
+        return self._continuation(xi, step, finish)
+
+    def _configuration(self, values, geometry, q, batch) -> Configuration:
+        q = np.where(np.isfinite(q), q, np.nan)
+        q[self.active] = wrap(q[self.active])
+        residual, jacobian, _ = self.closure(values, geometry, q, batch)
+        closed = np.all(np.abs(residual) < self.spec.solver.tolerance, axis=0)
+        ok = closed & self.in_modes(values, geometry, q, batch)
+        h = self.velocity_map(jacobian)
+        frames = self.frames(geometry, q)
+        joint, x, y = self.end_effector(values, frames, batch)
+        jac = np.einsum('ikN,kaN->iaN', self.point_jacobian(frames, joint, x, y), h)
+        return self._masked(Configuration(q=q, ok=ok, H=h, jacobian=jac), ok)
+
+    @staticmethod
+    def _masked(configuration: Configuration, ok: np.ndarray) -> Configuration:
+        return Configuration(q=np.where(ok, configuration.q, np.nan), ok=ok,
+                             H=np.where(ok, configuration.H, np.nan),
+                             jacobian=np.where(ok, configuration.jacobian, np.nan))
+
+    def velocity_map(self, jacobian: np.ndarray) -> np.ndarray:
+        """Return H = dq_tree/dq_active (n, 2, N) from dPhi/dq_tree (m, n, N)."""
+        batch = jacobian.shape[-1]
+        j_pa = -solve(jacobian[:, self.passive, :], jacobian[:, self.active, :])
+        h = np.zeros((self.n, len(self.active), batch))
+        h[self.active] = np.eye(len(self.active))[:, :, None]
+        h[self.passive] = j_pa
+        return h
+
+    def in_modes(self, values, geometry, q, batch) -> np.ndarray:
+        """Return where every declared mode holds at configurations q (n, N), shape (N,)."""
+        if not self.spec.modes:
+            return np.ones(batch, dtype=bool)
+        names = self.motion_names(values, geometry, q, batch)
+        ok = np.ones(batch, dtype=bool)
+        for mode in self.spec.modes:
+            ok &= mode.sign * np.asarray(mode.expr(names)) > 0.0
+        return ok
+
+    def motion_names(self, values, geometry, q, batch) -> dict[str, Any]:
+        """Return the names modes and margins read: geometry, joints, points' x and y."""
+        names = dict(values)
+        names.update(zip(self.spec.joint_names, q))
+        names['gamma_min'] = self.spec.gamma_min
+        frames = self.frames(geometry, q)
+        for name, attachment in self.spec.points.items():
+            joint, u, v, _ = self.attachment(attachment, values, batch)
+            names[f'{name}_x'], names[f'{name}_y'] = self.point(frames, joint, u, v)
+        return names
+
+    # Velocities and accelerations.
+
+    def velocity_bias(self, values, geometry, q, qd_active, h) -> np.ndarray:
+        """Return Hdot qd_active, shape (n, N): the chains' accelerations at qdd_active = 0."""
+        batch = q.shape[-1]
+        qd = np.einsum('kaN,aN->kN', h, qd_active)
+        _, jacobian, bias = self.closure(values, geometry, q, batch, qd)
+        out = np.zeros((self.n, batch))
+        out[self.passive] = -solve(jacobian[:, self.passive, :], bias)
+        return out
+
+
+@functools.lru_cache(maxsize=16)
+def _cached(spec: MechanismSpec) -> Mechanism:
+    return Mechanism(spec)
+
+
+def mechanism_of(spec: MechanismSpec) -> Mechanism:
+    """Return the (cached) solver of a spec."""
+    return _cached(spec)
+
+
+def require_regular(jacobian: np.ndarray) -> None:
+    """Raise SingularityError where J_man (2, 2, N) cannot be inverted."""
+    if np.any(singular(jacobian)):
+        raise SingularityError('J_man is singular here: the end effector cannot move in every '
+                               'direction')
+
+
+def singular(jacobian: np.ndarray) -> np.ndarray:
+    """Return where J_man (2, 2, N) is singular (or NaN), shape (N,)."""
+    det = jacobian[0, 0] * jacobian[1, 1] - jacobian[0, 1] * jacobian[1, 0]
+    scale = np.sum(jacobian ** 2, axis=(0, 1))
+    with np.errstate(invalid='ignore'):
+        return ~(np.abs(det) >= SINGULARITY_TOLERANCE * scale)
+
+
+def require_batch(name: str, value: Any, size: int) -> np.ndarray:
+    """Return `value` as shape (N, size), checked finite (InputError otherwise)."""
+    array = as_vectors(name, value, size)
+    if array.ndim > 2:
+        raise InputError(f'{name} must have shape (N, {size}) or ({size},)')
+    return array.reshape(-1, size)
