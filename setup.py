@@ -22,6 +22,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml') + glob.glob('config/*.rviz')),
+        ('share/' + PACKAGE + '/config/mechanisms', glob.glob('config/mechanisms/*.yaml')),
     ],
     install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib'],
     # Brute force on a Dask cluster: pip install 'manip_design[distributed]'.

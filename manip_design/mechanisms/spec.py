@@ -373,7 +373,7 @@ class _Reader:
         return mapping[key]
 
     def expression(self, where: str, value: Any, names: set[str] | None = None) -> Expression:
-        return parse_expression(f'{self.file}: {where}', value,
+        return parse_expression(where, value,
                                 self.geometry_names if names is None else names)
 
     # Sections.
