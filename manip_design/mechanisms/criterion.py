@@ -40,7 +40,7 @@ from ..validation import finite_number, positive_number
 GENERIC_CRITERIA = (CriterionName.TORQUE_BOUND, CriterionName.WORST_CASE,
                     CriterionName.STATIC, CriterionName.EFFORT)
 # (design, point) pairs solved together: the solver's arrays stay a few MB.
-CHUNK_EVALUATIONS = 32768
+CHUNK_EVALUATIONS = 65536
 
 
 @dataclass(frozen=True)
@@ -110,30 +110,28 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any,
     xi = mechanism.design_batch(xi)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     designs, count = len(xi), len(points)
-    parts = [_pairs(mechanism, np.repeat(xi[start:start + _designs(count)], count, axis=0),
-                    np.tile(points, (len(xi[start:start + _designs(count)]), 1)), criterion)
-             for start in range(0, designs, _designs(count))]
+    step = max(1, CHUNK_EVALUATIONS // count)
+    parts = [_pairs(mechanism, xi[start:start + step], points, criterion)
+             for start in range(0, designs, step)]
     merged = {key: np.concatenate([part[key] for part in parts]).reshape(
         (designs, count) + parts[0][key].shape[1:]) for key in parts[0]}
     return PointValues(aggregate=criterion.criterion_aggregate, **merged)
 
 
-def _designs(count: int) -> int:
-    return max(1, CHUNK_EVALUATIONS // count)
-
-
-def _pairs(mechanism: Mechanism, xi: np.ndarray, points: np.ndarray,
+def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
            criterion: MechanismCriterion) -> dict[str, np.ndarray]:
+    configuration = mechanism.solve_inverse_grid(designs, points)
+    xi = np.repeat(designs, len(points), axis=0)
     batch = len(xi)
-    configuration = mechanism.solve_inverse(xi, points.T)
-    reachable = configuration.ok & mechanism.in_domain(xi)
+    reachable = configuration.ok & np.repeat(mechanism.in_domain(designs), len(points))
     values = mechanism.values(xi)
-    q = np.where(reachable, configuration.q, 0.0)
+    q = configuration.q
+    frames = configuration.frames
     with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
-        terms = dynamics_terms(mechanism, values, q, np.nan_to_num(configuration.H))
+        terms = dynamics_terms(mechanism, values, q, configuration.H, frames=frames)
         j_obj = point_cost(configuration.jacobian, terms.B, terms.G, criterion,
                            mechanism.spec.a_nom)
-        names = mechanism.motion_names(values, mechanism.geometry(values, batch), q, batch)
+        names = mechanism.motion_names(values, None, q, batch, frames)
         penalty = np.zeros(batch)
         margin = np.full(batch, np.inf)
         for item in mechanism.spec.margins:

@@ -25,7 +25,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .linalg import solve
-from .solver import Mechanism
+from .solver import Frames, Mechanism
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,8 @@ class DynamicsTerms:
 
 
 def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarray,
-                   h: np.ndarray, qd_active: np.ndarray | None = None) -> DynamicsTerms:
+                   h: np.ndarray, qd_active: np.ndarray | None = None,
+                   frames: Frames | None = None) -> DynamicsTerms:
     """Return B, G and C qd at configurations q (n, N) with velocity maps H (n, 2, N).
 
     Parameters
@@ -101,10 +102,12 @@ def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarra
     h : ndarray, shape (n, 2, N)
     qd_active : ndarray, shape (2, N), optional
         Active joint rates (rad/s); default zero.
+    frames : Frames, optional
+        Those of q, if known.
     """
     batch = q.shape[-1]
     geometry = mechanism.geometry(values, batch)
-    frames = mechanism.frames(geometry, q)
+    frames = mechanism.frames(geometry, q) if frames is None else frames
     elements = bodies(mechanism, values, batch)
     gravity = mechanism.spec.gravity
     inertia = np.zeros((2, 2, batch))

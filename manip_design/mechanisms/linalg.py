@@ -24,8 +24,10 @@ def solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     -------
     ndarray, the shape of `rhs`
     """
-    a = np.array(matrix, dtype=float)
     vector = rhs.ndim == 2
+    if matrix.shape[0] == 2:
+        return _solve_2x2(matrix, rhs if vector else rhs)
+    a = np.array(matrix, dtype=float)
     b = np.array(rhs[:, None, :] if vector else rhs, dtype=float)
     n, batch = a.shape[0], a.shape[-1]
     columns = np.arange(batch)
@@ -43,6 +45,16 @@ def solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
             total = b[k] - np.einsum('j...,j...->...', a[k, k + 1:, None, :], x[k + 1:])
             x[k] = total / a[k, k, :]
     return x[:, 0, :] if vector else x
+
+
+def _solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # Cramer's rule: a few array operations instead of a pivoted elimination.
+    with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+        det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        if b.ndim == 3:
+            det = det[None]
+        return np.stack([(a[1, 1] * b[0] - a[0, 1] * b[1]) / det,
+                         (a[0, 0] * b[1] - a[1, 0] * b[0]) / det])
 
 
 def _swap(array: np.ndarray, row: int, pivot: np.ndarray, columns: np.ndarray) -> None:

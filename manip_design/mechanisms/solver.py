@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
+import itertools
 from typing import Any, Mapping
 
 import numpy as np
@@ -51,6 +52,7 @@ class Frames:
     phi : absolute angle of each joint's link in F0 (rad).
     ox, oy : origin of each joint's frame F_i, the end of its link (m, F0).
     px, py : each joint's pivot, the origin of F_{i-1} (m, F0).
+    cos, sin : cos(phi) and sin(phi).
     """
 
     phi: np.ndarray
@@ -58,6 +60,8 @@ class Frames:
     oy: np.ndarray
     px: np.ndarray
     py: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -73,12 +77,15 @@ class Configuration:
         dq_tree / dq_active (eq. 50).
     jacobian : ndarray, shape (2, 2, N)
         J_man = dX / dq_active (m/rad).
+    frames : Frames
+        The joints' frames at q.
     """
 
     q: np.ndarray
     ok: np.ndarray
     H: np.ndarray
     jacobian: np.ndarray
+    frames: Frames
 
 
 class Mechanism:
@@ -108,9 +115,11 @@ class Mechanism:
         self.S = ((chain[:, None] == chain[None, :]) & (order[None, :] <= order[:, None])
                   ).astype(float)
         self.before = self.S * (order[None, :] < order[:, None])
+        self.moving = [np.flatnonzero(row) for row in self.S]
         self.chain_of = chain
         self.nominal = np.array(spec.nominal)
         self.q_ref = np.array([spec.reference[joint.name] for joint in joints])
+        self.blocks = inverse_blocks(self)
         self._close_reference()
 
     # Geometry.
@@ -160,25 +169,39 @@ class Mechanism:
 
     def frames(self, geometry: Mapping[str, np.ndarray], q: np.ndarray) -> Frames:
         """Return the frames of every joint at configurations q (n, N)."""
-        phi = geometry['ba'] + self.S @ (q + geometry['offset'])
+        phi = geometry['ba'] + self._along_chains(q + geometry['offset'])
         length = geometry['length']
-        ox = geometry['bx'] + self.S @ (length * np.cos(phi))
-        oy = geometry['by'] + self.S @ (length * np.sin(phi))
-        return Frames(phi=phi, ox=ox, oy=oy, px=ox - length * np.cos(phi),
-                      py=oy - length * np.sin(phi))
+        cos, sin = np.cos(phi), np.sin(phi)
+        step_x, step_y = length * cos, length * sin
+        ox = geometry['bx'] + self._along_chains(step_x)
+        oy = geometry['by'] + self._along_chains(step_y)
+        return Frames(phi=phi, ox=ox, oy=oy, px=ox - step_x, py=oy - step_y, cos=cos,
+                      sin=sin)
+
+    def _along_chains(self, values: np.ndarray) -> np.ndarray:
+        # Running sums along each chain (S @ values, without a matrix product: BLAS is
+        # slow on these short, wide arrays).
+        out = np.empty_like(values)
+        for chain in self.spec.chains:
+            rows = slice(chain.joints[0], chain.joints[-1] + 1)
+            np.cumsum(values[rows], axis=0, out=out[rows])
+        return out
 
     @staticmethod
     def point(frames: Frames, joint: int, u: np.ndarray,
               v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return the point at local (u, v) of joint `joint`'s frame in F0, two (N,)."""
-        c, s = np.cos(frames.phi[joint]), np.sin(frames.phi[joint])
+        c, s = frames.cos[joint], frames.sin[joint]
         return frames.ox[joint] + c * u - s * v, frames.oy[joint] + s * u + c * v
 
     def point_jacobian(self, frames: Frames, joint: int, x: np.ndarray,
                        y: np.ndarray) -> np.ndarray:
         """Return d(point)/dq_tree of a point (x, y) moving with `joint`, shape (2, n, N)."""
-        mask = self.S[joint][:, None]
-        return np.stack([-(y - frames.py) * mask, (x - frames.px) * mask])
+        jacobian = np.zeros((2,) + frames.px.shape)
+        moving = self.moving[joint]
+        jacobian[0, moving] = frames.py[moving] - y
+        jacobian[1, moving] = x - frames.px[moving]
+        return jacobian
 
     def pivot_velocities(self, frames: Frames, qd: np.ndarray) -> np.ndarray:
         """Return every pivot's velocity for joint rates qd (n, N), shape (2, n, N)."""
@@ -199,14 +222,14 @@ class Mechanism:
     # Loop closure.
 
     def closure(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray],
-                q: np.ndarray, batch: int,
-                qd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                q: np.ndarray, batch: int, qd: np.ndarray | None = None,
+                frames: Frames | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return Phi (m, N), dPhi/dq_tree (m, n, N) and Phidot qd (m, N) (zeros without qd).
 
         Position rows are (first point - second point) (m); angle rows the wrapped
-        difference of the attached angles (rad).
+        difference of the attached angles (rad). `frames`: those of q, if known.
         """
-        frames = self.frames(geometry, q)
+        frames = self.frames(geometry, q) if frames is None else frames
         pivots = None if qd is None else self.pivot_velocities(frames, qd)
         residual, jacobian, bias = [], [], []
         for cut in self.spec.cuts:
@@ -311,38 +334,126 @@ class Mechanism:
         return self._continuation(xi, step, finish)
 
     def solve_inverse(self, xi: np.ndarray, x_ee: np.ndarray) -> Configuration:
-        """IGM: every joint for end-effector points x_ee (2, N) of designs xi (N, p)."""
-        start = self.x_ref[:, None]
+        """IGM: every joint for end-effector points x_ee (2, N) of designs xi (N, p).
 
-        def step(values, geometry, q, s, batch):
-            return self._full_step(values, geometry, q, start + s * (x_ee - start), batch)
+        Block by block (`inverse_blocks`), each on the distinct values of the parameters
+        and points it depends on, then checked as a whole (closure, target, modes).
+        """
+        return self._inverse(xi, x_ee, lambda block: _distinct(
+            np.column_stack([xi[:, list(block.parameters)], x_ee.T])))
 
-        def finish(values, geometry, q, batch):
-            frames = self.frames(geometry, q)
-            _, x, y = self.end_effector(values, frames, batch)
-            configuration = self._configuration(values, geometry, q, batch)
-            on_target = np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
-            return self._masked(configuration, configuration.ok & on_target)
+    def solve_inverse_grid(self, xi: np.ndarray, points: np.ndarray) -> Configuration:
+        """IGM at every (design, point) pair of designs xi (K, p) and points (P, 2).
 
-        return self._continuation(xi, step, finish)
+        The batch is design-major (pair k P + j); each block is solved once per distinct
+        value of its parameters and per point, as the pallet loader's grid kernel shares
+        its IGM between designs of the same lengths.
+        """
+        count = len(points)
+
+        def pairs(block):
+            first, inverse = _distinct(xi[:, list(block.parameters)])
+            spread = np.arange(count)
+            return ((first[:, None] * count + spread).reshape(-1),
+                    (inverse[:, None] * count + spread).reshape(-1))
+
+        return self._inverse(np.repeat(xi, count, axis=0), np.tile(points, (len(xi), 1)).T,
+                             pairs)
+
+    def _inverse(self, xi, x_ee, distinct):
+        q = np.repeat(self.q_ref[:, None], len(xi), axis=1)
+        for block in self.blocks:
+            first, inverse = distinct(block)
+            solved = self._solve_block(block, xi[first], x_ee[:, first], q[:, first])
+            rows = list(block.unknowns)
+            q[rows] = solved[rows][:, inverse]
+        values = self.values(xi)
+        geometry = self.geometry(values, len(xi))
+        configuration = self._configuration(values, geometry, q, len(xi))
+        _, x, y = self.end_effector(values, configuration.frames, len(xi))
+        on_target = np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
+        return self._masked(configuration, configuration.ok & on_target)
+
+    def _solve_block(self, block: Block, xi: np.ndarray, x_ee: np.ndarray,
+                     known: np.ndarray) -> np.ndarray:
+        """Newton with continuation on one block's unknowns; earlier blocks' joints follow."""
+        batch = len(xi)
+        settings = self.spec.solver
+        q = np.repeat(self.q_ref[:, None], batch, axis=1)
+        earlier = [j for j in range(self.n) if j in block.earlier]
+        start_x = self.x_ref[:, None]
+        travel = wrap(known[earlier] - q[earlier])
+        rows = list(block.unknowns)
+        for stage in range(1, settings.steps + 1):
+            s = stage / settings.steps
+            values = self.values(self.nominal + s * (xi - self.nominal))
+            geometry = self.geometry(values, batch)
+            q[earlier] = self.q_ref[earlier, None] + s * travel
+            target = start_x + s * (x_ee - start_x)
+            iterations = settings.iterations_per_step + (
+                settings.polish_iterations if stage == settings.steps else 0)
+            for _ in range(iterations):
+                residual, jacobian = self._block_rows(block, values, geometry, q, target,
+                                                      batch)
+                q[rows] -= solve(jacobian[:, rows, :], residual)
+        return q
+
+    def _block_rows(self, block: Block, values: Mapping[str, Any],
+                    geometry: Mapping[str, np.ndarray], q: np.ndarray, target: np.ndarray,
+                    batch: int) -> tuple[np.ndarray, np.ndarray]:
+        """Return a block's residual (r, N) and its Jacobian over q_tree (r, n, N)."""
+        frames = self.frames(geometry, q)
+        residual, jacobian = [], []
+        for group in block.groups:
+            if group.cut is None:
+                sides = [self.spec.end_effector, None]
+                angle = False
+            else:
+                cut = self.spec.cuts[group.cut]
+                sides = [cut.first, cut.second]
+                if group.substituted is not None:
+                    sides[group.substituted] = None
+                angle = cut.angle
+            points = []
+            for attachment in sides:
+                if attachment is None:
+                    points.append((None, target[0], target[1], 0.0))
+                    continue
+                joint, u, v, local = self.attachment(attachment, values, batch)
+                x, y = self.point(frames, joint, u, v)
+                points.append((joint, x, y, local))
+            (j1, x1, y1, a1), (j2, x2, y2, a2) = points
+            residual += [x1 - x2, y1 - y2]
+            difference = np.zeros((2, self.n, batch))
+            if j1 is not None:
+                difference = difference + self.point_jacobian(frames, j1, x1, y1)
+            if j2 is not None:
+                difference = difference - self.point_jacobian(frames, j2, x2, y2)
+            jacobian += [difference[0], difference[1]]
+            if angle:
+                residual.append(wrap(frames.phi[j1] + a1 - frames.phi[j2] - a2))
+                jacobian.append(np.broadcast_to((self.S[j1] - self.S[j2])[:, None],
+                                                (self.n, batch)))
+        return np.stack(residual), np.stack(jacobian)
 
     def _configuration(self, values, geometry, q, batch) -> Configuration:
         q = np.where(np.isfinite(q), q, np.nan)
         q[self.active] = wrap(q[self.active])
-        residual, jacobian, _ = self.closure(values, geometry, q, batch)
-        closed = np.all(np.abs(residual) < self.spec.solver.tolerance, axis=0)
-        ok = closed & self.in_modes(values, geometry, q, batch)
-        h = self.velocity_map(jacobian)
         frames = self.frames(geometry, q)
+        residual, jacobian, _ = self.closure(values, geometry, q, batch, frames=frames)
+        closed = np.all(np.abs(residual) < self.spec.solver.tolerance, axis=0)
+        ok = closed & self.in_modes(values, geometry, q, batch, frames)
+        h = self.velocity_map(jacobian)
         joint, x, y = self.end_effector(values, frames, batch)
         jac = np.einsum('ikN,kaN->iaN', self.point_jacobian(frames, joint, x, y), h)
-        return self._masked(Configuration(q=q, ok=ok, H=h, jacobian=jac), ok)
+        return self._masked(Configuration(q=q, ok=ok, H=h, jacobian=jac, frames=frames), ok)
 
     @staticmethod
     def _masked(configuration: Configuration, ok: np.ndarray) -> Configuration:
         return Configuration(q=np.where(ok, configuration.q, np.nan), ok=ok,
                              H=np.where(ok, configuration.H, np.nan),
-                             jacobian=np.where(ok, configuration.jacobian, np.nan))
+                             jacobian=np.where(ok, configuration.jacobian, np.nan),
+                             frames=configuration.frames)
 
     def velocity_map(self, jacobian: np.ndarray) -> np.ndarray:
         """Return H = dq_tree/dq_active (n, 2, N) from dPhi/dq_tree (m, n, N)."""
@@ -353,22 +464,22 @@ class Mechanism:
         h[self.passive] = j_pa
         return h
 
-    def in_modes(self, values, geometry, q, batch) -> np.ndarray:
+    def in_modes(self, values, geometry, q, batch, frames=None) -> np.ndarray:
         """Return where every declared mode holds at configurations q (n, N), shape (N,)."""
         if not self.spec.modes:
             return np.ones(batch, dtype=bool)
-        names = self.motion_names(values, geometry, q, batch)
+        names = self.motion_names(values, geometry, q, batch, frames)
         ok = np.ones(batch, dtype=bool)
         for mode in self.spec.modes:
             ok &= mode.sign * np.asarray(mode.expr(names)) > 0.0
         return ok
 
-    def motion_names(self, values, geometry, q, batch) -> dict[str, Any]:
+    def motion_names(self, values, geometry, q, batch, frames=None) -> dict[str, Any]:
         """Return the names modes and margins read: geometry, joints, points' x and y."""
         names = dict(values)
         names.update(zip(self.spec.joint_names, q))
         names['gamma_min'] = self.spec.gamma_min
-        frames = self.frames(geometry, q)
+        frames = self.frames(geometry, q) if frames is None else frames
         for name, attachment in self.spec.points.items():
             joint, u, v, _ = self.attachment(attachment, values, batch)
             names[f'{name}_x'], names[f'{name}_y'] = self.point(frames, joint, u, v)
@@ -417,3 +528,149 @@ def require_batch(name: str, value: Any, size: int) -> np.ndarray:
     if array.ndim > 2:
         raise InputError(f'{name} must have shape (N, {size}) or ({size},)')
     return array.reshape(-1, size)
+
+
+@dataclass(frozen=True)
+class Group:
+    """Rows of the IGM: the end effector on its target (cut None) or one cut.
+
+    Attributes
+    ----------
+    cut : int or None
+    substituted : int or None
+        The side of the cut that is the end-effector attachment itself: its position is
+        the target X, so the rows read only the other side's joints.
+    rows : int
+    joints : frozenset of int
+        The joints the rows read.
+    names : frozenset of str
+        The geometric names the rows read.
+    """
+
+    cut: int | None
+    substituted: int | None
+    rows: int
+    joints: frozenset[int]
+    names: frozenset[str]
+
+
+@dataclass(frozen=True)
+class Block:
+    """A square subsystem of the IGM, solved after the blocks before it.
+
+    Attributes
+    ----------
+    groups : tuple of Group
+    unknowns : tuple of int
+        The joints it solves for.
+    earlier : frozenset of int
+        Joints of earlier blocks that its rows read.
+    parameters : tuple of int
+        The design parameters its solution depends on (its own and its earlier blocks').
+    """
+
+    groups: tuple[Group, ...]
+    unknowns: tuple[int, ...]
+    earlier: frozenset[int]
+    parameters: tuple[int, ...]
+
+
+def inverse_blocks(mechanism: Mechanism) -> tuple[Block, ...]:
+    """Split the IGM [Phi; X(q) - X] = 0 into square blocks solved one after the other.
+
+    The smallest sets of row groups (the end effector, each cut) whose rows equal the
+    joints they add are taken first: the five-bar's legs are two blocks (each leg reaches
+    X), the pallet loader's loops one. Each block's solution depends only on the parameters
+    its rows read (through the derived quantities): the criterion solves it once per
+    distinct value of those, as the pallet loader's grid kernel shares its IGM.
+
+    Raises
+    ------
+    MechanismFileError
+        If the equations do not determine every joint (a loop that cannot close).
+    """
+    spec = mechanism.spec
+    groups = _groups(mechanism)
+    depends = _dependencies(spec)
+    remaining = list(groups)
+    solved: set[int] = set()
+    blocks: list[Block] = []
+    parameter_sets: dict[int, set[int]] = {}
+    while remaining:
+        chosen = _smallest_square(remaining, solved)
+        if chosen is None:
+            raise MechanismFileError(
+                f'{spec.name}: cuts: the closure equations do not determine every joint '
+                '(a loop cannot close or a joint is in no loop)')
+        unknowns = set().union(*(g.joints for g in chosen)) - solved
+        earlier = frozenset(set().union(*(g.joints for g in chosen)) & solved)
+        names = set().union(*(g.names for g in chosen))
+        parameters = {spec.parameter_names.index(p) for name in names
+                      for p in depends.get(name, ())}
+        for joint in earlier:
+            parameters |= parameter_sets[joint]
+        for joint in unknowns:
+            parameter_sets[joint] = parameters
+        blocks.append(Block(groups=tuple(chosen), unknowns=tuple(sorted(unknowns)),
+                            earlier=earlier, parameters=tuple(sorted(parameters))))
+        solved |= unknowns
+        remaining = [g for g in remaining if g not in chosen]
+    return tuple(blocks)
+
+
+def _smallest_square(groups: list[Group], solved: set[int]) -> tuple[Group, ...] | None:
+    for size in range(1, len(groups) + 1):
+        for combination in itertools.combinations(groups, size):
+            unknowns = set().union(*(g.joints for g in combination)) - solved
+            if unknowns and sum(g.rows for g in combination) == len(unknowns):
+                return combination
+    return None
+
+
+def _groups(mechanism: Mechanism) -> list[Group]:
+    spec = mechanism.spec
+    effector = spec.end_effector
+
+    def reads(attachment: Attachment) -> tuple[set[int], set[str]]:
+        joints = set(np.flatnonzero(mechanism.S[attachment.joint]).tolist())
+        names = set(attachment.x.names | attachment.y.names | attachment.angle.names)
+        for joint in joints:
+            item = spec.joints[joint]
+            chain = spec.chains[item.chain]
+            names |= item.length.names | item.offset.names
+            names |= chain.x.names | chain.y.names | chain.angle.names
+        return joints, names
+
+    joints, names = reads(effector)
+    groups = [Group(None, None, 2, frozenset(joints), frozenset(names))]
+    for index, cut in enumerate(spec.cuts):
+        sides = [cut.first, cut.second]
+        same = [_same_point(side, effector) for side in sides]
+        substituted = same.index(True) if any(same) and not cut.angle else None
+        joints, names = set(), set()
+        for position, side in enumerate(sides):
+            if position != substituted:
+                side_joints, side_names = reads(side)
+                joints |= side_joints
+                names |= side_names
+        groups.append(Group(index, substituted, cut.rows, frozenset(joints), frozenset(names)))
+    return groups
+
+
+def _same_point(first: Attachment, second: Attachment) -> bool:
+    return (first.joint == second.joint and first.x.text == second.x.text
+            and first.y.text == second.y.text)
+
+
+def _dependencies(spec: MechanismSpec) -> dict[str, set[str]]:
+    """Return the design parameters each geometric name depends on."""
+    depends: dict[str, set[str]] = {name: {name} for name in spec.parameter_names}
+    for name, expression in spec.derived:
+        depends[name] = set().union(*(depends.get(n, set()) for n in expression.names))
+    return depends
+
+
+def _distinct(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (first, inverse): a row index per distinct row of key (N, k), and each row's."""
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
