@@ -6,10 +6,10 @@ description: >-
   Five-bar: proximal links a1, a2 driven at A1, A2 on the base, distal links b1, b2 meeting
   at P; elbows out, P above the elbows.
 parameters:
-  - {name: a1, unit: m, nominal: 0.5, interval: [0.01, 5.0], meaning: proximal link of leg 1, grid: {step: 0.02, count: 11}}
-  - {name: b1, unit: m, nominal: 0.7, interval: [0.01, 5.0], meaning: distal link of leg 1, grid: {step: 0.02, count: 11}}
-  - {name: a2, unit: m, nominal: 0.5, interval: [0.01, 5.0], meaning: proximal link of leg 2, grid: {step: 0.02, count: 11}}
-  - {name: b2, unit: m, nominal: 0.7, interval: [0.01, 5.0], meaning: distal link of leg 2, grid: {step: 0.02, count: 11}}
+  - {name: a1, unit: m, nominal: 0.5, interval: [0.01, 5.0], meaning: proximal link of leg 1, grid: {step: 0.04, count: 11}}
+  - {name: b1, unit: m, nominal: 0.7, interval: [0.01, 5.0], meaning: distal link of leg 1, grid: {step: 0.04, count: 11}}
+  - {name: a2, unit: m, nominal: 0.5, interval: [0.01, 5.0], meaning: proximal link of leg 2, grid: {step: 0.04, count: 11}}
+  - {name: b2, unit: m, nominal: 0.7, interval: [0.01, 5.0], meaning: distal link of leg 2, grid: {step: 0.04, count: 11}}
   - {name: d, unit: m, nominal: 0.2, interval: [0.0, 5.0], meaning: distance A1 A2 of the base joints}
 constants:
   r1: 0.05     # proximal links' radius (m)

@@ -11,7 +11,7 @@ import os
 import sys
 from typing import Sequence
 
-from .common import CliParser, one_line
+from .common import CliParser, design_vector_names, one_line
 from ..errors import ManipDesignError
 
 PROG = 'manip-design'
@@ -25,6 +25,7 @@ COMMAND_MODULES = {
     'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
     'optimise': 'optimise_commands', 'table': 'optimise_commands',
     'urdf': 'urdf_commands',
+    'structures': 'mechanism_commands',
     # The ROS commands import rclpy inside their handlers only.
     'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',
     'echo': '..ros.cli_commands',
@@ -52,6 +53,12 @@ def build_parser(command: str | None = None) -> CliParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the process exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        # --xi takes the design vector of the mechanism named (the pallet loader's by default).
+        design_vector_names(argv)
+    except ManipDesignError as error:
+        print(f'{PROG}: error: {one_line(error)}', file=sys.stderr)
+        return 2
     args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return args.handler(args) or 0

@@ -11,7 +11,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ParameterError
+from ..mechanisms.registry import (
+    DEFAULT_MECHANISM, load_mechanism, mechanism_file, resolve_solver, SHIPPED, Solver)
 from ..model.params import (
     Aggregate, CriterionName, Design, load_params, MassModel, ModelParams, parse_inertia_reading,
     payload_set)
@@ -59,19 +61,72 @@ def finite_float(text: str) -> float:
     return value
 
 
+# The design vector --xi takes: the pallet loader's, or the --mechanism's of the command line
+# (set by the command line before it builds its parser, see design_vector_names).
+_XI_NAMES = {'names': ('L1', 'L2', 'L3', 'l', 'alpha'), 'units': 'm, m, m, m, rad'}
+
+
+def design_vector_names(argv: Sequence[str]) -> None:
+    """Make --xi take the design vector of the mechanism that `argv` names (--mechanism).
+
+    Raises
+    ------
+    MechanismFileError
+        If the mechanism named cannot be loaded.
+    """
+    name = DEFAULT_MECHANISM
+    for index, argument in enumerate(argv):
+        if argument == '--mechanism' and index + 1 < len(argv):
+            name = str(argv[index + 1])
+        elif str(argument).startswith('--mechanism='):
+            name = str(argument).split('=', 1)[1]
+    if name == DEFAULT_MECHANISM:
+        return
+    spec = load_mechanism(mechanism_file(name)).spec
+    _XI_NAMES['names'] = spec.parameter_names
+    _XI_NAMES['units'] = ', '.join(p.unit or '-' for p in spec.parameters)
+
+
+def design_names() -> tuple[str, ...]:
+    """Return the names of the design vector --xi takes (see design_vector_names)."""
+    return tuple(_XI_NAMES['names'])
+
+
+def add_mechanism_options(parser: argparse.ArgumentParser) -> None:
+    """Add --mechanism and --solver to a command's parser."""
+    group = parser.add_argument_group('mechanism')
+    group.add_argument('--mechanism', metavar='NAME|FILE', default=DEFAULT_MECHANISM,
+                       help=f'a shipped mechanism ({", ".join(SHIPPED)}) or a mechanism file '
+                            f"(default {DEFAULT_MECHANISM}, the report's arm)")
+    group.add_argument('--solver', choices=[solver.value for solver in Solver],
+                       help='closed-form: the fast path a mechanism registers (default where '
+                            "there is one); generic: the report's general method")
+
+
+def uses_generic_path(args: argparse.Namespace) -> bool:
+    """Whether a command runs on the generic path (not the pallet loader's closed forms)."""
+    mechanism = getattr(args, 'mechanism', DEFAULT_MECHANISM)
+    solver = getattr(args, 'solver', None)
+    if mechanism == DEFAULT_MECHANISM and solver in (None, Solver.CLOSED_FORM.value):
+        return False
+    return resolve_solver(load_mechanism(mechanism), solver) is Solver.GENERIC
+
+
 def add_design_options(parser: argparse.ArgumentParser) -> None:
-    """Add --xi, --mu, --params and --inertia to a command's parser."""
+    """Add --xi, --mu, --params, --inertia, --mechanism and --solver to a command's parser."""
     group = parser.add_argument_group('design')
     group.add_argument('--params', metavar='FILE.yaml',
                        help='YAML file overriding the packaged config/model.yaml')
-    group.add_argument('--xi', nargs=5, type=finite_float,
-                       metavar=('L1', 'L2', 'L3', 'l', 'alpha'),
-                       help='kinematic design parameters (m, m, m, m, rad)')
+    names = design_names()
+    group.add_argument('--xi', nargs=len(names), type=finite_float, metavar=names,
+                       help=f'design parameters ({_XI_NAMES["units"]}), in the order of the '
+                            'mechanism')
     group.add_argument('--mu', nargs=5, type=finite_float,
                        metavar=('r1', 'r2', 'rho', 'M', 'Mmot'),
                        help='dynamic parameters (m, m, kg/m^3, kg, kg)')
     group.add_argument('--inertia', choices=['report', 'physical'],
                        help='reading of the link inertias (default: from the parameters)')
+    add_mechanism_options(parser)
 
 
 def add_criterion_options(parser: argparse.ArgumentParser) -> None:
@@ -112,7 +167,17 @@ def add_criterion_options(parser: argparse.ArgumentParser) -> None:
 
 
 def params_from_args(args: argparse.Namespace) -> ModelParams:
-    """Return the ModelParams that a command's design and criterion options select."""
+    """Return the ModelParams that a command's design and criterion options select.
+
+    Raises
+    ------
+    ParameterError
+        If the options ask for a declared mechanism or the generic solver, which this
+        command does not take.
+    """
+    if uses_generic_path(args):
+        raise ParameterError(f"{getattr(args, 'command', 'this command')} takes the pallet "
+                             "loader's closed forms only: leave out --mechanism and --solver")
     params = load_params(args.params)
     design, mass = params.design, params.mass
     if args.xi is not None:

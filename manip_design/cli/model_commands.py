@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from . import mechanism_commands
 from .common import (
     add_criterion_options, add_design_options, criterion_title, emit, finite_float,
-    format_table, NO_VALUE, params_from_args, vector_text, yes_no)
+    format_table, NO_VALUE, params_from_args, uses_generic_path, vector_text, yes_no)
 from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
 from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
@@ -148,6 +149,8 @@ def _numbers(values, decimals=4):
 
 
 def _run_dgm(args):
+    if uses_generic_path(args):
+        return mechanism_commands.run_dgm(args)
     params = params_from_args(args)
     q_active = np.array([args.q1, args.q2])
     x_ee = dgm(q_active, params.design)
@@ -160,6 +163,8 @@ def _run_dgm(args):
 
 
 def _run_igm(args):
+    if uses_generic_path(args):
+        return mechanism_commands.run_igm(args)
     params = params_from_args(args)
     x_ee = np.array([args.x, args.y])
     branches = BranchChoice(args.branch).branches
@@ -184,6 +189,8 @@ def _igm_text(x_ee, branches, q_active, passive):
 
 
 def _run_idm(args):
+    if uses_generic_path(args):
+        return mechanism_commands.run_idm(args)
     params = params_from_args(args)
     q_active = np.array(args.q)
     qd_active, qdd_active = _joint_motion(args, q_active, params.design)
@@ -260,6 +267,8 @@ def _idm_text(method, q_active, qd_active, qdd_active, f_ee_n, terms):
 
 
 def _run_criterion(args):
+    if uses_generic_path(args):
+        return mechanism_commands.run_criterion(args)
     params = params_from_args(args)
     settings = params.criterion
     evaluation = evaluate_design(params.design, params.mass, settings)

@@ -15,9 +15,11 @@ import threading
 import time
 from typing import Any
 
+from . import mechanism_commands
 from .common import (
-    add_criterion_options, add_design_options, criterion_title, emit, finite_float,
-    format_table, NO_VALUE, params_from_args, vector_text, yes_no)
+    add_criterion_options, add_design_options, criterion_title, design_names, emit,
+    finite_float, format_table, NO_VALUE, params_from_args, uses_generic_path, vector_text,
+    yes_no)
 from ..errors import ParameterError
 from ..model.params import DESIGN_NAMES
 from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
@@ -132,7 +134,7 @@ def _add_common_options(parser):
         'grid', 'the design grid of eq. (69); one value for every optimised parameter, or one '
                 'per optimised parameter in the order L1 L2 L3 l alpha; parameters not '
                 'optimised keep the design (--xi)')
-    grid.add_argument('--optimise', nargs='+', choices=DESIGN_NAMES, metavar='NAME',
+    grid.add_argument('--optimise', nargs='+', choices=design_names(), metavar='NAME',
                       help='the optimised parameters, from L1 L2 L3 l alpha '
                            '(default: from the config)')
     grid.add_argument('--center', nargs='+', type=finite_float, metavar='V',
@@ -174,6 +176,8 @@ def _require_design_order(args):
 
 
 def _run_optimise(args):
+    if uses_generic_path(args):
+        return mechanism_commands.run_optimise(args)
     params, config, grid = _setup(args)
     config = _with_local_options(config, args)
     on_progress = _progress_printer() if args.progress else None

@@ -674,3 +674,43 @@ def _distinct(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Return (first, inverse): a row index per distinct row of key (N, k), and each row's."""
     _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     return first, inverse.reshape(-1)
+
+
+def end_effector_bias(mechanism: Mechanism, values: Mapping[str, Any],
+                      configuration: Configuration, qd_active: np.ndarray) -> np.ndarray:
+    """Return Jdot_man qd_active (2, N) (m/s^2): the end effector's acceleration at qdd = 0."""
+    batch = configuration.q.shape[-1]
+    geometry = mechanism.geometry(values, batch)
+    frames = configuration.frames
+    h = configuration.H
+    qd = np.einsum('kaN,aN->kN', h, qd_active)
+    qdd = mechanism.velocity_bias(values, geometry, configuration.q, qd_active, h)
+    joint, x, y = mechanism.end_effector(values, frames, batch)
+    return (np.einsum('ikN,kN->iN', mechanism.point_jacobian(frames, joint, x, y), qdd)
+            + mechanism.point_bias(frames, joint, x, y, qd,
+                                   mechanism.pivot_velocities(frames, qd)))
+
+
+def dik(mechanism: Mechanism, values: Mapping[str, Any], configuration: Configuration,
+        qd_active: np.ndarray, qdd_active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """DIK (eqs. 39, 40): end-effector velocity and acceleration (2, N) of joint motions."""
+    jacobian = configuration.jacobian
+    xd = np.einsum('iaN,aN->iN', jacobian, qd_active)
+    xdd = (np.einsum('iaN,aN->iN', jacobian, qdd_active)
+           + end_effector_bias(mechanism, values, configuration, qd_active))
+    return xd, xdd
+
+
+def iik(mechanism: Mechanism, values: Mapping[str, Any], configuration: Configuration,
+        xd_ee: np.ndarray, xdd_ee: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """IIK (eq. 41): joint rates and accelerations (2, N) of end-effector motions.
+
+    Raises
+    ------
+    SingularityError
+        Where J_man is singular.
+    """
+    require_regular(configuration.jacobian)
+    qd = solve(configuration.jacobian, xd_ee)
+    bias = end_effector_bias(mechanism, values, configuration, qd)
+    return qd, solve(configuration.jacobian, xdd_ee - bias)

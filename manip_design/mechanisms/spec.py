@@ -398,8 +398,8 @@ class _Reader:
             grid = self.mapping(f'{where}.grid', item.get('grid') or {'count': 1})
             step = grid.get('step')
             count = grid.get('count', 11)
-            if isinstance(count, bool) or not isinstance(count, int) or count < 1 \
-                    or count % 2 == 0:
+            if (isinstance(count, bool) or not isinstance(count, int) or count < 1
+                    or not count % 2):
                 raise self.fail(f'{where}.grid.count', 'must be a positive odd whole number')
             parameters.append(Parameter(
                 name=name, unit=str(item.get('unit', '')), meaning=str(item.get('meaning', '')),
@@ -547,8 +547,8 @@ class _Reader:
                 raise self.fail(f'reference.{name}', 'unknown joint')
         for joint in joints:
             if joint.name not in item:
-                raise self.fail(f'reference.{joint.name}', 'missing field (every joint needs '
-                                                          'a reference angle)')
+                raise self.fail(f'reference.{joint.name}',
+                                'missing field (every joint needs a reference angle)')
         return {name: self.number(f'reference.{name}', value) for name, value in item.items()}
 
     def solver(self) -> SolverSettings:
