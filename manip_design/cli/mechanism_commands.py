@@ -52,7 +52,7 @@ class Selection:
         return self.mechanism.values(self.xi[None])
 
     def header(self) -> dict[str, Any]:
-        """The JSON keys every generic command adds."""
+        """Return the JSON keys every generic command adds."""
         spec = self.mechanism.spec
         return {'mechanism': spec.name, 'solver': Solver.GENERIC.value,
                 'design': dict(zip(spec.parameter_names, self.xi))}
@@ -117,7 +117,7 @@ def _passive_names(mechanism: Mechanism) -> list[str]:
 
 
 def run_dgm(args: argparse.Namespace) -> None:
-    """The dgm command on the generic path."""
+    """Run the dgm command on the generic path."""
     selection = select(args)
     mechanism = selection.mechanism
     q_active = np.array([args.q1, args.q2])
@@ -135,7 +135,7 @@ def run_dgm(args: argparse.Namespace) -> None:
 
 
 def run_igm(args: argparse.Namespace) -> None:
-    """The igm command on the generic path: the declared working and assembly modes."""
+    """Run the igm command on the generic path: the declared working and assembly modes."""
     selection = select(args)
     if getattr(args, 'branch', 'report') != 'report':
         raise ParameterError('a declared mechanism has the working mode its file declares: '
@@ -159,7 +159,7 @@ def run_igm(args: argparse.Namespace) -> None:
 
 
 def run_idm(args: argparse.Namespace) -> None:
-    """The idm command on the generic path (numpy, or --method pinocchio: chain cutting)."""
+    """Run the idm command on the generic path (numpy, or --method pinocchio)."""
     selection = select(args)
     mechanism = selection.mechanism
     q_active = np.array(args.q)
@@ -203,7 +203,7 @@ def _motion(args, mechanism, values, configuration):
 
 
 def run_criterion(args: argparse.Namespace) -> None:
-    """The criterion command on the generic path."""
+    """Run the criterion command on the generic path."""
     selection = select(args)
     mechanism = selection.mechanism
     values = generic.evaluate(mechanism, selection.xi, selection.criterion)
@@ -251,7 +251,7 @@ def mechanism_grid(args: argparse.Namespace, selection: Selection) -> generic.Me
 
 
 def run_optimise(args: argparse.Namespace) -> int:
-    """The optimise command on the generic path: brute, culling, nelder-mead or pipeline."""
+    """Run optimise on the generic path: brute, culling, nelder-mead or pipeline."""
     selection = select(args)
     if getattr(args, 'workers', None) is not None or getattr(args, 'scheduler', None):
         raise ParameterError('a declared mechanism optimises in this process: leave out '
@@ -347,7 +347,7 @@ def structure_row(name: str, criterion: generic.MechanismCriterion,
 
 
 def _fast_row(mechanism, grid, method):
-    """The pallet loader's optimum by its grid kernel (the same grid, the same criterion)."""
+    """Return the pallet loader's optimum by its grid kernel (same grid and criterion)."""
     from ..model.params import ModelParams
     from ..optimise.brute import optimise_brute_force
     from ..optimise.culling import optimise_culling

@@ -515,7 +515,7 @@ def require_regular(jacobian: np.ndarray) -> None:
 
 
 def singular(jacobian: np.ndarray) -> np.ndarray:
-    """Return where J_man (2, 2, N) is singular (or NaN), shape (N,)."""
+    """Return where the Jacobians (shape (2, 2, N)) are singular or NaN, shape (N,)."""
     det = jacobian[0, 0] * jacobian[1, 1] - jacobian[0, 1] * jacobian[1, 0]
     scale = np.sum(jacobian ** 2, axis=(0, 1))
     with np.errstate(invalid='ignore'):
