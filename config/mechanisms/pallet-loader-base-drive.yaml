@@ -63,6 +63,9 @@ cuts:
     between: [{joint: q5}, {joint: q2, point: [-L2 - c, 0]}]
 end_effector: {joint: q3, point: [0, 0]}
 points:
+  O0: {joint: q1, point: [-L1, 0]}
+  E: {joint: q1b, point: [-L1, 0]}
+  F: {joint: q1b}
   O1: {joint: q1}
   O2: {joint: q2}
   O3: {joint: q3}
@@ -81,8 +84,11 @@ masses:
 modes:
   # Working mode: the report's IGM branch, s2 = +sqrt(1 - c2^2).
   - {name: elbow branch q2 in (0, pi), expr: sin(q2), sign: positive}
-  # Assembly mode: the parallelograms, not crossed (link 2 parallel to link 1, link 5 to link 4).
-  - {name: link 2 parallel to link 1, expr: cos(q1b - q1), sign: positive}
+  # Assembly mode: the parallelograms, not crossed. The base one, O0 O1 F E (F the end of
+  # link 2, E its base joint), turns the same way at O0 and at F; link 5 runs along link 4.
+  - name: base parallelogram not crossed
+    expr: ((O1_x - O0_x)*(E_y - O0_y) - (O1_y - O0_y)*(E_x - O0_x))*((E_x - F_x)*(O1_y - F_y) - (E_y - F_y)*(O1_x - F_x))
+    sign: positive
   - {name: link 5 parallel to link 4, expr: cos(q1b + q2b + q3b - q1 - q2), sign: positive}
   - {name: coupler parallel to link 1, expr: cos(q4 + q5 - q1), sign: positive}
 criterion:

@@ -63,7 +63,8 @@ def finite_float(text: str) -> float:
 
 # The design vector --xi takes: the pallet loader's, or the --mechanism's of the command line
 # (set by the command line before it builds its parser, see design_vector_names).
-_XI_NAMES = {'names': ('L1', 'L2', 'L3', 'l', 'alpha'), 'units': 'm, m, m, m, rad'}
+_PALLET_LOADER_XI = {'names': ('L1', 'L2', 'L3', 'l', 'alpha'), 'units': 'm, m, m, m, rad'}
+_XI_NAMES = dict(_PALLET_LOADER_XI)
 
 
 def design_vector_names(argv: Sequence[str]) -> None:
@@ -80,11 +81,11 @@ def design_vector_names(argv: Sequence[str]) -> None:
             name = str(argv[index + 1])
         elif str(argument).startswith('--mechanism='):
             name = str(argument).split('=', 1)[1]
-    if name == DEFAULT_MECHANISM:
-        return
-    spec = load_mechanism(mechanism_file(name)).spec
-    _XI_NAMES['names'] = spec.parameter_names
-    _XI_NAMES['units'] = ', '.join(p.unit or '-' for p in spec.parameters)
+    _XI_NAMES.update(_PALLET_LOADER_XI)
+    if name != DEFAULT_MECHANISM:
+        spec = load_mechanism(mechanism_file(name)).spec
+        _XI_NAMES['names'] = spec.parameter_names
+        _XI_NAMES['units'] = ', '.join(p.unit or '-' for p in spec.parameters)
 
 
 def design_names() -> tuple[str, ...]:

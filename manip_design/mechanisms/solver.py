@@ -36,6 +36,8 @@ from ..validation import as_vectors
 # |det J_man| below this times ||J_man||_F^2 counts as singular, as the pallet loader's
 # |sin q2| < 1e-9.
 SINGULARITY_TOLERANCE = 1e-9
+# The DGM's continuation moves the active joints at most this far per stage (rad).
+MAX_JOINT_STAGE_RAD = 0.05
 
 
 def wrap(angle: Any) -> Any:
@@ -300,17 +302,17 @@ class Mechanism:
         matrix = np.concatenate([jacobian, self.point_jacobian(frames, joint, x, y)])
         return q - solve(matrix, rows)
 
-    def _continuation(self, xi, step, finish):
+    def _continuation(self, xi, step, finish, stages):
         """Follow the design from the nominal one to xi (N, p), `step` at each stage."""
         batch = len(xi)
         settings = self.spec.solver
         q = np.repeat(self.q_ref[:, None], batch, axis=1)
-        for stage in range(1, settings.steps + 1):
-            s = stage / settings.steps
+        for stage in range(1, stages + 1):
+            s = stage / stages
             values = self.values(self.nominal + s * (xi - self.nominal))
             geometry = self.geometry(values, batch)
             iterations = settings.iterations_per_step + (
-                settings.polish_iterations if stage == settings.steps else 0)
+                settings.polish_iterations if stage == stages else 0)
             for _ in range(iterations):
                 q = step(values, geometry, q, s, batch)
         return finish(values, geometry, q, batch)
@@ -319,10 +321,21 @@ class Mechanism:
         """DGM of the passive joints: q_active (2, N) for designs xi (N, p)."""
         start = self.q_ref[self.active][:, None]
         travel = wrap(q_active - start)
+        # Stages of at most MAX_JOINT_STAGE_RAD of the active joints: past a singularity of
+        # the loops (a flat parallelogram) the stages stay short enough to keep the branch.
+        stages = max(self.spec.solver.steps,
+                     int(np.ceil(np.max(np.abs(travel), initial=0.0) / MAX_JOINT_STAGE_RAD)))
 
         def step(values, geometry, q, s, batch):
             q = q.copy()
-            q[self.active] = start + s * travel
+            target = start + s * travel
+            if np.any(q[self.active] != target):
+                # Tangent predictor, dq_P = J_PA dq_A (eq. 37), then Newton corrects: past a
+                # bifurcation of the loops it keeps the branch it came on.
+                jacobian = self.closure(values, geometry, q, batch)[1]
+                j_pa = -solve(jacobian[:, self.passive, :], jacobian[:, self.active, :])
+                q[self.passive] += np.einsum('paN,aN->pN', j_pa, target - q[self.active])
+                q[self.active] = target
             return self._passive_step(values, geometry, q, batch)
 
         def finish(values, geometry, q, batch):
@@ -331,7 +344,7 @@ class Mechanism:
             q = self._passive_step(values, geometry, q, batch)
             return self._configuration(values, geometry, q, batch)
 
-        return self._continuation(xi, step, finish)
+        return self._continuation(xi, step, finish, stages)
 
     def solve_inverse(self, xi: np.ndarray, x_ee: np.ndarray) -> Configuration:
         """IGM: every joint for end-effector points x_ee (2, N) of designs xi (N, p).
