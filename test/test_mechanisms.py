@@ -165,7 +165,8 @@ def test_five_bar_jacobians_against_finite_differences(five_bar):
     for k in range(2):
         delta = np.zeros(2)
         delta[k] = step
-        columns.append((position(q_active + delta)[0] - position(q_active - delta)[0]) / (2 * step))
+        columns.append((position(q_active + delta)[0]
+                        - position(q_active - delta)[0]) / (2 * step))
     close(configuration.jacobian[..., 0], np.stack(columns, axis=1), relative=1e-7)
     # Jdot qd against the second difference of X along q(t) = q + qd t.
     qd = np.array([0.8, -0.5])

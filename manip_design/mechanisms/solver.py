@@ -109,8 +109,8 @@ class Mechanism:
         joints = spec.joints
         n = len(joints)
         self.n = n
-        self.active = np.array(spec.active)
-        self.passive = np.array(spec.passive)
+        self.active = np.array(spec.active, dtype=int)
+        self.passive = np.array(spec.passive, dtype=int)
         chain = np.array([joint.chain for joint in joints])
         order = np.arange(n)
         # S[j, k]: joint k turns the link of joint j (same chain, k <= j).
@@ -255,6 +255,8 @@ class Mechanism:
                                                 (self.n, batch)))
                 if qd is not None:
                     bias.append(np.zeros(batch))
+        if not residual:  # an open chain: nothing to close
+            return np.zeros((0, batch)), np.zeros((0, self.n, batch)), np.zeros((0, batch))
         zeros = np.zeros((len(residual), batch))
         return np.stack(residual), np.stack(jacobian), np.stack(bias) if bias else zeros
 
