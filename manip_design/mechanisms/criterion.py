@@ -154,22 +154,22 @@ def point_cost(jacobian: np.ndarray, inertia: np.ndarray, gravity: np.ndarray,
     det = j11 * j22 - j12 * j21
     b11, b12, b21, b22 = inertia[0, 0], inertia[0, 1], inertia[1, 0], inertia[1, 1]
     # A = B J_man^-1 = B adj(J_man) / det, scaled by a_nom.
-    a = [a_nom * (b11 * j22 - b12 * j21) / det, a_nom * (-b11 * j12 + b12 * j11) / det,
-         a_nom * (b21 * j22 - b22 * j21) / det, a_nom * (-b21 * j12 + b22 * j11) / det]
+    a11, a12 = a_nom * (b11 * j22 - b12 * j21) / det, a_nom * (-b11 * j12 + b12 * j11) / det
+    a21, a22 = a_nom * (b21 * j22 - b22 * j21) / det, a_nom * (-b21 * j12 + b22 * j11) / det
     fx, fy = criterion.force
     s1 = gravity[0] + j11 * fx + j21 * fy
     s2 = gravity[1] + j12 * fx + j22 * fy
     static = np.hypot(s1, s2)
-    bound = largest_singular_value(*a) + static
+    bound = largest_singular_value(a11, a12, a21, a22) + static
     name = criterion.name
     if name is CriterionName.TORQUE_BOUND:
         cost = bound
     elif name is CriterionName.STATIC:
         cost = static
     elif name is CriterionName.WORST_CASE:
-        cost = worst_case_norm(*a, s1, s2, bound)
+        cost = worst_case_norm(a11, a12, a21, a22, s1, s2, bound)
     else:
-        cost = np.minimum(worst_case_norm_sq(*a, s1, s2), bound * bound)
+        cost = np.minimum(worst_case_norm_sq(a11, a12, a21, a22, s1, s2), bound * bound)
     return np.where(singular(jacobian), np.inf, cost)
 
 
@@ -419,7 +419,8 @@ def nelder_mead(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismC
     started = time.perf_counter()
     start = np.asarray(start_xi, dtype=float)
     indices = list(grid.indices)
-    best = {'value': float(min_criterion(mechanism, start[None], criterion)[0]), 'xi': start}
+    best: dict[str, Any] = {
+        'value': float(min_criterion(mechanism, start[None], criterion)[0]), 'xi': start}
     evaluations = [0]
 
     def objective(z):

@@ -31,9 +31,10 @@ FUNCTIONS: Mapping[str, Callable[..., Any]] = {
 }
 ARITY = {'atan2': 2, 'min': 2, 'max': 2}
 CONSTANTS = {'pi': math.pi}
-_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-           ast.Div: operator.truediv, ast.Pow: operator.pow}
-_UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
+_BINARY: dict[type, Callable[[Any, Any], Any]] = {
+    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+    ast.Div: operator.truediv, ast.Pow: operator.pow}
+_UNARY: dict[type, Callable[[Any], Any]] = {ast.USub: operator.neg, ast.UAdd: operator.pos}
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ def _check(field: str, node: ast.AST) -> set[str]:
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
         return _check(field, node.operand)
     if isinstance(node, ast.Call):
-        name = node.func.id if isinstance(node.func, ast.Name) else None
+        name = node.func.id if isinstance(node.func, ast.Name) else ''
         if name not in FUNCTIONS or node.keywords:
             raise ParameterError(f'{field}: unknown function; use {", ".join(FUNCTIONS)}')
         if len(node.args) != ARITY.get(name, 1):
@@ -123,7 +124,7 @@ def _check(field: str, node: ast.AST) -> set[str]:
 def _evaluate(node: ast.AST, values: Mapping[str, Any]) -> Any:
     if isinstance(node, ast.Constant):
         # numpy scalars overflow to inf (refused later as non-finite) where floats would raise.
-        return np.float64(node.value)
+        return np.float64(node.value)  # type: ignore[arg-type]
     if isinstance(node, ast.Name):
         return CONSTANTS[node.id] if node.id in CONSTANTS else values[node.id]
     if isinstance(node, ast.BinOp):
@@ -132,4 +133,5 @@ def _evaluate(node: ast.AST, values: Mapping[str, Any]) -> Any:
     if isinstance(node, ast.UnaryOp):
         return _UNARY[type(node.op)](_evaluate(node.operand, values))
     assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-    return FUNCTIONS[node.func.id](*(_evaluate(argument, values) for argument in node.args))
+    function: Callable[..., Any] = FUNCTIONS[node.func.id]
+    return function(*(_evaluate(argument, values) for argument in node.args))

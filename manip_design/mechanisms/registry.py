@@ -102,7 +102,7 @@ class PalletLoaderFastPath:
 
     def mass_model(self, constants: Mapping[str, float], gravity: float) -> MassModel:
         """Return the MassModel of the file's constants."""
-        return MassModel(*(constants[name] for name in MASS_NAMES), gravity=gravity)
+        return MassModel.from_mu([constants[name] for name in MASS_NAMES], gravity=gravity)
 
     def constants_of(self, mass: MassModel) -> dict[str, float]:
         """Return the file's constants of a MassModel (its report reading)."""

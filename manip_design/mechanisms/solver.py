@@ -163,9 +163,9 @@ class Mechanism:
     def attachment(self, attachment: Attachment, values: Mapping[str, Any],
                    batch: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """Return (joint, u, v, angle) of an attachment, arrays of shape (N,)."""
-        return (attachment.joint,) + tuple(
-            np.broadcast_to(np.asarray(e(values), dtype=float), (batch,))
-            for e in (attachment.x, attachment.y, attachment.angle))
+        u, v, angle = (np.broadcast_to(np.asarray(e(values), dtype=float), (batch,))
+                       for e in (attachment.x, attachment.y, attachment.angle))
+        return attachment.joint, u, v, angle
 
     # Kinematics of the open chains.
 
@@ -245,7 +245,7 @@ class Mechanism:
             difference = (self.point_jacobian(frames, j1, x1, y1)
                           - self.point_jacobian(frames, j2, x2, y2))
             jacobian += [difference[0], difference[1]]
-            if qd is not None:
+            if qd is not None and pivots is not None:
                 acc = (self.point_bias(frames, j1, x1, y1, qd, pivots)
                        - self.point_bias(frames, j2, x2, y2, qd, pivots))
                 bias += [acc[0], acc[1]]
@@ -295,14 +295,6 @@ class Mechanism:
         q = q.copy()
         q[self.passive] -= step
         return q
-
-    def _full_step(self, values, geometry, q, target, batch):
-        residual, jacobian, _ = self.closure(values, geometry, q, batch)
-        frames = self.frames(geometry, q)
-        joint, x, y = self.end_effector(values, frames, batch)
-        rows = np.concatenate([residual, np.stack([x - target[0], y - target[1]])])
-        matrix = np.concatenate([jacobian, self.point_jacobian(frames, joint, x, y)])
-        return q - solve(matrix, rows)
 
     def _continuation(self, xi, step, finish, stages):
         """Follow the design from the nominal one to xi (N, p), `step` at each stage."""
@@ -429,7 +421,7 @@ class Mechanism:
                 if group.substituted is not None:
                     sides[group.substituted] = None
                 angle = cut.angle
-            points = []
+            points: list[tuple[int | None, Any, Any, Any]] = []
             for attachment in sides:
                 if attachment is None:
                     points.append((None, target[0], target[1], 0.0))
@@ -451,7 +443,8 @@ class Mechanism:
                                                 (self.n, batch)))
         return np.stack(residual), np.stack(jacobian)
 
-    def _configuration(self, values, geometry, q, batch) -> Configuration:
+    def _configuration(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray],
+                       q: np.ndarray, batch: int) -> Configuration:
         q = np.where(np.isfinite(q), q, np.nan)
         q[self.active] = wrap(q[self.active])
         frames = self.frames(geometry, q)
@@ -479,7 +472,8 @@ class Mechanism:
         h[self.passive] = j_pa
         return h
 
-    def in_modes(self, values, geometry, q, batch, frames=None) -> np.ndarray:
+    def in_modes(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray],
+                 q: np.ndarray, batch: int, frames: Frames | None = None) -> np.ndarray:
         """Return where every declared mode holds at configurations q (n, N), shape (N,)."""
         if not self.spec.modes:
             return np.ones(batch, dtype=bool)
@@ -489,12 +483,15 @@ class Mechanism:
             ok &= mode.sign * np.asarray(mode.expr(names)) > 0.0
         return ok
 
-    def motion_names(self, values, geometry, q, batch, frames=None) -> dict[str, Any]:
+    def motion_names(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray] | None,
+                     q: np.ndarray, batch: int, frames: Frames | None = None) -> dict[str, Any]:
         """Return the names modes and margins read: geometry, joints, points' x and y."""
         names = dict(values)
         names.update(zip(self.spec.joint_names, q))
         names['gamma_min'] = self.spec.gamma_min
-        frames = self.frames(geometry, q) if frames is None else frames
+        if frames is None:
+            assert geometry is not None
+            frames = self.frames(geometry, q)
         for name, attachment in self.spec.points.items():
             joint, u, v, _ = self.attachment(attachment, values, batch)
             names[f'{name}_x'], names[f'{name}_y'] = self.point(frames, joint, u, v)
@@ -502,7 +499,8 @@ class Mechanism:
 
     # Velocities and accelerations.
 
-    def velocity_bias(self, values, geometry, q, qd_active, h) -> np.ndarray:
+    def velocity_bias(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray],
+                      q: np.ndarray, qd_active: np.ndarray, h: np.ndarray) -> np.ndarray:
         """Return Hdot qd_active, shape (n, N): the chains' accelerations at qdd_active = 0."""
         batch = q.shape[-1]
         qd = np.einsum('kaN,aN->kN', h, qd_active)

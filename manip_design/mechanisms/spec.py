@@ -495,7 +495,7 @@ class _Reader:
                 suffix = '0' if key == 'from' else '1'
                 values['x' + suffix] = self.expression(f'{where}.{key}[0]', pair[0])
                 values['y' + suffix] = self.expression(f'{where}.{key}[1]', pair[1])
-            keys = ('radius', 'density')
+            keys: tuple[str, ...] = ('radius', 'density')
         else:
             pair = item.get('at', [0, 0])
             if not isinstance(pair, list) or len(pair) != 2:
