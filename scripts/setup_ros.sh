@@ -45,7 +45,7 @@ fi
 #    (CMakeLists.txt).
 build_stamp="${VENV}/.manip_design_ros_interfaces"
 build_wanted="$(cd "${ROOT}" && digest requirements-ros.txt CMakeLists.txt package.xml \
-  msg/*.msg srv/*.srv action/*.action launch/* config/*)"
+  msg/*.msg srv/*.srv action/*.action launch/* config/*.* config/mechanisms/*.yaml)"
 pkg_files=("${VENV}"/lib/python3*/site-packages/manip_design.pkg)
 if [ -f "${build_stamp}" ] && [ "$(cat "${build_stamp}")" = "${build_wanted}" ] \
     && [ -f "${pkg_files[0]}" ] && [ -x "${VENV}/lib/manip_design/manip-design-model-node" ]; then

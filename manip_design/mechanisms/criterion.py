@@ -25,8 +25,8 @@ from typing import Any, Callable
 import numpy as np
 from scipy.optimize import minimize
 
-from .dynamics import dynamics_terms
-from .solver import Mechanism, singular
+from .dynamics import bodies, dynamics_terms, repeat_bodies
+from .solver import Mechanism, repeat_values, singular
 from ..criteria.costs import largest_singular_value
 from ..criteria.criterion import DesignSummary, PointValues, summary_of
 from ..criteria.worst_case import worst_case_norm, worst_case_norm_sq
@@ -121,14 +121,18 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any,
 def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
            criterion: MechanismCriterion) -> dict[str, np.ndarray]:
     configuration = mechanism.solve_inverse_grid(designs, points)
-    xi = np.repeat(designs, len(points), axis=0)
-    batch = len(xi)
-    reachable = configuration.ok & np.repeat(mechanism.in_domain(designs), len(points))
-    values = mechanism.values(xi)
+    count = len(points)
+    batch = len(designs) * count
+    reachable = configuration.ok & np.repeat(mechanism.in_domain(designs), count)
+    # What depends on the design only is computed once per design.
+    per_design = mechanism.values(designs)
+    values = repeat_values(per_design, len(designs), count)
+    elements = repeat_bodies(bodies(mechanism, per_design, len(designs)), count)
     q = configuration.q
     frames = configuration.frames
     with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
-        terms = dynamics_terms(mechanism, values, q, configuration.H, frames=frames)
+        terms = dynamics_terms(mechanism, values, q, configuration.H, frames=frames,
+                               elements=elements)
         j_obj = point_cost(configuration.jacobian, terms.B, terms.G, criterion,
                            mechanism.spec.a_nom)
         names = mechanism.motion_names(values, None, q, batch, frames)

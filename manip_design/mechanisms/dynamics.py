@@ -69,6 +69,15 @@ def bodies(mechanism: Mechanism, values: Mapping[str, Any], batch: int) -> Bodie
     return Bodies(tuple(joints), tuple(masses), tuple(us), tuple(vs), tuple(izzs))
 
 
+def repeat_bodies(elements: Bodies, count: int) -> Bodies:
+    """Return per-design mass elements (arrays (K,)) spread over `count` points each."""
+    def spread(arrays):
+        return tuple(np.repeat(array, count) for array in arrays)
+
+    return Bodies(elements.joint, spread(elements.mass), spread(elements.u),
+                  spread(elements.v), spread(elements.izz))
+
+
 @dataclass(frozen=True)
 class DynamicsTerms:
     """The terms of eq. (44) at a batch of configurations.
@@ -90,7 +99,8 @@ class DynamicsTerms:
 
 def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarray,
                    h: np.ndarray, qd_active: np.ndarray | None = None,
-                   frames: Frames | None = None) -> DynamicsTerms:
+                   frames: Frames | None = None,
+                   elements: Bodies | None = None) -> DynamicsTerms:
     """Return B, G and C qd at configurations q (n, N) with velocity maps H (n, 2, N).
 
     Parameters
@@ -104,11 +114,14 @@ def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarra
         Active joint rates (rad/s); default zero.
     frames : Frames, optional
         Those of q, if known.
+    elements : Bodies, optional
+        The mass elements of the batch, if known.
     """
     batch = q.shape[-1]
-    geometry = mechanism.geometry(values, batch)
+    geometry = mechanism.geometry(values, batch) if frames is None or qd_active is not None \
+        else {}
     frames = mechanism.frames(geometry, q) if frames is None else frames
-    elements = bodies(mechanism, values, batch)
+    elements = bodies(mechanism, values, batch) if elements is None else elements
     gravity = mechanism.spec.gravity
     inertia = np.zeros((2, 2, batch))
     weight = np.zeros((2, batch))
@@ -121,8 +134,9 @@ def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarra
                                       elements.izz):
         x, y = mechanism.point(frames, joint, u, v)
         jv = mechanism.point_jacobian(frames, joint, x, y)
-        jv_a = np.einsum('ikN,kaN->iaN', jv, h)
-        jw_a = np.einsum('k,kaN->aN', mechanism.S[joint], h)
+        moving = mechanism.moving[joint]
+        jv_a = np.einsum('ikN,kaN->iaN', jv[:, moving], h[moving])
+        jw_a = h[moving].sum(axis=0)
         inertia += (mass * np.einsum('iaN,ibN->abN', jv_a, jv_a)
                     + izz * jw_a[:, None] * jw_a[None, :])
         weight += mass * gravity * jv_a[1]

@@ -364,18 +364,21 @@ class Mechanism:
             return ((first[:, None] * count + spread).reshape(-1),
                     (inverse[:, None] * count + spread).reshape(-1))
 
+        values = repeat_values(self.values(xi), len(xi), count)
+        geometry = repeat_values(self.geometry(self.values(xi), len(xi)), len(xi), count)
         return self._inverse(np.repeat(xi, count, axis=0), np.tile(points, (len(xi), 1)).T,
-                             pairs)
+                             pairs, values, geometry)
 
-    def _inverse(self, xi, x_ee, distinct):
+    def _inverse(self, xi, x_ee, distinct, values=None, geometry=None):
         q = np.repeat(self.q_ref[:, None], len(xi), axis=1)
         for block in self.blocks:
             first, inverse = distinct(block)
             solved = self._solve_block(block, xi[first], x_ee[:, first], q[:, first])
             rows = list(block.unknowns)
             q[rows] = solved[rows][:, inverse]
-        values = self.values(xi)
-        geometry = self.geometry(values, len(xi))
+        if values is None or geometry is None:
+            values = self.values(xi)
+            geometry = self.geometry(values, len(xi))
         configuration = self._configuration(values, geometry, q, len(xi))
         _, x, y = self.end_effector(values, configuration.frames, len(xi))
         on_target = np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
@@ -727,3 +730,17 @@ def iik(mechanism: Mechanism, values: Mapping[str, Any], configuration: Configur
     qd = solve(configuration.jacobian, xd_ee)
     bias = end_effector_bias(mechanism, values, configuration, qd)
     return qd, solve(configuration.jacobian, xdd_ee - bias)
+
+
+def repeat_values(values: Mapping[str, Any], designs: int, count: int) -> dict[str, Any]:
+    """Return per-design values (arrays whose last axis is `designs`) repeated `count` times.
+
+    The batch of (design, point) pairs is design-major: what depends on the design only is
+    computed once per design and spread over its points.
+    """
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        array = np.asarray(value)
+        out[name] = (np.repeat(array, count, axis=-1)
+                     if array.ndim and array.shape[-1] == designs else value)
+    return out
