@@ -135,7 +135,7 @@ def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
                                elements=elements)
         j_obj = point_cost(configuration.jacobian, terms.B, terms.G, criterion,
                            mechanism.spec.a_nom)
-        names = mechanism.motion_names(values, None, q, batch, frames)
+        names = configuration.names or mechanism.motion_names(values, None, q, batch, frames)
         penalty = np.zeros(batch)
         margin = np.full(batch, np.inf)
         for item in mechanism.spec.margins:

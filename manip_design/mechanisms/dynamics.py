@@ -130,17 +130,24 @@ def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarra
         qd = np.einsum('kaN,aN->kN', h, qd_active)
         qdd_bias = mechanism.velocity_bias(values, geometry, q, qd_active, h)
         pivots = mechanism.pivot_velocities(frames, qd)
+    columns: dict[int, np.ndarray] = {}
     for joint, mass, u, v, izz in zip(elements.joint, elements.mass, elements.u, elements.v,
                                       elements.izz):
         x, y = mechanism.point(frames, joint, u, v)
-        jv = mechanism.point_jacobian(frames, joint, x, y)
         moving = mechanism.moving[joint]
-        jv_a = np.einsum('ikN,kaN->iaN', jv[:, moving], h[moving])
-        jw_a = h[moving].sum(axis=0)
-        inertia += (mass * np.einsum('iaN,ibN->abN', jv_a, jv_a)
+        if joint not in columns:
+            columns[joint] = h[moving]
+        h_moving = columns[joint]
+        # The CoM's Jacobian over the active joints, row by row (only the joints that move
+        # it), and the link's angular rate per active rate.
+        jv_a = np.stack([((frames.py[moving] - y)[:, None] * h_moving).sum(axis=0),
+                         ((x - frames.px[moving])[:, None] * h_moving).sum(axis=0)])
+        jw_a = h_moving.sum(axis=0)
+        inertia += (mass * (jv_a[0][:, None] * jv_a[0][None] + jv_a[1][:, None] * jv_a[1][None])
                     + izz * jw_a[:, None] * jw_a[None, :])
         weight += mass * gravity * jv_a[1]
         if qd_active is not None:
+            jv = mechanism.point_jacobian(frames, joint, x, y)
             acc = (np.einsum('ikN,kN->iN', jv, qdd_bias)
                    + mechanism.point_bias(frames, joint, x, y, qd, pivots))
             alpha = mechanism.S[joint] @ qdd_bias

@@ -81,6 +81,8 @@ class Configuration:
         J_man = dX / dq_active (m/rad).
     frames : Frames
         The joints' frames at q.
+    names : dict
+        What modes and margins read at q (Mechanism.motion_names), if computed.
     """
 
     q: np.ndarray
@@ -88,6 +90,7 @@ class Configuration:
     H: np.ndarray
     jacobian: np.ndarray
     frames: Frames
+    names: Mapping[str, Any] | None = None
 
 
 class Mechanism:
@@ -453,18 +456,28 @@ class Mechanism:
         frames = self.frames(geometry, q)
         residual, jacobian, _ = self.closure(values, geometry, q, batch, frames=frames)
         closed = np.all(np.abs(residual) < self.spec.solver.tolerance, axis=0)
-        ok = closed & self.in_modes(values, geometry, q, batch, frames)
+        names = self.motion_names(values, geometry, q, batch, frames)
+        ok = closed & self._modes_hold(names, batch)
         h = self.velocity_map(jacobian)
         joint, x, y = self.end_effector(values, frames, batch)
-        jac = np.einsum('ikN,kaN->iaN', self.point_jacobian(frames, joint, x, y), h)
-        return self._masked(Configuration(q=q, ok=ok, H=h, jacobian=jac, frames=frames), ok)
+        moving = self.moving[joint]
+        columns = h[moving]
+        jac = np.stack([((frames.py[moving] - y)[:, None] * columns).sum(axis=0),
+                        ((x - frames.px[moving])[:, None] * columns).sum(axis=0)])
+        return self._masked(Configuration(q=q, ok=ok, H=h, jacobian=jac, frames=frames,
+                                          names=names), ok)
 
     @staticmethod
     def _masked(configuration: Configuration, ok: np.ndarray) -> Configuration:
-        return Configuration(q=np.where(ok, configuration.q, np.nan), ok=ok,
-                             H=np.where(ok, configuration.H, np.nan),
-                             jacobian=np.where(ok, configuration.jacobian, np.nan),
-                             frames=configuration.frames)
+        # In place: the arrays are the configuration's own, and few columns fail.
+        failed = ~ok
+        if np.any(failed):
+            configuration.q[:, failed] = np.nan
+            configuration.H[..., failed] = np.nan
+            configuration.jacobian[..., failed] = np.nan
+        return Configuration(q=configuration.q, ok=ok, H=configuration.H,
+                             jacobian=configuration.jacobian, frames=configuration.frames,
+                             names=configuration.names)
 
     def velocity_map(self, jacobian: np.ndarray) -> np.ndarray:
         """Return H = dq_tree/dq_active (n, 2, N) from dPhi/dq_tree (m, n, N)."""
@@ -480,7 +493,9 @@ class Mechanism:
         """Return where every declared mode holds at configurations q (n, N), shape (N,)."""
         if not self.spec.modes:
             return np.ones(batch, dtype=bool)
-        names = self.motion_names(values, geometry, q, batch, frames)
+        return self._modes_hold(self.motion_names(values, geometry, q, batch, frames), batch)
+
+    def _modes_hold(self, names: Mapping[str, Any], batch: int) -> np.ndarray:
         ok = np.ones(batch, dtype=bool)
         for mode in self.spec.modes:
             ok &= mode.sign * np.asarray(mode.expr(names)) > 0.0
