@@ -1,14 +1,13 @@
 """Mechanism files: the restricted expressions, a file written here through the whole
 pipeline, bad files (one line, exit code 2), and the shipped mechanisms on the command line."""
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cli import run, run_json
 
-from manip_design.cli import main
 from manip_design.errors import MechanismFileError, ParameterError
 from manip_design.mechanisms import criterion as generic
 from manip_design.mechanisms.expressions import parse_expression
@@ -41,22 +40,6 @@ workspace: {lower_left: [-0.97, 0.2], upper_right: [-0.12, 0.7], step: [0.10625,
 reference: {q1: 0.6, q2: 1.6}
 '''
 FIVE_BAR = Path(__file__).resolve().parents[1] / 'config' / 'mechanisms' / 'five-bar.yaml'
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def run_json(capsys, *argv):
-    code, out, err = run(capsys, *argv, '--json')
-    assert (code, err) == (0, '')
-    return json.loads(out)
 
 
 @pytest.fixture
