@@ -10,7 +10,9 @@ Prints two tables and writes bench/results/mechanisms.json, all from one run:
    and by the generic solver; the five-bar and the pallet loader with its drive on the base
    by the generic solver.
 
-Each timing is the best of a few repeats (the machine may be shared).
+Each timing is the best of a few repeats of the process's CPU time (time.process_time, which a
+shared machine's other work does not inflate as it does the wall clock), the two brute forces
+alternating.
 
 Run with the project's interpreter: python bench/bench_mechanisms.py
 """
@@ -40,25 +42,29 @@ SAMPLE_DESIGNS = 1000
 
 
 def best_time(function, repeats=REPEATS):
-    """Return (best seconds, last result) of `repeats` calls."""
+    """Return (best CPU seconds, last result) of `repeats` calls."""
     best, result = float('inf'), None
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = time.process_time()
         result = function()
-        best = min(best, time.perf_counter() - started)
+        best = min(best, time.process_time() - started)
     return best, result
 
 
 def brute_forces():
-    """Time the pallet loader's kernel and the five-bar's generic brute force."""
+    """Time the pallet loader's kernel and the five-bar's generic brute force, alternating."""
     params = ModelParams()
     grid = load_optimise_config().grid.grid(params.design.xi)
-    kernel_s, kernel = best_time(lambda: optimise_brute_force(grid, params))
     five_bar = load_mechanism('five-bar')
     five_grid = generic.default_grid(five_bar)
     criterion = generic.MechanismCriterion()
-    generic_s, found = best_time(lambda: generic.grid_search(five_bar, five_grid, criterion,
-                                                             'brute'), repeats=2)
+    kernel_s = generic_s = float('inf')
+    for _ in range(REPEATS):
+        seconds, kernel = best_time(lambda: optimise_brute_force(grid, params), 1)
+        kernel_s = min(kernel_s, seconds)
+        seconds, found = best_time(lambda: generic.grid_search(five_bar, five_grid, criterion,
+                                                               'brute'), 1)
+        generic_s = min(generic_s, seconds)
     return {
         'pallet_loader_kernel': {'designs': grid.size, 'evaluations': kernel.evaluations,
                                  'seconds': kernel_s, 'xi': list(kernel.xi),
@@ -103,7 +109,7 @@ def per_evaluation(kernel_seconds, kernel_evaluations):
 def main():
     """Run the benchmark, print its tables and write the results file."""
     brute = brute_forces()
-    print('Brute force over 14641 designs x 45 points (658845 evaluations)')
+    print('Brute force over 14641 designs x 45 points (658845 evaluations), CPU time')
     for key in ('pallet_loader_kernel', 'five_bar_generic'):
         row = brute[key]
         print(f'  {key:22s} {row["seconds"]:8.3f} s   tau_max {row["tau_max"]:8.2f} N m   '
@@ -111,7 +117,7 @@ def main():
     print(f'  ratio five-bar generic / pallet-loader kernel: {brute["ratio"]:.1f}x')
     kernel = brute['pallet_loader_kernel']
     micro = per_evaluation(kernel['seconds'], kernel['evaluations'])
-    print('\nMicroseconds per criterion evaluation (torque bound, one design at one point)')
+    print('\nCPU microseconds per criterion evaluation (torque bound, one design at one point)')
     for name, value in micro.items():
         print(f'  {name:45s} {value:8.3f} us')
     RESULTS.parent.mkdir(exist_ok=True)
