@@ -36,7 +36,8 @@ from .sites import criterion_sites, rest_sites, Sites
 from ..errors import ParameterError
 from ..model import domain
 from ..model.dynamics import build_model
-from ..model.kinematics import ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH
+from ..model.kinematics import Branch, design_xi, igm
+from ..model.margins import angle_margin_point, angle_margins
 from ..model.params import Aggregate, CriterionSettings, Design, MassModel
 
 __all__ = ['angle_margin_point', 'angle_margins', 'criterion_sites', 'DesignEvaluation',
@@ -100,27 +101,6 @@ class PointValues:
             # The worst payload; a failed point (inf) fails the design.
             worst = cost.max(axis=0)
             return np.where(np.isfinite(worst) & (worst > 0.0), 1.0 / worst, 0.0)
-
-
-def angle_margins(q_active: np.ndarray, xi: np.ndarray,
-                  gamma_min: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return the margins of the two parallelogram angle limits (eq. 55), each shape (...).
-
-    |sin(q1 - alpha)| - sin(gamma_min) for the base parallelogram and
-    |cos(q1 + q2 - alpha)| - sin(gamma_min) for the elbow one: negative where the
-    parallelogram is flatter than gamma_min allows.
-    """
-    return _margins(q_active[..., 0], q_active[..., 1], xi[..., 4], gamma_min, ARRAY_MATH)
-
-
-def angle_margin_point(q1: float, q2: float, design: Design, gamma_min: float) -> float:
-    """Return the smaller angle margin of one configuration, a float (see angle_margins)."""
-    return min(_margins(q1, q2, design.alpha, gamma_min, SCALAR_MATH))
-
-
-def _margins(q1: Any, q2: Any, alpha: Any, gamma_min: float, ops: Any) -> tuple[Any, Any]:
-    limit = ops.sin(gamma_min)
-    return ops.abs(ops.sin(q1 - alpha)) - limit, ops.abs(ops.cos(q1 + q2 - alpha)) - limit
 
 
 def range_margins(q_active: np.ndarray, joint_range: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -23,11 +23,11 @@ import numpy as np
 import numpy.typing as npt
 
 from ..config_files import load_layered, packaged_defaults
-from ..criteria.criterion import angle_margins
 from ..errors import InputError, ParameterError, UnreachableError
 from ..model import dynamics
 from ..model.domain import bounded_vectors, POSITION_M
 from ..model.kinematics import Branch, end_effector_forces, igm, iik, passive_joints
+from ..model.margins import angle_margins
 from ..model.params import Design, ModelParams
 from ..validation import as_vectors, positive_number
 
