@@ -174,9 +174,21 @@ def test_the_pallet_loader_by_its_generic_path_on_the_command_line(capsys):
         [p['J'] for p in closed['points']], rel=1e-10)
     code, _, err = run(capsys, 'criterion', '--mechanism', 'five-bar', '--solver',
                        'closed-form')
-    assert code == 2 and 'no closed forms' in err
+    assert code == 2 and 'no registered closed forms' in err
     code, _, err = run(capsys, 'criterion', '--mechanism', 'five-bar', '--xi', 0.5, 0.7)
     assert code == 2 and len(err.splitlines()) == 1
+
+
+def test_a_copy_of_the_pallet_loader_takes_the_generic_path(tmp_path, capsys):
+    copy = tmp_path / 'heavier.yaml'
+    copy.write_text(FIVE_BAR.with_name('pallet-loader.yaml').read_text(encoding='utf-8')
+                    .replace('M: 50.0', 'M: 80.0'), encoding='utf-8')
+    heavier = run_json(capsys, 'criterion', '--mechanism', copy)
+    assert heavier['solver'] == 'generic'
+    closed = run_json(capsys, 'criterion', '--mu', 0.05, 0.03, 2800, 80, 30)
+    assert heavier['tau_max'] == pytest.approx(closed['tau_max'], rel=1e-10)
+    code, _, err = run(capsys, 'criterion', '--mechanism', copy, '--solver', 'closed-form')
+    assert code == 2 and 'no registered closed forms' in err
 
 
 def test_structures_compares_the_mechanisms(two_link, capsys):

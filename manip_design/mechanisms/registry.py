@@ -78,14 +78,23 @@ def resolve_solver(mechanism: Mechanism, solver: Solver | str | None) -> Solver:
         return Solver.CLOSED_FORM if has_fast_path(mechanism) else Solver.GENERIC
     solver = Solver(solver)
     if solver is Solver.CLOSED_FORM and not has_fast_path(mechanism):
-        raise ParameterError(f'{mechanism.spec.name} registers no closed forms: use '
+        raise ParameterError(f'{mechanism.spec.name} ({Path(mechanism.spec.source).name}) has '
+                             'no registered closed forms (only a shipped file has): use '
                              '--solver generic')
     return solver
 
 
 def has_fast_path(mechanism: Mechanism) -> bool:
-    """Whether the mechanism's file names a registered fast path."""
-    return mechanism.spec.fast_path in FAST_PATHS
+    """Whether the mechanism is a shipped one whose file names a registered fast path.
+
+    A copy of a shipped file elsewhere may differ from the closed forms in any field, so it
+    takes the generic path.
+    """
+    name = mechanism.spec.fast_path
+    if name not in FAST_PATHS or name not in SHIPPED:
+        return False
+    shipped = packaged_config_path(f'mechanisms/{name}.yaml').resolve()
+    return Path(mechanism.spec.source).resolve() == shipped
 
 
 @dataclass(frozen=True)
