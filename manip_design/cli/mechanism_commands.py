@@ -250,8 +250,12 @@ def mechanism_grid(args: argparse.Namespace, selection: Selection) -> generic.Me
                    step=per_name('step', grid.step), count=per_name('count', grid.count))
 
 
-def run_optimise(args: argparse.Namespace) -> int:
-    """Run optimise on the generic path: brute, culling, nelder-mead or pipeline."""
+def run_optimise(args: argparse.Namespace, on_progress: Any = None,
+                 should_stop: Any = None) -> int:
+    """Run optimise on the generic path: brute, culling, nelder-mead or pipeline.
+
+    `on_progress` and `should_stop` are the grid searches' (optimise.results).
+    """
     selection = select(args)
     if getattr(args, 'workers', None) is not None or getattr(args, 'scheduler', None):
         raise ParameterError('a declared mechanism optimises in this process: leave out '
@@ -262,7 +266,7 @@ def run_optimise(args: argparse.Namespace) -> int:
         raise ParameterError("the epigraph method is the pallet loader's; use brute, "
                              'culling, nelder-mead or pipeline')
     result = generic.optimise_mechanism(selection.mechanism, grid, selection.criterion,
-                                        method)
+                                        method, on_progress, should_stop)
     payload = {**result.as_dict(), 'criterion': selection.criterion.describe(),
                'grid': {'names': grid.names, 'center': grid.center, 'step': grid.step,
                         'count': grid.count, 'shape': grid.shape, 'size': grid.size},

@@ -177,7 +177,9 @@ def _require_design_order(args):
 
 def _run_optimise(args):
     if uses_generic_path(args):
-        return mechanism_commands.run_optimise(args)
+        with _interrupt_requests() as interrupted:
+            return mechanism_commands.run_optimise(
+                args, _progress_printer() if args.progress else None, interrupted.is_set)
     params, config, grid = _setup(args)
     config = _with_local_options(config, args)
     on_progress = _progress_printer() if args.progress else None
