@@ -38,6 +38,12 @@ from ..validation import as_vectors
 SINGULARITY_TOLERANCE = 1e-9
 # The DGM's continuation moves the active joints at most this far per stage (rad).
 MAX_JOINT_STAGE_RAD = 0.05
+# Newton iterations more for the IGM's columns still above SLOW_FRACTION of the tolerance
+# but within SLOW_NEAR (m or rad) after the continuation: singular configurations, where
+# Newton converges linearly (points out of reach stay far and are left alone).
+SLOW_ITERATIONS = 40
+SLOW_FRACTION = 1e-2
+SLOW_NEAR = 1e-3
 
 
 def wrap(angle: Any) -> Any:
@@ -409,7 +415,31 @@ class Mechanism:
                 residual, jacobian = self._block_rows(block, values, geometry, q, target,
                                                       batch)
                 q[rows] -= solve(jacobian[:, rows, :], residual)
+        self._finish_slow_columns(block, xi, target, q)
         return q
+
+    def _finish_slow_columns(self, block: Block, xi: np.ndarray, target: np.ndarray,
+                             q: np.ndarray) -> None:
+        """Iterate on where Newton has not converged yet (q in place), SLOW_ITERATIONS at most.
+
+        At a singular configuration (a leg stretched or folded flat) Newton converges only
+        linearly; the few columns there get more iterations, the others none.
+        """
+        rows = list(block.unknowns)
+        columns = np.arange(len(xi))
+        for _ in range(SLOW_ITERATIONS):
+            values = self.values(xi[columns])
+            geometry = self.geometry(values, len(columns))
+            residual, jacobian = self._block_rows(block, values, geometry, q[:, columns],
+                                                  target[:, columns], len(columns))
+            with np.errstate(invalid='ignore'):
+                size = np.max(np.abs(residual), axis=0)
+                slow = (size >= SLOW_FRACTION * self.spec.solver.tolerance) & (size < SLOW_NEAR)
+            if not slow.any():
+                return
+            step = solve(jacobian[:, rows][..., slow], residual[:, slow])
+            columns = columns[slow]
+            q[np.ix_(rows, columns)] -= step
 
     def _block_rows(self, block: Block, values: Mapping[str, Any],
                     geometry: Mapping[str, np.ndarray], q: np.ndarray, target: np.ndarray,
