@@ -232,7 +232,7 @@ def run_criterion(args: argparse.Namespace) -> None:
 def mechanism_grid(args: argparse.Namespace, selection: Selection) -> generic.MechanismGrid:
     """Return the grid of a command's grid options over the mechanism's parameters."""
     grid = generic.default_grid(selection.mechanism, selection.xi,
-                                getattr(args, 'optimise', None))
+                                getattr(args, 'optimise', None), getattr(args, 'step', None))
     size = len(grid.names)
 
     def per_name(option, current):

@@ -268,9 +268,13 @@ class MechanismGrid:
         return self.full_xi(self.optimised_values(flat_index))
 
 
-def default_grid(mechanism: Mechanism, base_xi: Any = None,
-                 names: Any = None) -> MechanismGrid:
-    """Return the file's default grid: the parameters with a grid step, centred on base_xi."""
+def default_grid(mechanism: Mechanism, base_xi: Any = None, names: Any = None,
+                 step: Any = None) -> MechanismGrid:
+    """Return the file's default grid: the parameters with a grid step, centred on base_xi.
+
+    `names` chooses other parameters; `step` (one value, or one per chosen parameter) gives
+    the steps of those the file gives none.
+    """
     spec = mechanism.spec
     base = np.array(spec.nominal if base_xi is None else base_xi, dtype=float)
     if names is None:
@@ -281,13 +285,18 @@ def default_grid(mechanism: Mechanism, base_xi: Any = None,
             raise ParameterError(f'unknown parameter {missing[0]} of {spec.name}; the '
                                  f'parameters are {" ".join(spec.parameter_names)}')
         chosen = [p for p in spec.parameters if p.name in names]
-    for parameter in chosen:
-        if parameter.step is None:
-            raise ParameterError(f'{parameter.name} has no grid step in {spec.name}')
+    steps = [p.step for p in chosen]
+    if step is not None:
+        given = list(step) if isinstance(step, (list, tuple)) else [step]
+        steps = given * len(chosen) if len(given) == 1 else given
+    for parameter, value in zip(chosen, steps):
+        if value is None:
+            raise ParameterError(f'{parameter.name} has no grid step in {spec.name}: give '
+                                 '--step')
     return MechanismGrid(
         names=tuple(p.name for p in chosen),
         center=tuple(float(base[spec.parameter_names.index(p.name)]) for p in chosen),
-        step=tuple(float(p.step) for p in chosen),  # type: ignore[arg-type]
+        step=tuple(float(value) for value in steps),  # type: ignore[arg-type]
         count=tuple(p.count if p.count > 1 else 11 for p in chosen),
         base_xi=tuple(base.tolist()), parameter_names=spec.parameter_names)
 
