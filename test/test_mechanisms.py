@@ -300,3 +300,28 @@ def test_five_bar_brute_force_and_culling_agree(five_bar):
     assert np.isclose(brute.summary.min_J, values.max(), rtol=1e-12)
     refined = generic.nelder_mead(five_bar, grid, criterion, brute.xi_full, max_evaluations=60)
     assert refined.summary.min_J >= brute.summary.min_J
+
+
+def test_base_drive_geometry_dynamics_and_published_figures():
+    """The third structure: link 4 follows the crank (q4 - pi), no motor rides on link 1."""
+    mechanism = load_mechanism('pallet-loader-base-drive')
+    xi = np.array(mechanism.spec.nominal)
+    configuration = mechanism.solve_inverse(xi[None], np.array([[-0.5], [0.45]]))
+    assert configuration.ok[0]
+    names = mechanism.spec.joint_names
+    q = dict(zip(names, configuration.q[:, 0]))
+    assert np.isclose(np.cos(q['q1'] + q['q2'] - (q['q4'] - np.pi)), 1.0, atol=1e-12)
+    assert np.isclose(np.cos(q['q4'] + q['q5'] - q['q1']), 1.0, atol=1e-12)   # coupler || link 1
+    values = mechanism.values(xi[None])
+    qd, qdd = np.array([[0.4], [-0.3]]), np.array([[1.0], [0.5]])
+    tau, terms = idm(mechanism, values, configuration.q, configuration.H,
+                     configuration.jacobian, qd, qdd)
+    close(pinocchio_idm(mechanism, values, configuration.q, configuration.H, qd[:, 0],
+                        qdd[:, 0]), tau[:, 0])
+    assert np.all(np.linalg.eigvalsh(terms.B[..., 0]) > 0.0)
+    # The README's structures table: its nominal bound and culling's optimum.
+    from manip_design.cli.mechanism_commands import structure_row
+    row = structure_row('pallet-loader-base-drive', generic.MechanismCriterion(), 'culling')
+    assert round(row['tau_nominal'], 2) == 599.07
+    assert np.round(row['xi'], 2).tolist() == [0.62, 0.48, 0.14, 0.1]
+    assert round(row['tau_max'], 2) == 527.70 and row['evaluations'] == 32174

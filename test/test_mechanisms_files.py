@@ -196,5 +196,12 @@ def test_structures_compares_the_mechanisms(two_link, capsys):
     rows = {row['mechanism']: row for row in table['rows']}
     assert set(rows) == {'five-bar', 'two-link'}
     assert rows['five-bar']['tau_nominal'] == pytest.approx(363.115, abs=5e-3)
+    # The README's structures table.
+    five_bar = rows['five-bar']
+    assert np.round(five_bar['xi'], 2).tolist() == [0.38, 0.7, 0.38, 0.7]
+    assert round(five_bar['tau_max'], 2) == 252.16 and five_bar['evaluations'] == 55253
+    pallet = run_json(capsys, 'structures', '--mechanisms', 'pallet-loader')['rows'][0]
+    assert pallet['solver'] == 'closed-form' and round(pallet['tau_nominal'], 2) == 749.05
+    assert round(pallet['tau_max'], 2) == 676.73 and pallet['evaluations'] == 27032
     for row in rows.values():
         assert row['tau_max'] <= row['tau_nominal'] and row['solver'] == 'generic'
