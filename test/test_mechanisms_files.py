@@ -205,3 +205,10 @@ def test_structures_compares_the_mechanisms(two_link, capsys):
     assert round(pallet['tau_max'], 2) == 676.73 and pallet['evaluations'] == 27032
     for row in rows.values():
         assert row['tau_max'] <= row['tau_nominal'] and row['solver'] == 'generic'
+
+
+def test_the_readme_shows_the_five_bar_file_as_shipped():
+    readme = (FIVE_BAR.parents[2] / 'README.md').read_text(encoding='utf-8')
+    section = readme.split('### The file format, the five-bar as the worked example', 1)[1]
+    shown = section.split('```yaml\n', 1)[1].split('```', 1)[0]
+    assert shown == FIVE_BAR.read_text(encoding='utf-8')
