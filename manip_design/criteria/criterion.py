@@ -39,8 +39,8 @@ from ..model.dynamics import build_model
 from ..model.kinematics import ARRAY_MATH, Branch, design_xi, igm, SCALAR_MATH
 from ..model.params import Aggregate, CriterionSettings, Design, MassModel
 
-__all__ = ['angle_margin_point', 'angle_margins', 'criterion_sites', 'DesignEvaluation',
-           'DesignSummary', 'evaluate_design', 'min_criterion', 'point_values',
+__all__ = ['aggregate_totals', 'angle_margin_point', 'angle_margins', 'criterion_sites',
+           'DesignEvaluation', 'DesignSummary', 'evaluate_design', 'min_criterion', 'point_values',
            'PointValues', 'Sites', 'Summarised', 'summary_of', 'torque_bound']
 
 
@@ -93,13 +93,32 @@ class PointValues:
         with np.errstate(invalid='ignore', over='ignore'):
             totals = self.J_pen + self.costs_by_payload()
             totals = np.where(self.reachable & np.isfinite(totals), totals, np.inf)
-            if self.aggregate is Aggregate.MEAN:
-                cost = totals.mean(axis=-1)
-            else:
-                cost = np.sqrt((totals ** 2).mean(axis=-1))
-            # The worst payload; a failed point (inf) fails the design.
-            worst = cost.max(axis=0)
-            return np.where(np.isfinite(worst) & (worst > 0.0), 1.0 / worst, 0.0)
+        return aggregate_totals(totals, self.aggregate)
+
+
+def aggregate_totals(totals: np.ndarray, aggregate: Aggregate) -> np.ndarray:
+    """Return J(xi) = 1 / the worst payload's MEAN or RMS of J_pen + J_obj over the points.
+
+    Parameters
+    ----------
+    totals : ndarray, shape (n_payloads, ..., P)
+        J_pen + J_obj per payload and point (N m); inf where a point fails.
+    aggregate : Aggregate
+        MEAN or RMS.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        1/(N m); 0 where a point fails.
+    """
+    with np.errstate(invalid='ignore', over='ignore'):
+        if aggregate is Aggregate.MEAN:
+            cost = totals.mean(axis=-1)
+        else:
+            cost = np.sqrt((totals ** 2).mean(axis=-1))
+        # The worst payload; a failed point (inf) fails the design.
+        worst = cost.max(axis=0)
+        return np.where(np.isfinite(worst) & (worst > 0.0), 1.0 / worst, 0.0)
 
 
 def angle_margins(q_active: np.ndarray, xi: np.ndarray,

@@ -9,7 +9,7 @@ import numpy as np
 
 from .grid import DesignGrid
 from .grid_matrix import GridMatrix
-from .matrix import CriterionMatrix, JMatrix
+from .matrix import JMatrix
 from .results import (GridSearch, ignore_progress, make_result, Method, never_stop,
                       OptimisationResult, Phase, Progress, ProgressCallback, ranked,
                       RankedDesign, shortlist_size, StopRequest, summarise_design)
@@ -86,15 +86,11 @@ def design_values(matrix: JMatrix, designs: np.ndarray, all_points: np.ndarray) 
 def search_matrix(grid: DesignGrid, params: ModelParams) -> JMatrix:
     """Return the J matrix the grid searches read for `grid` and the criterion of `params`.
 
-    The grid kernel (GridMatrix, criteria.grid_kernel) covers the report's criterion: the
-    torque bound of eq. (65) with F = 0, one payload, no joint range and the MIN aggregate,
-    and equals the general path to the bit there. Every other criterion of the family
-    (another name, a force, a payload set, a joint range, MEAN or RMS) takes the general
-    path, CriterionMatrix.
+    The grid kernel (GridMatrix, criteria.grid_kernel) covers the whole criterion family
+    (every criterion, a force, a payload set, a joint range, every aggregate) and equals
+    the general path (CriterionMatrix, criterion.point_values) to the bit.
     """
-    if params.criterion.is_report_criterion:
-        return GridMatrix(grid, params)
-    return CriterionMatrix(grid, params)
+    return GridMatrix(grid, params)
 
 
 def _search(first_guess: int, indices: np.ndarray, values: np.ndarray, evaluations: int,

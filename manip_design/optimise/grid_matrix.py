@@ -1,10 +1,12 @@
 """The J matrix of a design grid computed by the grid kernel: what the grid searches use.
 
-`GridMatrix` has the interface of `CriterionMatrix` (values, design, shape) and the same
-values to the bit. It tells the kernel which designs share their kinematics: l and alpha
-vary fastest in a grid's flat index, so designs flat // designs_per_kinematics share L1,
-L2 and L3. It gives brute force the minimum over the points directly (`minima`), and it
-assembles each design's masses and coefficients from per-parameter tables (`GridTerms`).
+`GridMatrix` has the interface of `CriterionMatrix` (values, design_values, design, shape,
+aggregate, sites) and the same values to the bit, for every criterion of the family. It
+tells the kernel which designs share their kinematics: l and alpha vary fastest in a grid's
+flat index, so designs flat // designs_per_kinematics share L1, L2 and L3. It gives brute
+force each design's criterion directly (`design_values`; `minima`, the smallest J), and it
+assembles each design's masses and coefficients from per-parameter tables (`GridTerms`,
+one per payload of a set).
 """
 
 from __future__ import annotations
@@ -17,11 +19,13 @@ import numpy as np
 
 from .grid import DesignGrid
 from ..criteria.grid_kernel import (DesignTerms, kinematic_table, KinematicTable,
-                                    table_minima, table_values)
+                                    payload_models, table_design_values, table_minima,
+                                    table_values)
+from ..criteria.sites import criterion_sites, Sites
 from ..model import domain
 from ..model.dynamics import build_model
 from ..model.mass_properties import link_inertias
-from ..model.params import DESIGN_NAMES, MassModel, ModelParams
+from ..model.params import Aggregate, DESIGN_NAMES, MassModel, ModelParams
 
 # The parameters that the IGM, the Jacobian and their trigonometry do not depend on. They
 # come last in the order [L1 L2 L3 l alpha], so they vary fastest in a grid's flat index.
@@ -121,36 +125,48 @@ class GridTerms:
 
 @dataclass(frozen=True)
 class GridMatrix:
-    """J(X_j, xi_i) for the designs of a grid and the workspace points of the model.
+    """J(X_j, xi_i) for the designs of a grid and the criterion's sites.
 
     Attributes
     ----------
     grid : DesignGrid
     params : ModelParams
         Mass model and criterion settings; its design is not used (the grid supplies it).
+    sites : Sites
+        The criterion's sites, M of them: the workspace grid, or a task path's samples.
     points : ndarray, shape (M, 2)
-        The workspace points (m, F0).
+        Their positions (m, F0).
     designs_per_kinematics : int
         Consecutive designs of the grid that share L1, L2 and L3.
     """
 
     grid: DesignGrid
     params: ModelParams
+    sites: Sites = field(init=False, repr=False)
     points: np.ndarray = field(init=False, repr=False)
     designs_per_kinematics: int = field(init=False)
-    _terms: GridTerms = field(init=False, repr=False, compare=False)
+    _terms: tuple[GridTerms, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'points', self.params.criterion.workspace.points())
+        sites = criterion_sites(self.params.criterion)
+        object.__setattr__(self, 'sites', sites)
+        object.__setattr__(self, 'points', sites.positions)
         object.__setattr__(self, 'designs_per_kinematics', math.prod(
             size for name, size in zip(self.grid.names, self.grid.shape)
             if name in NON_KINEMATIC_NAMES))
-        object.__setattr__(self, '_terms', GridTerms(self.grid, self.params.mass))
+        object.__setattr__(self, '_terms', tuple(
+            GridTerms(self.grid, model)
+            for model in payload_models(self.params.mass, self.params.criterion)))
 
     @property
     def shape(self) -> tuple[int, int]:
         """(number of designs N, number of points M)."""
         return (self.grid.size, len(self.points))
+
+    @property
+    def aggregate(self) -> Aggregate:
+        """How a design's points make its criterion."""
+        return self.params.criterion.criterion_aggregate
 
     def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         """Return J at every pair of the given designs and points.
@@ -165,12 +181,17 @@ class GridMatrix:
         ndarray, shape (K, P)
             J (1/(N m)).
         """
-        kin, inverse, terms = self._parts(design_index, self.points[point_index])
+        kin, inverse, terms = self._parts(design_index, self.sites.take(point_index))
         return table_values(kin, inverse, terms, self.params.criterion)
+
+    def design_values(self, design_index: np.ndarray) -> np.ndarray:
+        """Return the criterion J(xi) of the given designs over all the points, shape (K,)."""
+        kin, inverse, terms = self._parts(design_index, self.sites)
+        return table_design_values(kin, inverse, terms, self.params.criterion)
 
     def minima(self, design_index: np.ndarray) -> np.ndarray:
         """Return min over all the points of J for each design, shape (K,) (1/(N m))."""
-        kin, inverse, terms = self._parts(design_index, self.points)
+        kin, inverse, terms = self._parts(design_index, self.sites)
         return table_minima(kin, inverse, terms, self.params.criterion)
 
     def design(self, design_index: int) -> tuple[float, ...]:
@@ -178,10 +199,10 @@ class GridMatrix:
         return tuple(self.grid.optimised_values(design_index).tolist())
 
     def _parts(self, design_index: Any,
-               points: np.ndarray) -> tuple[KinematicTable, np.ndarray, DesignTerms]:
+               sites: Sites) -> tuple[KinematicTable, np.ndarray, list[DesignTerms]]:
         design_index = np.asarray(design_index).reshape(-1)
         per_kinematics = self.designs_per_kinematics
         kinematics, inverse = np.unique(design_index // per_kinematics, return_inverse=True)
         lengths = self.grid.designs(kinematics * per_kinematics)[:, :3]
-        return (kinematic_table(lengths, points), inverse.reshape(-1),
-                self._terms.terms(design_index))
+        return (kinematic_table(lengths, sites), inverse.reshape(-1),
+                [terms.terms(design_index) for terms in self._terms])
