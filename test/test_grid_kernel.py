@@ -1,4 +1,8 @@
-"""The grid kernel equals the criterion of point_values to the bit, and the searches with it."""
+"""The grid kernel equals the criterion of point_values to the bit, and the searches with it.
+
+For the report's criterion and for every other member of the family: each criterion, an
+end-effector force, a payload set, a joint range and the MEAN and RMS aggregates.
+"""
 
 from dataclasses import replace
 
@@ -6,10 +10,13 @@ from conftest import random_designs
 import numpy as np
 import pytest
 
-from manip_design.criteria.criterion import min_criterion, point_values
-from manip_design.criteria.grid_kernel import design_terms, grid_minima, grid_values
-from manip_design.errors import InputError
-from manip_design.model.params import InertiaReading, load_params, MassModel
+from manip_design.criteria.criterion import criterion_sites, min_criterion, point_values
+from manip_design.criteria.grid_kernel import (design_terms, grid_design_values, grid_minima,
+                                               grid_values)
+from manip_design.criteria.sites import Sites
+from manip_design.errors import InputError, ParameterError
+from manip_design.model.params import (CriterionName, InertiaReading, JointRange, load_params,
+                                       MassModel)
 from manip_design.optimise import (brute_force, CriterionMatrix, cull, load_optimise_config,
                                    optimise_brute_force, optimise_culling)
 from manip_design.optimise.grid_matrix import GridMatrix, GridTerms
@@ -18,6 +25,27 @@ from manip_design.optimise.grid_matrix import GridMatrix, GridTerms
 REPORT_GRID_OPTIMUM = (0.62, 0.46, 0.28, -0.1)
 REPORT_GRID_TAU_MAX = 676.73
 REPORT_CULLING_EVALUATIONS = 27032
+# Worst-case's grid optimum and value on the report's grid (the criteria table).
+WORST_CASE_OPTIMUM = (0.60, 0.44, 0.28, -0.1)
+WORST_CASE_TAU_MAX = 674.51
+# The family beside the report's criterion: what changes, on top of the report's settings.
+FAMILY = [
+    {'name': 'worst-case'}, {'name': 'static'}, {'name': 'effort'},
+    {'name': 'worst-case', 'force': (35.0, -200.0)}, {'force': (-60.0, 150.0)},
+    {'name': 'effort', 'force': (0.0, -120.0), 'a_nom': 2.5},
+    {'payloads': (0.0, 50.0, 80.0)}, {'name': 'worst-case', 'payloads': (10.0, 80.0)},
+    {'aggregate': 'mean'}, {'name': 'static', 'aggregate': 'rms', 'force': (0.0, -80.0)},
+    {'name': 'worst-case', 'aggregate': 'mean', 'payloads': (0.0, 80.0)},
+    # A joint range that some configurations leave (the penalty is really added).
+    {'joint_range': JointRange(center=(1.5, 1.5), range=(1.2, 1.0))},
+    {'name': 'effort', 'joint_range': JointRange(center=(2.0, 1.0), range=(1.0, 1.0), K_q=7.0)},
+]
+PATH_FAMILY = [
+    {'name': 'path-peak'}, {'name': 'path-rms'},
+    {'name': 'path-peak', 'force': (0.0, -200.0), 'payloads': (0.0, 80.0)},
+    {'name': 'path-peak', 'aggregate': 'mean'},
+    {'name': 'path-rms', 'joint_range': JointRange(center=(1.5, 1.5), range=(1.2, 1.0))},
+]
 
 
 @pytest.fixture(scope='module')
@@ -81,6 +109,72 @@ def test_values_equal_point_values_bit_for_bit(rng, params):
         assert np.any(minima > 0.0) and np.any(minima == 0.0)
 
 
+def _family_settings(params, changes):
+    return replace(params.criterion, **changes)
+
+
+def _assert_kernel_equals_point_values(xi, sites, mass_model, settings):
+    expected = point_values(sites, xi[:, None, :], mass_model, settings)
+    np.testing.assert_array_equal(grid_values(xi, sites, mass_model, settings), expected.J)
+    np.testing.assert_array_equal(grid_minima(xi, sites, mass_model, settings),
+                                  expected.J.min(axis=1))
+    np.testing.assert_array_equal(grid_design_values(xi, sites, mass_model, settings),
+                                  expected.design_values())
+    return expected
+
+
+@pytest.mark.parametrize('changes', FAMILY)
+def test_every_workspace_criterion_equals_point_values_bit_for_bit(rng, params, changes):
+    settings = _family_settings(params, changes)
+    xi = _edge_designs(rng, 40)
+    for points in (_points(params), params.criterion.workspace.points()):
+        expected = _assert_kernel_equals_point_values(xi, points, params.mass, settings)
+    # Over the workspace alone, some designs have a positive criterion.
+    assert np.any(expected.design_values() > 0.0) and np.any(expected.design_values() == 0.0)
+    if settings.joint_range is not None:
+        # The joint range's penalty is really there, beside the angle limits'.
+        angle_only = point_values(points, xi[:, None, :], params.mass,
+                                  replace(settings, joint_range=None))
+        assert np.any(expected.J_pen > angle_only.J_pen)
+
+
+def _path_sites(rng, params, settings):
+    # The path's samples, and a few more states: out of reach, at a singular stretch, and
+    # random points in motion.
+    sites = criterion_sites(settings)
+    extra = np.vstack([[[3.0, 0.0], [0.75, 0.0]], rng.uniform([-1.0, 0.1], [0.0, 0.8], (6, 2))])
+    motion = rng.normal(0.0, 0.3, (2, len(extra), 2))
+    return Sites(np.vstack([sites.positions[::7], extra]),
+                 np.vstack([sites.velocities[::7], motion[0]]),
+                 np.vstack([sites.accelerations[::7], motion[1]]))
+
+
+@pytest.mark.parametrize('changes', PATH_FAMILY)
+def test_every_path_criterion_equals_point_values_bit_for_bit(rng, params, changes):
+    settings = _family_settings(params, changes)
+    xi = _edge_designs(rng, 30)
+    sites = _path_sites(rng, params, settings)
+    for some in (sites, sites.take(np.arange(len(sites) - 8))):
+        expected = _assert_kernel_equals_point_values(xi, some, params.mass, settings)
+    assert np.any(expected.design_values() > 0.0) and np.any(expected.design_values() == 0.0)
+
+
+def test_worst_case_near_its_hard_case_and_equal_singular_values(params):
+    # Tiny forces against gravity put s nearly orthogonal to the most amplified direction
+    # at some points, and alpha, L1 = L2 sweep A through nearly equal singular values: the
+    # bounds that select where the secular equation is solved must hold there too.
+    rng = np.random.default_rng(7)
+    lengths = np.repeat(np.column_stack([np.linspace(0.35, 0.65, 9), np.linspace(0.35, 0.65, 9)
+                                         [::-1], np.full(9, 0.25)]), 5, axis=0)
+    tail = np.column_stack([np.full(45, 0.15), np.tile(np.linspace(-0.3, 0.3, 5), 9)])
+    xi = np.column_stack([lengths, tail])
+    points = rng.uniform([-0.95, 0.2], [-0.15, 0.7], (60, 2))
+    for force in ((0.0, 0.0), (0.0, 1e-9), (300.0, 400.0)):
+        for mass_model in (params.mass, MassModel(M=0.0, Mmot=0.0)):
+            settings = replace(params.criterion, name=CriterionName.WORST_CASE, force=force)
+            _assert_kernel_equals_point_values(xi, points, mass_model, settings)
+
+
 def test_designs_in_any_order_and_grouping(rng, params):
     xi = _edge_designs(rng, 30)
     points = params.criterion.workspace.points()
@@ -113,6 +207,9 @@ def test_bad_input(params):
         grid_minima([[0.6, 0.5, 0.2, 0.15, np.nan]], points, params.mass, params.criterion)
     with pytest.raises(InputError, match='group'):
         grid_values(np.ones((3, 5)), points, params.mass, params.criterion, group=[1, 2])
+    path_peak = replace(params.criterion, name=CriterionName.PATH_PEAK)
+    with pytest.raises(ParameterError, match='samples of its path'):
+        grid_minima(np.ones((3, 5)), points, params.mass, path_peak)
 
 
 @pytest.mark.parametrize('names, step, count', [
@@ -165,6 +262,33 @@ def test_searches_find_table_3_as_before(params, config):
     assert culling_new == culling_old
     assert culling_new.evaluations == REPORT_CULLING_EVALUATIONS
     assert (culling_new.index, culling_new.min_J) == (brute_new.index, brute_new.min_J)
+
+
+@pytest.mark.parametrize('changes', [FAMILY[0], FAMILY[4], FAMILY[6], FAMILY[9], FAMILY[11],
+                                     PATH_FAMILY[2], PATH_FAMILY[1]])
+def test_grid_matrix_equals_the_criterion_matrix_for_the_family(params, config, changes):
+    run_params = replace(params, criterion=_family_settings(params, changes))
+    grid = config.grid.grid(params.design.xi, optimise=('L1', 'L2', 'L3', 'alpha'), step=0.06,
+                            count=3)
+    old, new = CriterionMatrix(grid, run_params), GridMatrix(grid, run_params)
+    designs, points = np.arange(grid.size), np.arange(old.shape[1])
+    np.testing.assert_array_equal(new.values(designs, points), old.values(designs, points))
+    np.testing.assert_array_equal(new.design_values(designs), old.design_values(designs))
+    assert new.aggregate is old.aggregate and new.shape == old.shape
+    some, rows = designs[::5], points[::9]
+    np.testing.assert_array_equal(new.values(some, rows), old.values(some, rows))
+
+
+def test_searches_find_worst_cases_optimum_as_the_general_path(params, config):
+    run_params = replace(params, criterion=replace(params.criterion, name='worst-case'))
+    grid = config.grid.grid(params.design.xi)
+    new = GridMatrix(grid, run_params)
+    brute, culling = brute_force(new), cull(new, grid.center_index)
+    assert culling == cull(CriterionMatrix(grid, run_params), grid.center_index)
+    assert (culling.index, culling.min_J) == (brute.index, brute.min_J)
+    np.testing.assert_allclose(grid.optimised_values(brute.index), WORST_CASE_OPTIMUM,
+                               atol=1e-12)
+    assert 1.0 / brute.min_J == pytest.approx(WORST_CASE_TAU_MAX, abs=0.005)
 
 
 def test_the_optimisers_use_the_grid_kernel(params, config):

@@ -163,12 +163,11 @@ def test_epigraph_goes_on_from_its_best_design_when_slsqp_fails(params, config):
 @pytest.mark.parametrize('changes', [{}, {'name': 'worst-case'}, {'force': FORCE},
                                      {'payloads': (50.0,)}, {'aggregate': 'mean'},
                                      {'joint_range': JointRange()}])
-def test_the_grid_kernel_serves_the_reports_criterion_and_the_rest_the_general_path(
-        params, small_grid, changes):
+def test_the_grid_kernel_serves_every_criterion_of_the_family(params, small_grid, changes):
     run_params = replace(params, criterion=replace(params.criterion, **changes))
     matrix = search_matrix(small_grid, run_params)
-    assert isinstance(matrix, GridMatrix if not changes else CriterionMatrix)
-    # Either way, the same design values as the general path's, to the bit.
+    assert isinstance(matrix, GridMatrix)
+    # The same design values as the general path's, to the bit.
     designs = np.arange(small_grid.size)
     assert np.array_equal(design_values(matrix, designs, np.arange(matrix.shape[1])),
                           CriterionMatrix(small_grid, run_params).design_values(designs))

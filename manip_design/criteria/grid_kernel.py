@@ -49,7 +49,7 @@ from dataclasses import dataclass, fields, replace
 import functools
 import math
 from types import SimpleNamespace
-from typing import Any, Callable, cast, Iterator, Sequence
+from typing import Any, Callable, cast, Iterator
 
 import numpy as np
 
@@ -81,12 +81,13 @@ SPLIT_SHARE = 1e-2
 # threads would otherwise pay in page faults.
 BLOCK_EVALUATIONS = 14000
 
+
 @dataclass(frozen=True)
 class KinematicTable:
     """What the criterion needs of the IGM at every (point, kinematic design), shape (P, U).
 
     Where the point is out of reach or J_man singular, J = 0 whatever the design: there
-    `det` is NaN (and out of reach every angle too).
+    `det`, `c1` and `c12` are NaN (and out of reach every angle too).
 
     Attributes
     ----------
@@ -144,14 +145,15 @@ class KinematicTable:
             for field in fields(self)})
 
     def pairs(self, point: np.ndarray, column: np.ndarray) -> SimpleNamespace:
-        """Return costs.kinematic_terms at the pairs (point, column), arrays of their shape."""
-        return SimpleNamespace(
+        """Return what costs.kinematic_terms gives, at the given points and columns."""
+        kin = SimpleNamespace(
             L1=self.l1[0, column], L2=self.l2[0, column],
             **{name: getattr(self, name)[point, column]
                for name in ('q1', 'q2', 's1', 'c1', 's12', 'c12', 'det', 'j11', 'j12',
-                            'j21', 'j22')},
-            # Singular pairs are NaN (det): never asked for, or J = 0 whatever follows.
-            singular=np.zeros(np.shape(point), dtype=bool))
+                            'j21', 'j22')})
+        # Singular or out of reach: the torque measure is infinite (NaN out of reach).
+        kin.singular = np.isnan(kin.det)
+        return kin
 
 
 def kinematic_table(lengths: Any, points: Any) -> KinematicTable:
@@ -184,8 +186,12 @@ def kinematic_table(lengths: Any, points: Any) -> KinematicTable:
         s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
         sin_q2 = np.sin(q2)
         det = L1 * L2 * sin_q2
-        # The IIK's test of singularity: there the torque measure is infinite, J = 0.
-        det[domain.singular(q2)] = np.nan
+        # The IIK's test of singularity: there the torque measure is infinite, J = 0. The
+        # cosines of G too, so that static's bounds (no det in them) are NaN there.
+        singular = domain.singular(q2)
+        det[singular] = np.nan
+        c1[singular] = np.nan
+        c12[singular] = np.nan
         table = KinematicTable(
             q1=q1, q2=q2, q12=q12, s1=s1, c1=c1, s12=s12, c12=c12, cos_q2=np.cos(q2),
             sin_q2=sin_q2, det=det, j11=-L1 * s1 - L2 * s12, j12=-L2 * s12,
@@ -193,11 +199,12 @@ def kinematic_table(lengths: Any, points: Any) -> KinematicTable:
             sites=replace(sites, positions=positions))
     if sites.velocities is None or sites.accelerations is None:
         return table
-    return replace(table, **_joint_motion(table, sites.velocities, sites.accelerations))
+    qdd1, qdd2, vel_a, vel_b = _joint_motion(table, sites.velocities, sites.accelerations)
+    return replace(table, qdd1=qdd1, qdd2=qdd2, vel_a=vel_a, vel_b=vel_b)
 
 
 def _joint_motion(kin: KinematicTable, velocities: np.ndarray,
-                  accelerations: np.ndarray) -> dict[str, np.ndarray]:
+                  accelerations: np.ndarray) -> tuple[np.ndarray, ...]:
     """Return qdd1, qdd2, vel_a, vel_b of a path (costs.path_torques' expressions)."""
     xd, yd = velocities[:, 0, None], velocities[:, 1, None]
     xdd, ydd = accelerations[:, 0, None], accelerations[:, 1, None]
@@ -210,9 +217,8 @@ def _joint_motion(kin: KinematicTable, velocities: np.ndarray,
                     + (-L2 * kin.c12 * w12) * qd2)
         r2 = ydd - ((-L1 * kin.s1 * w1 - L2 * kin.s12 * w12) * qd1
                     + (-L2 * kin.s12 * w12) * qd2)
-        return {'qdd1': (kin.j22 * r1 - kin.j12 * r2) / det,
-                'qdd2': (-kin.j21 * r1 + kin.j11 * r2) / det,
-                'vel_a': 2.0 * qd1 * qd2 + qd2 ** 2, 'vel_b': qd1 ** 2}
+        return ((kin.j22 * r1 - kin.j12 * r2) / det, (-kin.j21 * r1 + kin.j11 * r2) / det,
+                2.0 * qd1 * qd2 + qd2 ** 2, qd1 ** 2)
 
 
 @dataclass(frozen=True)
@@ -457,10 +463,11 @@ def _prepare(xi: Any, points: Any, mass_model: MassModel, settings: CriterionSet
             [design_terms(xi, model) for model in payload_models(mass_model, settings)])
 
 
-def _blocks(kin: KinematicTable, inverse: np.ndarray) -> Iterator[tuple[slice, KinematicTable,
-                                                                         np.ndarray]]:
-    """Yield (design slice, its kinematics, their columns) over blocks of about
-    BLOCK_EVALUATIONS pairs."""
+_Block = tuple[slice, KinematicTable, np.ndarray]
+
+
+def _blocks(kin: KinematicTable, inverse: np.ndarray) -> Iterator[_Block]:
+    """Yield (design slice, its kinematics, their columns) in blocks of BLOCK_EVALUATIONS."""
     per_block = max(1, BLOCK_EVALUATIONS // kin.q1.shape[0])
     for start in range(0, len(inverse), per_block):
         rows = slice(start, min(start + per_block, len(inverse)))
