@@ -146,9 +146,17 @@ class KinematicTable:
 
     def pairs(self, point: np.ndarray, column: np.ndarray) -> SimpleNamespace:
         """Return what costs.kinematic_terms gives, at the given points and columns."""
+        return self.terms(lambda table: table[point, column], lambda row: row[0, column])
+
+    def terms(self, take: Callable[[np.ndarray], np.ndarray],
+              take_lengths: Callable[[np.ndarray], np.ndarray]) -> SimpleNamespace:
+        """Return what costs.kinematic_terms gives, at the pairs take(table) picks.
+
+        take_lengths picks the same pairs' L1 and L2 from rows of shape (1, U).
+        """
         kin = SimpleNamespace(
-            L1=self.l1[0, column], L2=self.l2[0, column],
-            **{name: getattr(self, name)[point, column]
+            L1=take_lengths(self.l1), L2=take_lengths(self.l2),
+            **{name: take(getattr(self, name))
                for name in ('q1', 'q2', 's1', 'c1', 's12', 'c12', 'det', 'j11', 'j12',
                             'j21', 'j22')})
         # Singular or out of reach: the torque measure is infinite (NaN out of reach).
@@ -481,13 +489,19 @@ def _exact_blocks(kin: KinematicTable, inverse: np.ndarray, payloads: list[Desig
                                                                  _Penalties | None]]:
     """Yield (design slice, J_obj per payload at its pairs (P, K), their J_pen)."""
     penalties = _penalties(kin, inverse, payloads[0].alpha, settings)
-    points = np.arange(kin.q1.shape[0])[:, None]
     for rows, block, columns in _blocks(kin, inverse):
-        pairs = block.pairs(points, columns[None, :])
-        sites = _site_pairs(block.sites, points)
-        costs = [point_cost(pairs, terms.model(rows), settings, sites) for terms in payloads]
-        yield (rows, [np.array(cost, dtype=float) for cost in costs],
-               None if penalties is None else penalties.rows(rows.start, rows.stop))
+        spread = _spreader(columns)
+        with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+            if settings.name.on_path:
+                # The table's joint motion serves every design of its kinematics.
+                shared = _Shared(block, spread, settings)
+                costs = [np.hypot(*_path_torques(shared, terms.rows(rows)))
+                         for terms in payloads]
+            else:
+                pairs = block.terms(spread, spread)
+                costs = [np.array(point_cost(pairs, terms.model(rows), settings), dtype=float)
+                         for terms in payloads]
+        yield rows, costs, None if penalties is None else penalties.rows(rows.start, rows.stop)
 
 
 def _exact_at(kin: KinematicTable, inverse: np.ndarray, payloads: list[DesignTerms],
@@ -713,9 +727,15 @@ def _effort_bounds(shared: _Shared, terms: DesignTerms,
 
 def _path_bounds(shared: _Shared, terms: DesignTerms,
                  settings: CriterionSettings) -> tuple[np.ndarray, None]:
-    """Return ||tau|| along the path with sqrt(tau1^2 + tau2^2): an estimate.
+    """Return ||tau|| along the path with sqrt(tau1^2 + tau2^2): an estimate."""
+    return _norm_estimate(*_path_torques(shared, terms)), None
 
-    tau is costs.path_torques' sum, operation for operation, from the block's joint motion.
+
+def _path_torques(shared: _Shared, terms: DesignTerms) -> tuple[np.ndarray, np.ndarray]:
+    """Return tau = B qdd + C qd + G + J_man^T F at the block's path samples, (P, K) each.
+
+    costs.path_torques' sum, operation for operation, from the table's joint motion (the
+    same numbers as there): the same bits.
     """
     k0, k1, k2 = terms.k0, terms.k1, terms.k2
     qdd1, qdd2 = shared.qdd1, shared.qdd2
@@ -726,6 +746,7 @@ def _path_bounds(shared: _Shared, terms: DesignTerms,
     g1, g2 = _gravity(shared, terms)
     tau1 = np.multiply(b11, qdd1, out=b11)
     tau1 += b12 * qdd2
+    # + (-h) (2 qd1 qd2 + qd2^2): the same IEEE result.
     tau1 -= h * shared.vel_a
     tau1 += g1
     tau2 = np.multiply(b12, qdd1, out=b12)
@@ -737,7 +758,7 @@ def _path_bounds(shared: _Shared, terms: DesignTerms,
     if force is not None:
         tau1 += force[0]
         tau2 += force[1]
-    return _norm_estimate(tau1, tau2), None
+    return tau1, tau2
 
 
 def _gravity(shared: _Shared, terms: DesignTerms) -> tuple[np.ndarray, np.ndarray]:
