@@ -15,16 +15,20 @@ Prints three tables and writes bench/results/optimise.json:
    the Dask runs are timed from the first task submitted (the cluster is started first) and
    report the client's peak RSS and the largest worker's.
 3. The speed-up of 2 workers over one process and an extrapolation to a cluster of 64.
-4. Criteria: brute force and culling on the report's grid for the criteria of the family
-   that cost more per point than the report's bound (worst-case, path-peak; the general
-   path, criteria/criterion.py), beside the torque bound (the grid kernel), with F = 0 and
-   F = [0, -200] N.
+4. Criteria: brute force and culling on the report's grid for the criteria of the family,
+   all through the grid kernel, with F = 0, F = [0, -200] N and the payload set [0, 50, 80]
+   kg, each brute force's time as a ratio to the torque bound's (F = 0, one payload) in the
+   same run, beside the issue's targets (worst-case <= 2x, path-peak <= 10x, a payload set
+   of 3 <= 3x, F != 0 <= 1.2x), and worst-case and path-peak once through the general path
+   (criteria/criterion.py) for comparison.
 
 --skip-largest leaves out the brute force on the three largest grids (4 parameters at step
 0.005, 5 parameters at 0.01 and 0.0075), which take most of the time (the full run: about 5
-minutes on 2 cores).
+minutes on 2 cores). --criteria-only runs the fourth table alone (about 1 minute) and writes
+bench/results/optimise_criteria.json instead.
 
 Run with the project's interpreter: python bench/bench_optimise.py [--skip-largest]
+[--criteria-only]
 """
 
 import argparse
@@ -58,6 +62,7 @@ from manip_design.optimise.grid_matrix import GridMatrix  # noqa: E402
 from manip_design.optimise.settings import Bounds  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'optimise.json'
+CRITERIA_RESULTS = RESULTS.with_name('optimise_criteria.json')
 REPEATS = 5
 LOCAL_WORKERS = 2
 # The worker count the written extrapolation is for.
@@ -69,14 +74,27 @@ WORKER_SPEED_UP_TARGET = 1.6
 SPEED_UP_MIN_S = 20.0
 # The report's Nelder-Mead point, as printed (N m): the target the epigraph method must beat.
 REPORT_NELDER_MEAD_TAU = REPORTED['nelder-mead'].tau_max
+FORCE_N = (0.0, -200.0)
+PAYLOADS_KG = (0.0, 50.0, 80.0)
 CRITERION_CASES = (
-    # (criterion, end-effector force F (N))
-    (CriterionName.TORQUE_BOUND, (0.0, 0.0)),
-    (CriterionName.WORST_CASE, (0.0, 0.0)),
-    (CriterionName.WORST_CASE, (0.0, -200.0)),
-    (CriterionName.PATH_PEAK, (0.0, 0.0)),
-    (CriterionName.PATH_PEAK, (0.0, -200.0)),
+    # (criterion, end-effector force F (N), payload set (kg), the issue's target ratio to
+    # the first row: each one change from the report's criterion)
+    (CriterionName.TORQUE_BOUND, (0.0, 0.0), (), None),
+    (CriterionName.TORQUE_BOUND, FORCE_N, (), 1.2),
+    (CriterionName.TORQUE_BOUND, (0.0, 0.0), PAYLOADS_KG, 3.0),
+    (CriterionName.WORST_CASE, (0.0, 0.0), (), 2.0),
+    (CriterionName.WORST_CASE, FORCE_N, (), None),
+    (CriterionName.WORST_CASE, (0.0, 0.0), PAYLOADS_KG, None),
+    (CriterionName.STATIC, (0.0, 0.0), (), None),
+    (CriterionName.EFFORT, (0.0, 0.0), (), None),
+    (CriterionName.PATH_PEAK, (0.0, 0.0), (), 10.0),
+    (CriterionName.PATH_PEAK, FORCE_N, (), None),
+    (CriterionName.PATH_PEAK, (0.0, 0.0), PAYLOADS_KG, None),
+    (CriterionName.PATH_RMS, (0.0, 0.0), (), None),
 )
+# Criteria also timed through the general path, for comparison (one brute force each).
+GENERAL_PATH_CASES = (CriterionName.WORST_CASE, CriterionName.PATH_PEAK)
+CRITERIA_REPEATS = 3
 SCALING_CASES = (
     # (label, optimised parameters, step, values each side of the centre, largest)
     ('4 params, step 0.02', ('L1', 'L2', 'L3', 'alpha'), 0.02, 5, False),
@@ -276,39 +294,81 @@ def criteria(params, config):
     grid = config.grid.grid(params.design.xi)
     chunk = config.search.chunk_evaluations
     rows = []
-    for name, force in CRITERION_CASES:
+    for name, force, payloads, target in CRITERION_CASES:
         run_params = replace(params, criterion=replace(params.criterion, name=name,
-                                                       force=force))
-        brute, brute_s = timed(lambda: optimise_brute_force(grid, run_params, chunk), 1)
-        culling, culling_s = timed(lambda: optimise_culling(grid, run_params, chunk))
+                                                       force=force, payloads=payloads))
+        brute, brute_s = timed(lambda: optimise_brute_force(grid, run_params, chunk),
+                               CRITERIA_REPEATS)
+        culling, culling_s = timed(lambda: optimise_culling(grid, run_params, chunk),
+                                   CRITERIA_REPEATS)
         points = brute.evaluations // grid.size
-        rows.append({
-            'criterion': name.value, 'force': list(force), 'points': points,
-            'brute_evaluations': brute.evaluations, 'brute_seconds': brute_s,
-            'culling_evaluations': culling.evaluations, 'culling_seconds': culling_s,
+        row = {
+            'criterion': name.value, 'force': list(force), 'payloads': list(payloads),
+            'points': points, 'brute_evaluations': brute.evaluations,
+            'brute_seconds': brute_s, 'culling_evaluations': culling.evaluations,
+            'culling_seconds': culling_s,
             'culling_fraction': culling.evaluations / brute.evaluations,
-            'same_optimum': brute.xi == culling.xi, 'optimum': list(culling.xi),
-            'tau_max': culling.tau_max, 'unit': name.unit,
-            'us_per_evaluation': 1e6 * brute_s / brute.evaluations})
-        print(f'  measured {name.value}, F = {list(force)}', file=sys.stderr)
+            'same_optimum': (brute.xi, brute.min_J) == (culling.xi, culling.min_J),
+            'optimum': list(culling.xi), 'tau_max': culling.tau_max, 'unit': name.unit,
+            'us_per_evaluation': 1e6 * brute_s / brute.evaluations,
+            'ratio': brute_s / rows[0]['brute_seconds'] if rows else 1.0,
+            'target_ratio': target}
+        if name in GENERAL_PATH_CASES and force == (0.0, 0.0) and not payloads:
+            general, general_s = timed(
+                lambda: brute_force(CriterionMatrix(grid, run_params), chunk), 1)
+            row['general_path_brute_seconds'] = general_s
+            row['general_path_same_optimum'] = (
+                (tuple(grid.optimised_values(general.index).tolist()), general.min_J)
+                == (brute.xi, brute.min_J))
+        rows.append(row)
+        print(f'  measured {name.value}, F = {list(force)}, payloads {list(payloads)}',
+              file=sys.stderr)
     return rows
 
 
 def format_criteria(rows):
     """Return the criteria table as text."""
-    header = ('criterion', 'F (N)', 'points', 'brute evals', 'brute time (s)', 'us/eval',
+    header = ('criterion', 'F (N)', 'payloads (kg)', 'points', 'brute evals',
+              'brute time (s)', 'ratio (target)', 'us/eval', 'general path (s)',
               'culling evals', 'culling %', 'culling time (s)', 'same optimum', 'optimum',
               'tau_max')
     lines = [header]
     for row in rows:
+        target = row['target_ratio']
         lines.append((
-            row['criterion'], '[' + ' '.join(f'{value:g}' for value in row['force']) + ']',
+            row['criterion'], _numbers(row['force']), _numbers(row['payloads']) or '-',
             str(row['points']), str(row['brute_evaluations']), f'{row["brute_seconds"]:.3f}',
-            f'{row["us_per_evaluation"]:.3f}', str(row['culling_evaluations']),
-            f'{100 * row["culling_fraction"]:.2f}', f'{row["culling_seconds"]:.3f}',
-            'yes' if row['same_optimum'] else 'NO', _vector(row['optimum']),
-            f'{row["tau_max"]:.2f} {row["unit"]}'))
+            f'{row["ratio"]:.2f}x' + (f' (<= {target:g}x)' if target else ''),
+            f'{row["us_per_evaluation"]:.3f}',
+            _optional_seconds(row.get('general_path_brute_seconds')),
+            str(row['culling_evaluations']), f'{100 * row["culling_fraction"]:.2f}',
+            f'{row["culling_seconds"]:.3f}', 'yes' if row['same_optimum'] else 'NO',
+            _vector(row['optimum']), f'{row["tau_max"]:.2f} {row["unit"]}'))
     return _columns(lines)
+
+
+def _numbers(values):
+    return '[' + ' '.join(f'{value:g}' for value in values) + ']' if values else ''
+
+
+def _optional_seconds(value):
+    return '-' if value is None else f'{value:.3f}'
+
+
+def criteria_targets(rows):
+    """Return {target name: met} for the criteria table's ratios and optima."""
+    targets = {}
+    for row in rows:
+        if row['target_ratio'] is not None:
+            case = (f'{row["criterion"]}_F_{_numbers(row["force"])}'
+                    f'_payloads_{_numbers(row["payloads"]) or "none"}')
+            targets[f'{case}_at_most_{row["target_ratio"]:g}x'] = (
+                row['ratio'] <= row['target_ratio'])
+    targets['brute_force_and_culling_agree_for_every_criterion'] = all(
+        row['same_optimum'] for row in rows)
+    targets['general_path_agrees'] = all(
+        row.get('general_path_same_optimum', True) for row in rows)
+    return targets
 
 
 def format_report(rows):
@@ -410,6 +470,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--skip-largest', action='store_true',
                         help='no brute force on the three largest grids')
+    parser.add_argument('--criteria-only', action='store_true',
+                        help='only the criteria table (written to optimise_criteria.json)')
     parser.add_argument('--measure', nargs=2, metavar=('KIND', 'GRID'),
                         help='internal: one run in this process, its figures as JSON')
     args = parser.parse_args()
@@ -420,6 +482,9 @@ def main():
     config = load_optimise_config()
     started = time.perf_counter()
     load_before = os.getloadavg()
+    if args.criteria_only:
+        _criteria_only(params, config, started, load_before)
+        return
     grid, rows = report_problem(params, config)
     scaling_rows = scaling(params, config, args.skip_largest)
     estimates = extrapolation(scaling_rows)
@@ -441,26 +506,56 @@ def main():
     print(f'\nExtrapolated to {CLUSTER_WORKERS} workers (each at the CPU efficiency of the '
           f'{LOCAL_WORKERS}-worker runs, 1 ms of scheduling per task)')
     print(format_extrapolation(estimates))
-    print("\nCriteria on the report's grid: brute force (one run) and culling (median of "
-          f'{REPEATS}); the path criteria evaluate the samples of the demo path')
-    print(format_criteria(criteria_rows))
-    print('\nTargets: ' + ', '.join(
-        f'{name}: {"not measured" if met is None else "met" if met else "MISSED"}'
-        for name, met in targets.items()))
+    _print_criteria(criteria_rows)
+    targets.update(criteria_targets(criteria_rows))
+    _print_targets(targets)
     total_s = time.perf_counter() - started
     print(f'Total benchmark time: {total_s:.1f} s; load average before and after: '
           f'{load_before[0]:.2f}, {os.getloadavg()[0]:.2f}')
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
-        'machine': {'python': platform.python_version(), 'numpy': np.__version__,
-                    'scipy': scipy.__version__, 'processor': platform.machine(),
-                    'cores': os.cpu_count(), 'load_average': [load_before[0],
-                                                              os.getloadavg()[0]]},
+        'machine': _machine(load_before),
         'report_problem': rows, 'scaling': scaling_rows, 'extrapolation': estimates,
         'criteria': criteria_rows, 'targets': targets, 'total_seconds': total_s,
         'report_note': "report = the report's printed values, for comparison only",
     }, indent=2) + '\n', encoding='utf-8')
     print(f'Wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}')
+
+
+def _print_criteria(rows):
+    print("\nCriteria on the report's grid, all through the grid kernel: brute force and "
+          f'culling (median of {CRITERIA_REPEATS} runs each), ratio: brute force time over '
+          "the torque bound's (first row); the path criteria evaluate the samples of the "
+          'demo path; general path: one brute force through criterion.point_values')
+    print(format_criteria(rows))
+
+
+def _print_targets(targets):
+    print('\nTargets: ' + ', '.join(
+        f'{name}: {"not measured" if met is None else "met" if met else "MISSED"}'
+        for name, met in targets.items()))
+
+
+def _criteria_only(params, config, started, load_before):
+    """Run and print the criteria table alone; write CRITERIA_RESULTS."""
+    rows = criteria(params, config)
+    targets = criteria_targets(rows)
+    _print_criteria(rows)
+    _print_targets(targets)
+    total_s = time.perf_counter() - started
+    print(f'Total benchmark time: {total_s:.1f} s; load average before and after: '
+          f'{load_before[0]:.2f}, {os.getloadavg()[0]:.2f}')
+    CRITERIA_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    CRITERIA_RESULTS.write_text(json.dumps({
+        'machine': _machine(load_before), 'criteria': rows, 'targets': targets,
+        'total_seconds': total_s}, indent=2) + '\n', encoding='utf-8')
+    print(f'Wrote {CRITERIA_RESULTS.relative_to(Path(__file__).resolve().parents[1])}')
+
+
+def _machine(load_before):
+    return {'python': platform.python_version(), 'numpy': np.__version__,
+            'scipy': scipy.__version__, 'processor': platform.machine(),
+            'cores': os.cpu_count(), 'load_average': [load_before[0], os.getloadavg()[0]]}
 
 
 if __name__ == '__main__':
