@@ -101,7 +101,7 @@ def test_ties_go_to_the_lowest_index_as_in_the_serial_run(cluster, params, confi
                                      {'name': 'path-peak', 'payloads': (0.0, 80.0)}])
 def test_every_criterion_and_its_shortlist_equal_the_serial_run(
         cluster, params, config, changes):
-    # The tasks take the criterion's own J matrix (the general path), and each returns its
+    # The tasks take the criterion's own J matrix (the grid kernel), and each returns its
     # shortlist: merged in brute force's order, they are the serial run's.
     run_params = replace(params, criterion=replace(params.criterion, **changes))
     grid = config.grid.grid(params.design.xi, count=5)

@@ -73,8 +73,8 @@ def brute_force(matrix: JMatrix, chunk_evaluations: int = DEFAULT_CHUNK_EVALUATI
 def design_values(matrix: JMatrix, designs: np.ndarray, all_points: np.ndarray) -> np.ndarray:
     """Return the criterion J(xi) of `designs` over all the points, shape (K,).
 
-    A CriterionMatrix aggregates as its criterion says; a GridMatrix computes the minimum
-    directly, faster than J and then its minimum; any other matrix gives its row minima.
+    A CriterionMatrix or GridMatrix aggregates as its criterion says (the GridMatrix without
+    J at every pair where the aggregate is MIN); any other matrix gives its row minima.
     """
     for name in ('design_values', 'minima'):
         method = getattr(matrix, name, None)
