@@ -94,7 +94,7 @@ CRITERION_CASES = (
 )
 # Criteria also timed through the general path, for comparison (one brute force each).
 GENERAL_PATH_CASES = (CriterionName.WORST_CASE, CriterionName.PATH_PEAK)
-CRITERIA_REPEATS = 3
+CRITERIA_ROUNDS = 5
 SCALING_CASES = (
     # (label, optimised parameters, step, values each side of the centre, largest)
     ('4 params, step 0.02', ('L1', 'L2', 'L3', 'alpha'), 0.02, 5, False),
@@ -290,46 +290,59 @@ def extrapolation(rows):
 
 
 def criteria(params, config):
-    """Benchmark brute force and culling on the report's grid per criterion; return the rows."""
+    """Benchmark brute force and culling on the report's grid per criterion; return the rows.
+
+    The cases run in turns, CRITERIA_ROUNDS times, and each keeps its fastest run. The
+    ratios and the cost per evaluation are of the CPU time (the kernel is single-threaded):
+    on a shared machine the others' load stretches the wall time of long runs more than
+    that of short ones (a short run fits in a time slice), not the CPU time.
+    """
     grid = config.grid.grid(params.design.xi)
     chunk = config.search.chunk_evaluations
+    cases = [replace(params, criterion=replace(params.criterion, name=name, force=force,
+                                               payloads=payloads))
+             for name, force, payloads, _ in CRITERION_CASES]
+    brute_s, brute_cpu_s, culling_s = ([math.inf] * len(cases) for _ in range(3))
+    results = [None] * len(cases)
+    for _ in range(CRITERIA_ROUNDS):
+        for k, run_params in enumerate(cases):
+            cpu_started = time.process_time()
+            brute, seconds = timed(lambda: optimise_brute_force(grid, run_params, chunk), 1)
+            brute_cpu_s[k] = min(brute_cpu_s[k], time.process_time() - cpu_started)
+            brute_s[k] = min(brute_s[k], seconds)
+            culling, seconds = timed(lambda: optimise_culling(grid, run_params, chunk), 1)
+            culling_s[k] = min(culling_s[k], seconds)
+            results[k] = (brute, culling)
     rows = []
-    for name, force, payloads, target in CRITERION_CASES:
-        run_params = replace(params, criterion=replace(params.criterion, name=name,
-                                                       force=force, payloads=payloads))
-        brute, brute_s = timed(lambda: optimise_brute_force(grid, run_params, chunk),
-                               CRITERIA_REPEATS)
-        culling, culling_s = timed(lambda: optimise_culling(grid, run_params, chunk),
-                                   CRITERIA_REPEATS)
-        points = brute.evaluations // grid.size
+    for k, ((name, force, payloads, target), (brute, culling)) in enumerate(
+            zip(CRITERION_CASES, results)):
         row = {
             'criterion': name.value, 'force': list(force), 'payloads': list(payloads),
-            'points': points, 'brute_evaluations': brute.evaluations,
-            'brute_seconds': brute_s, 'culling_evaluations': culling.evaluations,
-            'culling_seconds': culling_s,
+            'points': brute.evaluations // grid.size, 'brute_evaluations': brute.evaluations,
+            'brute_seconds': brute_s[k], 'culling_evaluations': culling.evaluations,
+            'culling_seconds': culling_s[k],
             'culling_fraction': culling.evaluations / brute.evaluations,
             'same_optimum': (brute.xi, brute.min_J) == (culling.xi, culling.min_J),
             'optimum': list(culling.xi), 'tau_max': culling.tau_max, 'unit': name.unit,
-            'us_per_evaluation': 1e6 * brute_s / brute.evaluations,
-            'ratio': brute_s / rows[0]['brute_seconds'] if rows else 1.0,
-            'target_ratio': target}
+            'brute_cpu_seconds': brute_cpu_s[k],
+            'us_per_evaluation': 1e6 * brute_cpu_s[k] / brute.evaluations,
+            'ratio': brute_cpu_s[k] / brute_cpu_s[0], 'target_ratio': target}
         if name in GENERAL_PATH_CASES and force == (0.0, 0.0) and not payloads:
             general, general_s = timed(
-                lambda: brute_force(CriterionMatrix(grid, run_params), chunk), 1)
+                lambda: brute_force(CriterionMatrix(grid, cases[k]), chunk), 1)
             row['general_path_brute_seconds'] = general_s
             row['general_path_same_optimum'] = (
                 (tuple(grid.optimised_values(general.index).tolist()), general.min_J)
                 == (brute.xi, brute.min_J))
         rows.append(row)
-        print(f'  measured {name.value}, F = {list(force)}, payloads {list(payloads)}',
-              file=sys.stderr)
     return rows
 
 
 def format_criteria(rows):
     """Return the criteria table as text."""
     header = ('criterion', 'F (N)', 'payloads (kg)', 'points', 'brute evals',
-              'brute time (s)', 'ratio (target)', 'us/eval', 'general path (s)',
+              'brute time (s)', 'brute CPU (s)', 'ratio (target)', 'us/eval',
+              'general path (s)',
               'culling evals', 'culling %', 'culling time (s)', 'same optimum', 'optimum',
               'tau_max')
     lines = [header]
@@ -338,6 +351,7 @@ def format_criteria(rows):
         lines.append((
             row['criterion'], _numbers(row['force']), _numbers(row['payloads']) or '-',
             str(row['points']), str(row['brute_evaluations']), f'{row["brute_seconds"]:.3f}',
+            f'{row["brute_cpu_seconds"]:.3f}',
             f'{row["ratio"]:.2f}x' + (f' (<= {target:g}x)' if target else ''),
             f'{row["us_per_evaluation"]:.3f}',
             _optional_seconds(row.get('general_path_brute_seconds')),
@@ -524,9 +538,10 @@ def main():
 
 def _print_criteria(rows):
     print("\nCriteria on the report's grid, all through the grid kernel: brute force and "
-          f'culling (median of {CRITERIA_REPEATS} runs each), ratio: brute force time over '
-          "the torque bound's (first row); the path criteria evaluate the samples of the "
-          'demo path; general path: one brute force through criterion.point_values')
+          f'culling (the fastest of {CRITERIA_ROUNDS} runs each, the cases in turns), ratio: '
+          "brute force CPU time over the torque bound's (first row); the path criteria evaluate "
+          'the samples of the demo path; general path: one brute force through '
+          'criterion.point_values')
     print(format_criteria(rows))
 
 
