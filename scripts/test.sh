@@ -2,6 +2,9 @@
 # Set everything up, then run the linters, the type checker and the whole test suite.
 #   scripts/test.sh [--fast] [pytest arguments...]
 # --fast skips the tests marked slow (the multi-process and figure tests): the inner loop.
+# The tests run on TEST_WORKERS processes (pytest-xdist; default 2, 0: in this process),
+# each test file in one of them (its module fixtures set up once), each worker's ROS
+# processes in a ROS domain of its own (test/ros_processes.private_domain_id).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -23,4 +26,8 @@ echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type informatio
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
   manip_design/ros/{codes,conversions,health,names,parameters}.py
 echo "[test] pytest"
+WORKERS="${TEST_WORKERS:-2}"
+if [ "${WORKERS}" != "0" ]; then
+  PYTEST_ARGS+=(-n "${WORKERS}" --dist loadfile)
+fi
 .venv/bin/python -m pytest -q "${PYTEST_ARGS[@]}" "$@"

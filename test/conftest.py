@@ -1,5 +1,9 @@
-"""Shared fixtures: the report's parameters and seeded random designs and configurations."""
+"""Shared fixtures and helpers: the report's parameters and optimisation settings, seeded
+random designs and configurations, the in-process command-line runner, ROS domains."""
 
+import contextlib
+import io
+import json
 import os
 
 import numpy as np
@@ -7,6 +11,7 @@ import pytest
 
 from manip_design.model import dynamics
 from manip_design.model.params import Design, load_params
+from manip_design.optimise import load_optimise_config
 
 # The ROS nodes and clients of the tests talk within this process only, unless a module asks
 # for loopback (private_ros_domain); never over ROS's default range, the whole subnet.
@@ -17,6 +22,56 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
 def report_params():
     """The packaged defaults: the report's model."""
     return load_params()
+
+
+@pytest.fixture(scope='session')
+def params(report_params):
+    """The report's model, shared by every test (its dataclasses are frozen: read only)."""
+    return report_params
+
+
+@pytest.fixture(scope='session')
+def config():
+    """The packaged optimisation settings (config/optimise.yaml), frozen: read only."""
+    return load_optimise_config()
+
+
+def run_cli(capsys, *argv):
+    """Run manip-design in this process; return (exit code, stdout, stderr).
+
+    Arguments are passed as str (paths, numbers); argparse's usage errors (SystemExit)
+    come back as their exit code, as from the command line.
+    """
+    from manip_design.cli import main
+    try:
+        code = main([str(arg) for arg in argv])
+    except SystemExit as stop:  # argparse's usage errors
+        code = stop.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def run_cli_json(capsys, *argv):
+    """Run manip-design with --json; assert success and return the one JSON object."""
+    code, out, err = run_cli(capsys, *argv, '--json')
+    assert (code, err) == (0, '')
+    assert out.count('\n') == 1
+    return json.loads(out)
+
+
+def run_cli_redirected(*argv):
+    """Run manip-design in this process without capsys (e.g. per hypothesis example).
+
+    Returns (exit code, stdout, stderr), as run_cli.
+    """
+    from manip_design.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(arg) for arg in argv])
+        except SystemExit as stop:  # argparse's usage errors
+            code = stop.code
+    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture
@@ -55,8 +110,21 @@ def private_ros_domain():
         yield
 
 
+# The suite's longest files (measured with --durations), longest first: they start first,
+# so that the workers of a parallel run (pytest-xdist, --dist loadfile) finish together.
+LONGEST_FILES = ('test_install_layout.py', 'test_ros_lifecycle.py', 'test_distributed.py',
+                 'test_fuzz_cli.py', 'test_bench_soak.py', 'test_ros_client.py',
+                 'test_figures.py', 'test_cli_criteria.py', 'test_ros_fuzz.py',
+                 'test_ros_multiprocess.py', 'test_ros_call_options.py')
+
+
 def pytest_collection_modifyitems(items):
-    """Mark every test that starts ROS processes (it uses private_ros_domain) as slow."""
+    """Mark every test that starts ROS processes (it uses private_ros_domain) as slow.
+
+    And run the longest files first (LONGEST_FILES), the rest in their own order.
+    """
     for item in items:
         if 'private_ros_domain' in getattr(item, 'fixturenames', ()):
             item.add_marker(pytest.mark.slow)
+    rank = {name: index for index, name in enumerate(LONGEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))

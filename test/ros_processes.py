@@ -41,11 +41,17 @@ CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys
 
 
 def private_domain_id():
-    """Return a ROS domain ID of this process's own (from its pid), 1 to 101.
+    """Return a ROS domain ID of this process's own, 1 to 101.
 
     Nodes started in it cannot be answered by other nodes of the machine, which stay in
-    their domains.
+    their domains. From the pid; in a pytest-xdist worker, from the run's id and the
+    worker's number, so that the workers of one run (gw0, gw1, ...) never share a domain.
     """
+    worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+    run = os.environ.get('PYTEST_XDIST_TESTRUNUID', '')
+    if worker.startswith('gw') and worker[2:].isdigit() and run:
+        first = int.from_bytes(run.encode(), 'big') % len(PRIVATE_DOMAINS)
+        return PRIVATE_DOMAINS[(first + int(worker[2:])) % len(PRIVATE_DOMAINS)]
     return PRIVATE_DOMAINS[os.getpid() % len(PRIVATE_DOMAINS)]
 
 

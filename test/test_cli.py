@@ -6,11 +6,10 @@ from pathlib import Path
 import subprocess
 import sys
 
-from conftest import arm, random_configurations
+from conftest import arm, random_configurations, run_cli as run, run_cli_json as run_json
 import numpy as np
 import pytest
 
-from manip_design.cli import main
 from manip_design.criteria.criterion import evaluate_design
 from manip_design.model import chain_dynamics, dynamics
 from manip_design.model.kinematics import Branch, dgm, dik, igm, iik, jacobian, passive_joints
@@ -23,23 +22,6 @@ TIGHT = 1e-12
 SAME = 1e-13
 SCRIPT_NAME = 'manip-design'
 GRID_OPTIMUM_XI = [0.62, 0.46, 0.28, 0.15, -0.1]
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def run_json(capsys, *argv):
-    """Run the CLI with --json; assert success and return the one JSON object."""
-    code, out, err = run(capsys, *argv, '--json')
-    assert (code, err) == (0, '')
-    return json.loads(out)
 
 
 def workspace_points(rng, count, params):

@@ -1,28 +1,11 @@
 """The criterion options of the command line: results, defaults unchanged, bad input."""
 
-import json
 
+from conftest import run_cli as run, run_cli_json as run_json
 import pytest
 
-from manip_design.cli import main
 
 PATH = ('-0.9', '0.3', '-0.9', '0.6', '-0.3', '0.6')
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def run_json(capsys, *argv):
-    code, out, err = run(capsys, *argv, '--json')
-    assert (code, err) == (0, '')
-    return json.loads(out)
 
 
 def without_times(value):
@@ -49,15 +32,17 @@ def test_path_peak_is_the_trajectory_commands_peak(capsys, force):
 
 
 def test_the_defaults_spelled_out_change_nothing(capsys):
-    default = run_json(capsys, 'table')
-    explicit = run_json(capsys, 'table', '--criterion', 'torque-bound', '--aggregate', 'min',
-                        '--force', 0, 0, '--payload', 50)
+    # A small grid: what is compared is the choice of criterion, not the report's grid
+    # (test_optimise_cli's table checks that).
+    default = run_json(capsys, 'table', '--count', 3)
+    explicit = run_json(capsys, 'table', '--count', 3, '--criterion', 'torque-bound',
+                        '--aggregate', 'min', '--force', 0, 0, '--payload', 50)
     # The report's printed values are only shown for its own criterion with one payload.
     for row in explicit['rows']:
         row.pop('report')
     assert [{key: value for key, value in row.items() if key != 'report'}
             for row in without_times(default['rows'])] == without_times(explicit['rows'])
-    assert default['rows'][1]['tau_max'] == pytest.approx(676.73, abs=0.005)
+    assert default['rows'][0]['tau_max'] == pytest.approx(749.05, abs=0.005)
     assert default['criterion'] == {'name': 'torque-bound', 'aggregate': 'min', 'unit': 'N m',
                                     'force': [0.0, 0.0], 'payloads': None,
                                     'joint_range': None}

@@ -12,9 +12,9 @@ from manip_design.criteria.worst_case import worst_case_norm, worst_case_norm_sq
 from manip_design.errors import ParameterError
 from manip_design.model.dynamics import gravity_torques, inverse_dynamics, mass_matrix
 from manip_design.model.kinematics import igm, jacobian
-from manip_design.model.params import (
-    Aggregate, CriterionName, CriterionSettings, Design, InertiaReading, JointRange,
-    load_params, MassModel, params_from_dict, PathSpec)
+from manip_design.model.params import (Aggregate, CriterionName, CriterionSettings, Design,
+                                       InertiaReading, JointRange, MassModel, params_from_dict,
+                                       PathSpec)
 from manip_design.motion.trajectory import plan_trajectory, sample_trajectory
 from manip_design.report.document import map_settings
 
@@ -24,11 +24,6 @@ DENSE_DIRECTIONS = 2 ** 19
 FORCE = (0.0, -200.0)
 GRID_OPTIMUM = Design(0.62, 0.46, 0.28, 0.15, -0.1)
 PAYLOADS = (0.0, 50.0, 80.0)
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
 
 
 def settings_of(params, **changes):

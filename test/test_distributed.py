@@ -23,9 +23,7 @@ from manip_design.action import OptimiseDesign
 from manip_design.cli import main
 from manip_design.criteria.criterion import min_criterion
 from manip_design.errors import ClusterError, ParameterError
-from manip_design.model.params import load_params
-from manip_design.optimise import (brute_force, load_optimise_config, Method, optimise,
-                                   optimise_brute_force)
+from manip_design.optimise import brute_force, Method, optimise, optimise_brute_force
 from manip_design.optimise.distributed import ClusterSpec, scheduler_address, SweepCluster
 from manip_design.optimise.grid_matrix import GridMatrix
 from manip_design.ros.conversions import ResultCode
@@ -47,16 +45,6 @@ ACTION = '/manip_design/optimise_design'
 def cluster():
     with SweepCluster(ClusterSpec(workers=2, task_evaluations=TASK_EVALUATIONS)) as cluster:
         yield cluster
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope='module')
-def config():
-    return load_optimise_config()
 
 
 @pytest.fixture(scope='module')

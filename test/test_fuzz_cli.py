@@ -5,18 +5,16 @@ Whatever the input, the command line answers exit code 0 with finite numbers, or
 correctly. Each property runs a bounded number of examples, so the file stays fast.
 """
 
-import contextlib
-import io
 import json
 import math
 import os
 
+from conftest import run_cli_redirected as run
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 import yaml
 
-from manip_design.cli import main
 from manip_design.model.kinematics import dgm
 from manip_design.model.params import Design, DESIGN_NAMES, MASS_NAMES
 
@@ -60,23 +58,12 @@ MODEL_YAML = st.dictionaries(
 GOOD_Q = (0.5, 1.2)
 
 
-def run(argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(arg) for arg in argv])
-        except SystemExit as stop:  # argparse's usage errors
-            code = stop.code
-    return code, out.getvalue(), err.getvalue()
-
-
 def refuse_non_finite(text):
     raise AssertionError(f'non-finite number {text} in a successful answer')
 
 
 def assert_answer_or_one_line_error(argv):
-    code, out, err = run(argv)
+    code, out, err = run(*argv)
     assert 'Traceback' not in err, (argv, err)
     if code == 0:
         if '--json' in argv and out.strip():
@@ -92,7 +79,7 @@ def assert_answer_or_one_line_error(argv):
 
 
 def assert_good_request_still_answered():
-    code, out, err = run(['dgm', *GOOD_Q, '--json'])
+    code, out, err = run('dgm', *GOOD_Q, '--json')
     assert (code, err) == (0, '')
     answer = json.loads(out)
     np.testing.assert_allclose([answer['x'], answer['y']], dgm(GOOD_Q, Design()), rtol=0,

@@ -15,10 +15,9 @@ from manip_design.criteria.grid_kernel import (design_terms, grid_design_values,
                                                grid_values)
 from manip_design.criteria.sites import Sites
 from manip_design.errors import InputError, ParameterError
-from manip_design.model.params import (CriterionName, InertiaReading, JointRange, load_params,
-                                       MassModel)
-from manip_design.optimise import (brute_force, CriterionMatrix, cull, load_optimise_config,
-                                   optimise_brute_force, optimise_culling)
+from manip_design.model.params import CriterionName, InertiaReading, JointRange, MassModel
+from manip_design.optimise import (brute_force, CriterionMatrix, cull, optimise_brute_force,
+                                   optimise_culling)
 from manip_design.optimise.grid_matrix import GridMatrix, GridTerms
 
 # Table 3 and the culling count on the report's grid, as computed before the grid kernel.
@@ -46,16 +45,6 @@ PATH_FAMILY = [
     {'name': 'path-peak', 'aggregate': 'mean'},
     {'name': 'path-rms', 'joint_range': JointRange(center=(1.5, 1.5), range=(1.2, 1.0))},
 ]
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope='module')
-def config():
-    return load_optimise_config()
 
 
 def _edge_designs(rng, count):

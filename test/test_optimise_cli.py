@@ -3,6 +3,7 @@
 import json
 import signal
 
+from conftest import run_cli, run_cli_json
 import pytest
 
 from manip_design.cli import main, optimise_commands
@@ -12,23 +13,8 @@ REQUIRED_FIELDS = {'method', 'xi', 'xi_full', 'min_J', 'tau_max', 'feasible', 'e
                    'seconds'}
 
 
-def _run_json(capsys, argv):
-    assert main(argv + ['--json']) == 0
-    out = capsys.readouterr().out
-    assert out.count('\n') == 1
-    return json.loads(out)
-
-
-def _exit_code(argv):
-    # Usage errors leave argparse by SystemExit; errors of the core come back from main.
-    try:
-        return main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 def test_brute_force_on_the_reports_grid(capsys):
-    payload = _run_json(capsys, ['optimise', '--method', 'brute'])
+    payload = run_cli_json(capsys, 'optimise', '--method', 'brute')
     assert REQUIRED_FIELDS <= set(payload)
     assert payload['method'] == 'brute'
     assert payload['xi'] == pytest.approx([0.62, 0.46, 0.28, -0.1], abs=1e-12)
@@ -41,9 +27,9 @@ def test_brute_force_on_the_reports_grid(capsys):
 
 
 def test_pipeline_on_a_small_asymmetric_grid(capsys):
-    payload = _run_json(capsys, ['optimise', '--method', 'pipeline', '--local', 'nelder-mead',
-                                 '--optimise', 'L1', 'alpha', '--n-min', '1', '2',
-                                 '--n-max', '2', '0', '--step', '0.02', '0.05'])
+    payload = run_cli_json(capsys, 'optimise', '--method', 'pipeline', '--local', 'nelder-mead',
+                           '--optimise', 'L1', 'alpha', '--n-min', '1', '2',
+                           '--n-max', '2', '0', '--step', '0.02', '0.05')
     assert payload['grid']['names'] == ['L1', 'alpha']
     assert payload['grid']['shape'] == [4, 3]
     assert payload['grid']['step'] == [0.02, 0.05]
@@ -55,8 +41,8 @@ def test_pipeline_on_a_small_asymmetric_grid(capsys):
 
 
 def test_local_method_starts_from_the_design_option(capsys):
-    payload = _run_json(capsys, ['optimise', '--method', 'epigraph', '--bounds', 'grid',
-                                 '--xi', '0.6', '0.5', '0.2', '0.12', '0.0'])
+    payload = run_cli_json(capsys, 'optimise', '--method', 'epigraph', '--bounds', 'grid',
+                           '--xi', '0.6', '0.5', '0.2', '0.12', '0.0')
     assert payload['method'] == 'epigraph'
     assert payload['xi_full'][3] == 0.12
     assert payload['feasible'] is True
@@ -87,14 +73,13 @@ def test_readable_output(capsys):
     ['--bounds', 'box'],
 ])
 def test_bad_grid_options_exit_2_with_one_line(capsys, options):
-    assert _exit_code(['optimise', '--method', 'brute'] + options) == 2
-    captured = capsys.readouterr()
-    assert captured.out == ''
-    assert captured.err.count('\n') == 1 and 'error' in captured.err
+    code, out, err = run_cli(capsys, 'optimise', '--method', 'brute', *options)
+    assert (code, out) == (2, '')
+    assert err.count('\n') == 1 and 'error' in err
 
 
 def test_table(capsys):
-    payload = _run_json(capsys, ['table'])
+    payload = run_cli_json(capsys, 'table')
     rows = {row['label']: row for row in payload['rows']}
     nominal = rows['nominal (grid centre)']
     assert round(nominal['tau_max'], 1) == nominal['report']['tau_max']

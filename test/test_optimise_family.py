@@ -7,10 +7,9 @@ import numpy as np
 import pytest
 
 from manip_design.errors import ParameterError
-from manip_design.model.params import Aggregate, CriterionName, JointRange, load_params
-from manip_design.optimise import (
-    ArrayMatrix, brute_force, CriterionMatrix, cull, load_optimise_config, optimise,
-    optimise_brute_force, optimise_culling)
+from manip_design.model.params import Aggregate, CriterionName, JointRange
+from manip_design.optimise import (ArrayMatrix, brute_force, CriterionMatrix, cull, optimise,
+                                   optimise_brute_force, optimise_culling)
 from manip_design.optimise.brute import design_values, search_matrix
 from manip_design.optimise.grid_matrix import GridMatrix
 from manip_design.optimise.results import MAX_TOP, summarise_design
@@ -22,16 +21,6 @@ FORCE = (0.0, -200.0)
 MATRICES = st.integers(1, 9).flatmap(lambda designs: st.integers(1, 6).flatmap(
     lambda points: st.lists(st.lists(st.integers(0, 4), min_size=points, max_size=points),
                             min_size=designs, max_size=designs)))
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope='module')
-def config():
-    return load_optimise_config()
 
 
 @pytest.fixture(scope='module')

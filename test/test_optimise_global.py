@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from manip_design.errors import InputError, ParameterError
-from manip_design.model.params import load_params
 from manip_design.optimise import (ArrayMatrix, brute_force, CriterionMatrix, cull,
                                    load_optimise_config, optimise_brute_force,
                                    optimise_culling)
@@ -31,11 +30,6 @@ class RecordingMatrix:
     @property
     def pairs(self):
         return np.concatenate(self.requested) if self.requested else np.zeros(0, int)
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
 
 
 @pytest.fixture(scope='module')

@@ -13,11 +13,6 @@ from manip_design.optimise.settings import Bounds, optimise_config_from_dict
 NOMINAL_XI = (0.6, 0.5, 0.2, 0.15, 0.0)
 
 
-@pytest.fixture(scope='module')
-def config():
-    return load_optimise_config()
-
-
 def test_defaults_are_the_reports_problem(config):
     grid = config.grid.grid(load_params().design.xi)
     assert grid.names == ('L1', 'L2', 'L3', 'alpha')

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import time
 
+from conftest import run_cli as run
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
@@ -15,7 +16,6 @@ from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from std_srvs.srv import Trigger
 import yaml
 
-from manip_design.cli import main
 from manip_design.errors import InputError, ParameterError
 from manip_design.model.params import load_params
 from manip_design.model.urdf import robot_description
@@ -34,16 +34,6 @@ START_DEADLINE_S = 20.0
 STOP_DEADLINE_S = 10.0
 RECORD_S = 4.0
 CLI = [sys.executable, '-c', 'import sys; from manip_design.cli import main; sys.exit(main())']
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def read_bag(path):

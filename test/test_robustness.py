@@ -7,11 +7,10 @@ what did not hold).
 import json
 import math
 
-from conftest import arm
+from conftest import arm, run_cli as run
 import numpy as np
 import pytest
 
-from manip_design.cli import main
 from manip_design.errors import InputError, ParameterError
 from manip_design.model import dynamics
 from manip_design.model.kinematics import dgm, igm_point
@@ -20,16 +19,6 @@ from manip_design.motion.trajectory import load_trajectory_config
 from manip_design.optimise.settings import load_optimise_config
 
 NOT_UTF8 = b'design:\n  L1: 0.6 \xff\xfe\n'
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def assert_one_line_error(code, out, err, named=''):

@@ -6,6 +6,7 @@ import re
 import threading
 import time
 
+from conftest import run_cli
 import pytest
 import rclpy
 from rclpy.action import ActionServer, GoalResponse
@@ -14,7 +15,6 @@ from rclpy.executors import MultiThreadedExecutor
 from std_srvs.srv import Trigger
 
 from manip_design.action import OptimiseDesign
-from manip_design.cli import main
 from manip_design.errors import InputError
 from manip_design.ros.cli_commands import parse_fields
 from manip_design.ros.client import RosClient, set_fields
@@ -103,15 +103,6 @@ def servers(private_ros_domain):
         yield made
     finally:
         made.close()
-
-
-def run_cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exit_info:  # argparse's usage errors
-        code = exit_info.code
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def test_a_lost_response_is_answered_by_the_next_attempt(servers, capsys):

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import time
 
+from conftest import run_cli
 import numpy as np
 import pytest
 from ros_processes import CLI, node_environment, start_node, stop_processes
@@ -15,7 +16,6 @@ from std_srvs.srv import Trigger
 import yaml
 
 from manip_design.action import OptimiseDesign
-from manip_design.cli import main
 from manip_design.criteria.criterion import evaluate_design
 from manip_design.errors import InputError
 from manip_design.model.kinematics import igm
@@ -141,25 +141,24 @@ def nodes(tmp_path_factory, private_ros_domain):
     assert codes == [0] * len(NODES), [(logs / f'{n}.log').read_text() for n in NODES]
 
 
-def run_cli(capsys, *argv):
+def run_cli_lines(capsys, *argv):
     """Run manip-design in this process; return (exit code, stdout lines, stderr)."""
-    code = main(list(argv))
-    captured = capsys.readouterr()
-    return code, captured.out.splitlines(), captured.err
+    code, out, err = run_cli(capsys, *argv)
+    return code, out.splitlines(), err
 
 
 def test_call_a_service_as_json_and_as_text(nodes, capsys):
-    code, lines, _ = run_cli(capsys, 'call', 'solve_igm', '{x: -0.5, y: 0.4}', '--json')
+    code, lines, _ = run_cli_lines(capsys, 'call', 'solve_igm', '{x: -0.5, y: 0.4}', '--json')
     assert code == 0 and len(lines) == 1
     answer = json.loads(lines[0])
     np.testing.assert_allclose(answer['q'], igm([-0.5, 0.4], Design()).q_active, rtol=1e-12)
-    code, lines, _ = run_cli(capsys, 'call', '/manip_design/solve_igm', 'x: -0.5\ny: 0.4')
+    code, lines, _ = run_cli_lines(capsys, 'call', '/manip_design/solve_igm', 'x: -0.5\ny: 0.4')
     assert code == 0
     assert yaml.safe_load('\n'.join(lines)) == answer
 
 
 def test_call_evaluate_design_with_defaults(nodes, capsys):
-    code, lines, _ = run_cli(capsys, 'call', 'evaluate_design', '--json')
+    code, lines, _ = run_cli_lines(capsys, 'call', 'evaluate_design', '--json')
     assert code == 0
     params = load_params()
     expected = evaluate_design(params.design, params.mass, params.criterion)
@@ -169,7 +168,7 @@ def test_call_evaluate_design_with_defaults(nodes, capsys):
 
 
 def test_a_refused_request_prints_its_code_and_exits_1(nodes, capsys):
-    code, lines, _ = run_cli(capsys, 'call', 'solve_igm', '{x: 5.0, y: 0.4}', '--json')
+    code, lines, _ = run_cli_lines(capsys, 'call', 'solve_igm', '{x: 5.0, y: 0.4}', '--json')
     assert code == 1
     assert json.loads(lines[0])['code'] == SolveIGM.Response.UNREACHABLE
 
@@ -182,19 +181,19 @@ def test_a_refused_request_prints_its_code_and_exits_1(nodes, capsys):
     (['echo', 'no_such_topic', '--timeout', '0.3'], 'no topic /manip_design/no_such_topic'),
 ])
 def test_errors_are_one_line_and_exit_2(nodes, capsys, argv, named):
-    code, lines, error = run_cli(capsys, *argv)
+    code, lines, error = run_cli_lines(capsys, *argv)
     assert code == 2 and lines == []
     assert error.startswith('manip-design: error: ') and named in error
     assert error.count('\n') == 1
 
 
 def test_echo_joint_states(nodes, capsys):
-    code, lines, _ = run_cli(capsys, 'echo', 'joint_states', '--count', '3', '--json')
+    code, lines, _ = run_cli_lines(capsys, 'echo', 'joint_states', '--count', '3', '--json')
     assert code == 0 and len(lines) == 3
     for line in lines:
         state = json.loads(line)
         assert state['name'][:2] == ['q1', 'q2'] and len(state['effort']) == 7
-    code, lines, _ = run_cli(capsys, 'echo', 'end_effector', '--count', '2')
+    code, lines, _ = run_cli_lines(capsys, 'echo', 'end_effector', '--count', '2')
     assert code == 0 and lines.count('---') == 2
     point = yaml.safe_load('\n'.join(lines[:lines.index('---')]))
     assert point['header']['frame_id'] == 'base' and set(point['point']) == {'x', 'y', 'z'}
@@ -202,7 +201,7 @@ def test_echo_joint_states(nodes, capsys):
 
 def test_action_goal_with_feedback_then_the_latched_result(nodes, capsys):
     goal = '{method: culling, n_min: [1], n_max: [1]}'
-    code, lines, _ = run_cli(capsys, 'call', 'optimise_design', goal, '--feedback', '--json')
+    code, lines, _ = run_cli_lines(capsys, 'call', 'optimise_design', goal, '--feedback', '--json')
     assert code == 0
     objects = [json.loads(line) for line in lines]
     assert objects[0] == {'goal': 'accepted'}
@@ -210,7 +209,7 @@ def test_action_goal_with_feedback_then_the_latched_result(nodes, capsys):
     result = objects[-1]['result']
     assert result['code'] == 0 and result['outcome']['method'] == 'culling'
     # The latched topic, a msg/ type, hands the same outcome to a subscriber that comes later.
-    code, lines, _ = run_cli(capsys, 'echo', 'optimised_design', '--count', '1', '--json')
+    code, lines, _ = run_cli_lines(capsys, 'echo', 'optimised_design', '--count', '1', '--json')
     assert code == 0 and json.loads(lines[0]) == result['outcome']
 
 

@@ -13,7 +13,7 @@ from ros_helpers import RosHarness
 
 from manip_design.action import OptimiseDesign
 from manip_design.criteria.criterion import evaluate_design
-from manip_design.model.params import CriterionName, load_params
+from manip_design.model.params import CriterionName
 from manip_design.optimise import load_optimise_config, optimise
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode
@@ -39,11 +39,6 @@ BAD_FIELDS = [
     ({'path': [-0.85, 0.25, -0.5]}, 'pairs'),
     ({'path': [-0.5, 0.3, -0.5, 0.3]}, 'same point'),
 ]
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
 
 
 def test_requests_select_the_criterion(params):

@@ -4,12 +4,11 @@ import csv
 import json
 import re
 
-from conftest import arm, random_configurations, random_designs
+from conftest import arm, random_configurations, random_designs, run_cli as run
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from manip_design.cli import main
 from manip_design.errors import ConvergenceError, InputError, ParameterError
 from manip_design.model import dynamics
 from manip_design.model.kinematics import CHAIN_JACOBIAN, dgm, jacobian, passive_joints
@@ -278,16 +277,6 @@ def test_ddm_matches_pinocchio_constrained_dynamics(rng, reading):
 
 
 # --- manip-design simulate ----------------------------------------------------------------
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 SIMULATE = ['simulate', '--q', 0.3, 1.5, '--qd', 0.2, -0.1, '--tau', 120.0, -30.0,

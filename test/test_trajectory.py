@@ -4,11 +4,10 @@ import csv
 import json
 import re
 
-from conftest import arm
+from conftest import arm, run_cli as run
 import numpy as np
 import pytest
 
-from manip_design.cli import main
 from manip_design.errors import InputError, ParameterError, UnreachableError
 from manip_design.model import dynamics
 from manip_design.model.kinematics import dgm, passive_joints
@@ -253,16 +252,6 @@ def test_config_overrides_and_errors(tmp_path, config):
     bad.write_text('a_max: -1\n', encoding='utf-8')
     with pytest.raises(ParameterError, match='a_max'):
         load_trajectory_config(bad)
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(arg) for arg in argv])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_cli_json_matches_the_core(capsys, report_params, config, plan):

@@ -3,7 +3,7 @@
 import math
 from xml.etree import ElementTree
 
-from conftest import arm, random_configurations, random_designs
+from conftest import arm, random_configurations, random_designs, run_cli as run
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -28,16 +28,6 @@ ROTATION_TOLERANCE = 1e-9
 # Pinocchio's RNEA on the tree against the closed-form IDM: rounding of two derivations.
 TORQUE_RELATIVE_TOLERANCE = 1e-9
 CASES = 25
-
-
-def run(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main(list(argv))
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def tree_model(design, mass_model=None):
