@@ -23,8 +23,10 @@ echo "[test] pydocstyle"
 echo "[test] mypy (the core; settings in setup.cfg)"
 .venv/bin/python -m mypy
 echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type information)"
+# A cache of its own: with the core's options in the same cache, each run of one would
+# invalidate the other's and check everything again (20 s or more).
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
-  manip_design/ros/{codes,conversions,health,names,parameters}.py
+  --cache-dir .mypy_cache/ros manip_design/ros/{codes,conversions,health,names,parameters}.py
 echo "[test] pytest"
 WORKERS="${TEST_WORKERS:-2}"
 if [ "${WORKERS}" != "0" ]; then
