@@ -8,10 +8,10 @@
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-PYTEST_ARGS=()
+FAST=0
 if [ "${1:-}" = "--fast" ]; then
   shift
-  PYTEST_ARGS=(-m "not slow")
+  FAST=1
 fi
 "${ROOT}/scripts/setup.sh"
 cd "${ROOT}"
@@ -28,8 +28,32 @@ echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type informatio
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
   --cache-dir .mypy_cache/ros manip_design/ros/{codes,conversions,health,names,parameters}.py
 echo "[test] pytest"
+# pytest's exit code 5 is "no test selected" (a file filter without any): not a failure.
+run_pytest() {
+  local status=0
+  .venv/bin/python -m pytest -q "$@" || status=$?
+  if [ "${status}" -ne 0 ] && [ "${status}" -ne 5 ]; then
+    exit "${status}"
+  fi
+}
 WORKERS="${TEST_WORKERS:-2}"
-if [ "${WORKERS}" != "0" ]; then
-  PYTEST_ARGS+=(-n "${WORKERS}" --dist loadfile)
+if [ "${FAST}" = "1" ]; then
+  # The tests marked serial are multi-process ones, all marked slow too.
+  MARKS="not slow"
+else
+  MARKS="not serial"
 fi
-.venv/bin/python -m pytest -q "${PYTEST_ARGS[@]}" "$@"
+if [ "${WORKERS}" = "0" ]; then
+  if [ "${FAST}" = "1" ]; then
+    run_pytest -m "${MARKS}" "$@"
+  else
+    run_pytest "$@"
+  fi
+  exit 0
+fi
+run_pytest -n "${WORKERS}" --dist loadfile -m "${MARKS}" "$@"
+if [ "${FAST}" = "0" ]; then
+  # The timing-sensitive tests, after the others and alone.
+  echo "[test] pytest: the tests marked serial, alone"
+  run_pytest -m serial "$@"
+fi

@@ -204,6 +204,7 @@ def test_default_topics_are_those_of_the_namespace():
 
 
 @pytest.mark.slow
+@pytest.mark.serial
 @pytest.mark.usefixtures('private_ros_domain')
 def test_record_a_cycle_of_the_running_node(tmp_path):
     trajectory_file = tmp_path / 'short.yaml'

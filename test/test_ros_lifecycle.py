@@ -177,6 +177,7 @@ def test_signals_without_a_goal_stop_every_node_with_exit_0(suites, how, signals
     assert_clean(*suite.wait())
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize('delay_s', [0.3, 0.8, 1.5])
 def test_ctrl_c_while_a_node_starts_is_quiet_too(tmp_path, delay_s):
     """Ctrl-C while the modules import, while the node looks for duplicates, or once it runs:
