@@ -5,15 +5,18 @@ end-effector force, a payload set, a joint range and the MEAN and RMS aggregates
 """
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 from conftest import random_designs
 import numpy as np
 import pytest
 
+from manip_design.criteria.costs import largest_singular_value
 from manip_design.criteria.criterion import criterion_sites, min_criterion, point_values
-from manip_design.criteria.grid_kernel import (design_terms, grid_design_values, grid_minima,
-                                               grid_values)
+from manip_design.criteria.grid_kernel import (_worst_case_bounds, design_terms,
+                                               grid_design_values, grid_minima, grid_values)
 from manip_design.criteria.sites import Sites
+from manip_design.criteria.worst_case import worst_case_norm
 from manip_design.errors import InputError, ParameterError
 from manip_design.model.params import CriterionName, InertiaReading, JointRange, MassModel
 from manip_design.optimise import (brute_force, CriterionMatrix, cull, optimise_brute_force,
@@ -290,3 +293,47 @@ def test_the_optimisers_use_the_grid_kernel(params, config):
     assert brute.xi == culling.xi == tuple(grid.optimised_values(expected.index).tolist())
     assert brute.min_J == culling.min_J == expected.min_J
     assert culling.evaluations == cull(old, grid.center_index, 50).evaluations
+
+
+def _bound_inputs(rng, count):
+    """Random and adversarial inputs of the worst-case bounds: J, B's and G's terms."""
+    j = rng.normal(0.0, 1.0, (4, count))
+    k = np.abs(rng.normal(1.0, 0.5, (3, count)))
+    c = rng.uniform(-1.0, 1.0, (3, count))
+    g = rng.normal(0.0, 100.0, (2, count))
+    # B = I and J a scaled rotation: equal singular values; J = diag(1, 2) and s = (0, 1):
+    # s orthogonal to the most amplified direction (the hard case), and nearly so.
+    angle = rng.uniform(-np.pi, np.pi, 8)
+    j[:, :8] = [np.cos(angle), -np.sin(angle), np.sin(angle), np.cos(angle)]
+    j[:, 8:16] = [[1.0] * 8, [0.0] * 8, [0.0] * 8, [2.0] * 8]
+    k[:, :16] = [[1.0] * 16, [0.0] * 16, [1.0] * 16]
+    c[:, 8:16] = [[0.0] * 8, [1.0] * 8, [1.0] * 8]
+    g[:, 8:16] = [[-1.0] * 4 + [-1.0 + 1e-9] * 4, [1.0] * 8]
+    shared = SimpleNamespace(
+        j11=j[0], j12=j[1], j21=j[2], j22=j[3], det=j[0] * j[3] - j[1] * j[2],
+        cos_q2=c[0], c1=c[1], c12=c[2], force_torques=None)
+    terms = SimpleNamespace(k0=k[0] + 2.0 * k[1], k1=k[1], k2=k[2], g1=g[0], g2=g[1])
+    return shared, terms
+
+
+@pytest.mark.parametrize('a_nom', [1.0, 2.5])
+def test_worst_case_bounds_bracket_the_exact_value(rng, params, a_nom):
+    shared, terms = _bound_inputs(rng, 20000)
+    settings = replace(params.criterion, name=CriterionName.WORST_CASE, a_nom=a_nom)
+    upper, lower = _worst_case_bounds(shared, terms, settings)
+    # The exact value, as costs computes it: C = a_nom B J_man^-1, s = G.
+    b11 = terms.k0 + 2.0 * terms.k1 * shared.cos_q2
+    b12 = terms.k2 + terms.k1 * shared.cos_q2
+    inverse = np.array([[shared.j22, -shared.j12], [-shared.j21, shared.j11]]) / shared.det
+    c11 = a_nom * (b11 * inverse[0, 0] + b12 * inverse[1, 0])
+    c12 = a_nom * (b11 * inverse[0, 1] + b12 * inverse[1, 1])
+    c21 = a_nom * (b12 * inverse[0, 0] + terms.k2 * inverse[1, 0])
+    c22 = a_nom * (b12 * inverse[0, 1] + terms.k2 * inverse[1, 1])
+    s1 = terms.g1 * shared.c1 + terms.g2 * shared.c12
+    s2 = terms.g2 * shared.c12
+    bound = largest_singular_value(c11, c12, c21, c22) + np.hypot(s1, s2)
+    exact = worst_case_norm(c11, c12, c21, c22, s1, s2, bound)
+    assert np.all(s1[8:12] == 0.0) and np.all(np.abs(s1[12:16]) < 1e-8)
+    assert np.all(lower <= exact) and np.all(exact <= upper)
+    # Tight enough to leave few pairs to the secular equation.
+    assert np.median(upper / lower) < 1.01
