@@ -423,7 +423,7 @@ def table_minima(kin: KinematicTable, inverse: np.ndarray, terms: Any,
     penalties = _penalties(kin, inverse, payloads[0].alpha, settings)
     n_points = kin.q1.shape[0]
     whole = np.zeros(len(inverse), dtype=bool)
-    found_points, found_designs = [], []
+    found_points, found_designs = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]
     for rows, upper, floor in _bound_blocks(kin, inverse, payloads, penalties, settings):
         with np.errstate(invalid='ignore'):
             # The floor is NaN or inf where some pair is: there J = 0 is the minimum.
