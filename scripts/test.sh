@@ -2,13 +2,16 @@
 # Set everything up, then run the linters, the type checker and the whole test suite.
 #   scripts/test.sh [--fast] [pytest arguments...]
 # --fast skips the tests marked slow (the multi-process and figure tests): the inner loop.
+# The tests run on TEST_WORKERS processes (pytest-xdist; default 2, 0: in this process),
+# each test file in one of them (its module fixtures set up once), each worker's ROS
+# processes in a ROS domain of its own (test/ros_processes.private_domain_id).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-PYTEST_ARGS=()
+FAST=0
 if [ "${1:-}" = "--fast" ]; then
   shift
-  PYTEST_ARGS=(-m "not slow")
+  FAST=1
 fi
 "${ROOT}/scripts/setup.sh"
 cd "${ROOT}"
@@ -20,7 +23,37 @@ echo "[test] pydocstyle"
 echo "[test] mypy (the core; settings in setup.cfg)"
 .venv/bin/python -m mypy
 echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type information)"
+# A cache of its own: with the core's options in the same cache, each run of one would
+# invalidate the other's and check everything again (20 s or more).
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
-  manip_design/ros/{codes,conversions,health,names,parameters}.py
+  --cache-dir .mypy_cache/ros manip_design/ros/{codes,conversions,health,names,parameters}.py
 echo "[test] pytest"
-.venv/bin/python -m pytest -q "${PYTEST_ARGS[@]}" "$@"
+# pytest's exit code 5 is "no test selected" (a file filter without any): not a failure.
+run_pytest() {
+  local status=0
+  .venv/bin/python -m pytest -q "$@" || status=$?
+  if [ "${status}" -ne 0 ] && [ "${status}" -ne 5 ]; then
+    exit "${status}"
+  fi
+}
+WORKERS="${TEST_WORKERS:-2}"
+if [ "${FAST}" = "1" ]; then
+  # The tests marked serial are multi-process ones, all marked slow too.
+  MARKS="not slow"
+else
+  MARKS="not serial"
+fi
+if [ "${WORKERS}" = "0" ]; then
+  if [ "${FAST}" = "1" ]; then
+    run_pytest -m "${MARKS}" "$@"
+  else
+    run_pytest "$@"
+  fi
+  exit 0
+fi
+run_pytest -n "${WORKERS}" --dist loadfile -m "${MARKS}" "$@"
+if [ "${FAST}" = "0" ]; then
+  # The timing-sensitive tests, after the others and alone.
+  echo "[test] pytest: the tests marked serial, alone"
+  run_pytest -m serial "$@"
+fi

@@ -23,9 +23,7 @@ from manip_design.action import OptimiseDesign
 from manip_design.cli import main
 from manip_design.criteria.criterion import min_criterion
 from manip_design.errors import ClusterError, ParameterError
-from manip_design.model.params import load_params
-from manip_design.optimise import (brute_force, load_optimise_config, Method, optimise,
-                                   optimise_brute_force)
+from manip_design.optimise import brute_force, Method, optimise, optimise_brute_force
 from manip_design.optimise.distributed import ClusterSpec, scheduler_address, SweepCluster
 from manip_design.optimise.grid_matrix import GridMatrix
 from manip_design.ros.conversions import ResultCode
@@ -47,16 +45,6 @@ ACTION = '/manip_design/optimise_design'
 def cluster():
     with SweepCluster(ClusterSpec(workers=2, task_evaluations=TASK_EVALUATIONS)) as cluster:
         yield cluster
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope='module')
-def config():
-    return load_optimise_config()
 
 
 @pytest.fixture(scope='module')
@@ -101,7 +89,7 @@ def test_ties_go_to_the_lowest_index_as_in_the_serial_run(cluster, params, confi
                                      {'name': 'path-peak', 'payloads': (0.0, 80.0)}])
 def test_every_criterion_and_its_shortlist_equal_the_serial_run(
         cluster, params, config, changes):
-    # The tasks take the criterion's own J matrix (the general path), and each returns its
+    # The tasks take the criterion's own J matrix (the grid kernel), and each returns its
     # shortlist: merged in brute force's order, they are the serial run's.
     run_params = replace(params, criterion=replace(params.criterion, **changes))
     grid = config.grid.grid(params.design.xi, count=5)

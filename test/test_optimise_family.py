@@ -7,10 +7,9 @@ import numpy as np
 import pytest
 
 from manip_design.errors import ParameterError
-from manip_design.model.params import Aggregate, CriterionName, JointRange, load_params
-from manip_design.optimise import (
-    ArrayMatrix, brute_force, CriterionMatrix, cull, load_optimise_config, optimise,
-    optimise_brute_force, optimise_culling)
+from manip_design.model.params import Aggregate, CriterionName, JointRange
+from manip_design.optimise import (ArrayMatrix, brute_force, CriterionMatrix, cull, optimise,
+                                   optimise_brute_force, optimise_culling)
 from manip_design.optimise.brute import design_values, search_matrix
 from manip_design.optimise.grid_matrix import GridMatrix
 from manip_design.optimise.results import MAX_TOP, summarise_design
@@ -22,16 +21,6 @@ FORCE = (0.0, -200.0)
 MATRICES = st.integers(1, 9).flatmap(lambda designs: st.integers(1, 6).flatmap(
     lambda points: st.lists(st.lists(st.integers(0, 4), min_size=points, max_size=points),
                             min_size=designs, max_size=designs)))
-
-
-@pytest.fixture(scope='module')
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope='module')
-def config():
-    return load_optimise_config()
 
 
 @pytest.fixture(scope='module')
@@ -163,12 +152,11 @@ def test_epigraph_goes_on_from_its_best_design_when_slsqp_fails(params, config):
 @pytest.mark.parametrize('changes', [{}, {'name': 'worst-case'}, {'force': FORCE},
                                      {'payloads': (50.0,)}, {'aggregate': 'mean'},
                                      {'joint_range': JointRange()}])
-def test_the_grid_kernel_serves_the_reports_criterion_and_the_rest_the_general_path(
-        params, small_grid, changes):
+def test_the_grid_kernel_serves_every_criterion_of_the_family(params, small_grid, changes):
     run_params = replace(params, criterion=replace(params.criterion, **changes))
     matrix = search_matrix(small_grid, run_params)
-    assert isinstance(matrix, GridMatrix if not changes else CriterionMatrix)
-    # Either way, the same design values as the general path's, to the bit.
+    assert isinstance(matrix, GridMatrix)
+    # The same design values as the general path's, to the bit.
     designs = np.arange(small_grid.size)
     assert np.array_equal(design_values(matrix, designs, np.arange(matrix.shape[1])),
                           CriterionMatrix(small_grid, run_params).design_values(designs))
