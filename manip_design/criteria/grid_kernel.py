@@ -445,7 +445,7 @@ def table_minima(kin: KinematicTable, inverse: np.ndarray, terms: Any,
     return minima
 
 
-def penalised(kin: KinematicTable, inverse: np.ndarray, terms: DesignTerms,
+def penalised(kin: KinematicTable, inverse: np.ndarray, terms: Any,
               settings: CriterionSettings) -> np.ndarray:
     """Return where a design's J_pen is nonzero at some usable point, shape (K,) of bool.
 
@@ -454,7 +454,7 @@ def penalised(kin: KinematicTable, inverse: np.ndarray, terms: DesignTerms,
     (J > 0 throughout) a design is feasible exactly where this is False.
     """
     found = np.zeros(len(inverse), dtype=bool)
-    penalties = _penalties(kin, inverse, terms.alpha, settings)
+    penalties = _penalties(kin, inverse, _payloads(terms)[0].alpha, settings)
     if penalties is not None:
         found[penalties.design[penalties.value > 0.0]] = True
     return found
