@@ -198,14 +198,14 @@ class GridMatrix:
         """Return the optimised parameters of design `design_index` as a tuple."""
         return tuple(self.grid.optimised_values(design_index).tolist())
 
-    def parts(self, design_index: Any) -> tuple[KinematicTable, np.ndarray, DesignTerms]:
+    def parts(self, design_index: Any) -> tuple[KinematicTable, np.ndarray, list[DesignTerms]]:
         """Return what `minima` computes from, at all the points (table_minima's arguments).
 
         The KinematicTable of the designs' distinct kinematics, shape (M, U), each design's
-        column in it, shape (K,), and the designs' DesignTerms: for callers that need the
+        column in it, shape (K,), and the designs' DesignTerms (one per payload): for callers that need the
         joint angles beside the criterion (the angle margins of the design trade-offs).
         """
-        return self._parts(design_index, self.points)
+        return self._parts(design_index, self.sites)
 
     def _parts(self, design_index: Any,
                sites: Sites) -> tuple[KinematicTable, np.ndarray, list[DesignTerms]]:
