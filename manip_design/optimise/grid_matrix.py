@@ -202,8 +202,8 @@ class GridMatrix:
         """Return what `minima` computes from, at all the points (table_minima's arguments).
 
         The KinematicTable of the designs' distinct kinematics, shape (M, U), each design's
-        column in it, shape (K,), and the designs' DesignTerms (one per payload): for callers that need the
-        joint angles beside the criterion (the angle margins of the design trade-offs).
+        column in it, shape (K,), and the designs' DesignTerms, one per payload: for callers
+        that need the joint angles beside the criterion (the design trade-offs' margins).
         """
         return self._parts(design_index, self.sites)
 
