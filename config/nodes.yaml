@@ -19,6 +19,7 @@
     # 'report': eq. (12) as printed, reproduces Table 3; 'physical': solid cylinders.
     inertia: report
     # params_file: ''     # (ro) YAML file overriding config/model.yaml; '' = the packaged one
+    # autostart: true     # (ro) configure and activate at start-up; false: wait unconfigured
     # design.l1: 0.6      # m, link 1 (L1)             [1e-6, 1e3]
     # design.l2: 0.5      # m, link 4 (L2)             [1e-6, 1e3]
     # design.l3: 0.2      # m, link 6 (L3)             [1e-6, 1e3]
@@ -55,5 +56,4 @@
     # v_max: 0.25              # (ro) m/s, speed limit along the path  [1e-6, 10]
     # a_max: 1.0               # (ro) m/s^2, acceleration limit        [1e-6, 100]
     # loop: true               # false: one cycle, then wait for restart_trajectory
-    # autostart: true          # (ro) false: wait for restart_trajectory
     # trajectory_file: ''      # (ro) YAML file overriding config/trajectory.yaml

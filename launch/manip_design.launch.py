@@ -2,10 +2,14 @@
 
     ros2 launch manip_design manip_design.launch.py [namespace:=NS] [params_file:=FILE.yaml]
         [use_sim_time:=true|false] [log_level:=debug|info|warn|error|fatal]
+        [autostart:=true|false]
 
 namespace: the nodes' namespace (default manip_design: /manip_design/model, ...).
 params_file: a ROS parameter file for the three nodes (default: the package's
 config/nodes.yaml); key its sections `/**/NODE:` so that they hold in any namespace.
+autostart: true (default): each node (a managed, lifecycle node) configures and activates
+itself; false: they wait unconfigured for `ros2 lifecycle set /NS/NODE configure`, then
+`activate`.
 Without ros2 launch, `manip-design bringup` runs the same nodes in one process, with the
 same options.
 """
@@ -31,7 +35,7 @@ LOG_LEVELS = ('debug', 'info', 'warn', 'error', 'fatal')
 
 
 def generate_launch_description():
-    """Return the launch description: the four arguments and the three nodes."""
+    """Return the launch description: the five arguments and the three nodes."""
     default_params = os.path.join(get_package_share_directory(PACKAGE), 'config', 'nodes.yaml')
     arguments = [
         DeclareLaunchArgument('namespace', default_value='manip_design',
@@ -41,6 +45,8 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               choices=['true', 'false'],
                               description='take time from /clock'),
+        DeclareLaunchArgument('autostart', default_value='true', choices=['true', 'false'],
+                              description='configure and activate the nodes at start-up'),
         DeclareLaunchArgument('log_level', default_value='info', choices=list(LOG_LEVELS),
                               description='logging level of the nodes'),
     ]
@@ -49,7 +55,8 @@ def generate_launch_description():
              namespace=LaunchConfiguration('namespace'),
              # The file first: use_sim_time given here wins over one in the file.
              parameters=[LaunchConfiguration('params_file'),
-                         {'use_sim_time': LaunchConfiguration('use_sim_time')}],
+                         {'use_sim_time': LaunchConfiguration('use_sim_time'),
+                          'autostart': LaunchConfiguration('autostart')}],
              ros_arguments=['--log-level', LaunchConfiguration('log_level')],
              output='screen')
         for executable in EXECUTABLES

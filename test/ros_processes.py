@@ -33,6 +33,7 @@ QUICK_DUPLICATE_WAIT_S = 0.2
 # Domain IDs 1 to 101 stay clear of the default domain 0 and of the ports of Linux's
 # ephemeral range.
 PRIVATE_DOMAINS = range(1, 102)
+TEST_DOMAIN_VARIABLE = 'MANIP_DESIGN_TEST_DOMAIN_ID'
 # The ROS wheels' start-up re-executes Python with the library path set, marking that in
 # this variable; a child that inherits it skips the set-up and cannot load librcl.
 BOOTSTRAP_MARKER = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
@@ -44,8 +45,12 @@ def private_domain_id():
     """Return a ROS domain ID of this process's own (from its pid), 1 to 101.
 
     Nodes started in it cannot be answered by other nodes of the machine, which stay in
-    their domains.
+    their domains. The environment variable MANIP_DESIGN_TEST_DOMAIN_ID chooses the domain
+    instead (a machine whose users each have a domain of their own).
     """
+    chosen = os.environ.get(TEST_DOMAIN_VARIABLE)
+    if chosen:
+        return int(chosen)
     return PRIVATE_DOMAINS[os.getpid() % len(PRIVATE_DOMAINS)]
 
 

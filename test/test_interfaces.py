@@ -4,9 +4,11 @@ import math
 import os
 import time
 
+from geometry_msgs.msg import Point
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import serialize_message
 
 from manip_design.action import OptimiseDesign
 from manip_design.msg import CriterionPoint, Design, OptimisationResult
@@ -24,21 +26,46 @@ CODES = {
     'OUTSIDE_LIMITS': 7,
     'SINGULAR': 8,
     'CLUSTER_UNAVAILABLE': 9,
+    'LIMIT_REACHED': 10,
+    'NOT_ACTIVE': 11,
     'INTERNAL_ERROR': 255,
 }
 RESPONSES = {
     SolveIGM.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
+                        'NOT_ACTIVE', 'INTERNAL_ERROR'},
+    SolveDGM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'NOT_ACTIVE',
                         'INTERNAL_ERROR'},
-    SolveDGM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INTERNAL_ERROR'},
-    SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'INTERNAL_ERROR'},
+    SolveIDM.Response: {'SUCCESS', 'INVALID_INPUT', 'INVALID_DESIGN', 'NOT_ACTIVE',
+                        'INTERNAL_ERROR'},
     EvaluateDesign.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
-                              'SINGULAR', 'INTERNAL_ERROR'},
+                              'SINGULAR', 'NOT_ACTIVE', 'INTERNAL_ERROR'},
     OptimiseDesign.Result: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
                             'INVALID_GRID', 'CANCELED', 'BUSY', 'SINGULAR', 'CLUSTER_UNAVAILABLE',
-                            'INTERNAL_ERROR'},
+                            'LIMIT_REACHED', 'INTERNAL_ERROR'},
     PlanTrajectory.Response: {'SUCCESS', 'INVALID_INPUT', 'UNREACHABLE', 'INVALID_DESIGN',
-                              'OUTSIDE_LIMITS', 'INTERNAL_ERROR'},
+                              'OUTSIDE_LIMITS', 'NOT_ACTIVE', 'INTERNAL_ERROR'},
 }
+# Every array and string a client sends has an upper bound: no request can make a node copy
+# a huge input (the middleware's buffers for one, kept for reuse, took a node from 117 MB to
+# 206 MB per 10 million values, never given back). (type, field): bound.
+REQUEST_BOUNDS = {
+    (SolveDGM.Request, 'q'): 16,
+    (SolveIDM.Request, 'q'): 16, (SolveIDM.Request, 'qd'): 16, (SolveIDM.Request, 'qdd'): 16,
+    (SolveIDM.Request, 'force'): 16, (SolveIDM.Request, 'inertia'): 256,
+    (SolveIGM.Request, 'branch'): 256,
+    (EvaluateDesign.Request, 'force'): 16, (EvaluateDesign.Request, 'payloads'): 64,
+    (EvaluateDesign.Request, 'path'): 2048, (EvaluateDesign.Request, 'criterion'): 256,
+    (EvaluateDesign.Request, 'inertia'): 256, (EvaluateDesign.Request, 'aggregate'): 256,
+    (PlanTrajectory.Request, 'points'): 1024, (PlanTrajectory.Request, 'inertia'): 256,
+    (OptimiseDesign.Goal, 'method'): 256, (OptimiseDesign.Goal, 'optimise'): 16,
+    (OptimiseDesign.Goal, 'step'): 16, (OptimiseDesign.Goal, 'n_min'): 16,
+    (OptimiseDesign.Goal, 'n_max'): 16, (OptimiseDesign.Goal, 'bounds'): 256,
+    (OptimiseDesign.Goal, 'inertia'): 256, (OptimiseDesign.Goal, 'criterion'): 256,
+    (OptimiseDesign.Goal, 'aggregate'): 256, (OptimiseDesign.Goal, 'force'): 16,
+    (OptimiseDesign.Goal, 'payloads'): 64, (OptimiseDesign.Goal, 'path'): 2048,
+}
+REQUEST_TYPES = (SolveDGM.Request, SolveIDM.Request, SolveIGM.Request, EvaluateDesign.Request,
+                 PlanTrajectory.Request, OptimiseDesign.Goal)
 NOMINAL = {'l1': 0.6, 'l2': 0.5, 'l3': 0.2, 'l': 0.15, 'alpha': 0.0}
 DEADLINE_S = 10.0
 
@@ -60,6 +87,39 @@ def test_result_codes(response_type):
     assert fields['code'] == 'uint8'
     assert fields['message'] == 'string'
     assert response_type().code == CODES['SUCCESS']
+
+
+def test_every_array_and_string_of_a_request_is_bounded():
+    for request_type in REQUEST_TYPES:
+        for field, text in request_type.get_fields_and_field_types().items():
+            if text in ('boolean', 'double', 'int32') or text.startswith('manip_design/'):
+                continue
+            # 'sequence<double, 16>', 'string<256>', 'sequence<string<256>, 16>'
+            assert text.endswith(f'{REQUEST_BOUNDS[request_type, field]}>'), (request_type, field)
+
+
+def too_long(request_type, field, length):
+    text = request_type.get_fields_and_field_types()[field]
+    item = {'sequence<geometry_msgs/Point, 1024>': Point(), 'sequence<uint32, 16>': 1,
+            'sequence<string<256>, 16>': 'l1'}.get(text, 0.5)
+    return [item] * length
+
+
+SEQUENCES = [key for key in REQUEST_BOUNDS
+             if key[0].get_fields_and_field_types()[key[1]].startswith('sequence')]
+
+
+@pytest.mark.parametrize('key', SEQUENCES, ids=lambda key: f'{key[0].__name__}.{key[1]}')
+def test_a_client_cannot_send_a_sequence_beyond_its_bound(key):
+    request_type, field = key
+    bound = REQUEST_BOUNDS[key]
+    # At the bound it is a request; one more and the client's middleware refuses to send it.
+    # (The bounds of strings are declared, but neither rclpy nor Fast DDS enforces them: the
+    # nodes refuse a long choice by its length, before reading it.)
+    serialize_message(request_type(**{field: too_long(request_type, field, bound)}))
+    # rclpy's RMWError, a RuntimeError: 'array size exceeds upper bound'.
+    with pytest.raises(RuntimeError, match='serialize'):
+        serialize_message(request_type(**{field: too_long(request_type, field, bound + 1)}))
 
 
 def test_design_defaults_are_the_nominal_design():

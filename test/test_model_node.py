@@ -241,9 +241,10 @@ def test_long_text_is_quoted_short(ros):
 
 
 def test_a_long_array_is_refused_by_its_length(ros):
-    response = ros.call(SolveIDM, PREFIX + 'solve_idm', SolveIDM.Request(q=[0.5] * 100_000))
+    # The most the interface carries (float64[<=16]); a longer q cannot be sent at all.
+    response = ros.call(SolveIDM, PREFIX + 'solve_idm', SolveIDM.Request(q=[0.5] * 16))
     assert response.code == ResultCode.INVALID_INPUT
-    assert response.message == 'q must hold 2 values, got 100000'
+    assert response.message == 'q must hold 2 values, got 16'
 
 
 def test_out_of_range_parameters_are_refused_by_rcl(ros):

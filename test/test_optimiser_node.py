@@ -35,6 +35,7 @@ LONG_GOAL_EVALUATIONS = 41 ** 4 * 45
 # A pipeline on 3^4 designs around the report's grid centre.
 SMALL_GOAL = {'n_min': [1], 'n_max': [1]}
 GRID_OPTIMUM = DesignMsg(l1=0.62, l2=0.46, l3=0.28, l=0.15, alpha=-0.1)
+OPTIMISER_STATUS = 'manip_design/optimiser: optimiser'
 
 
 @pytest.fixture(scope='module')
@@ -181,15 +182,19 @@ def test_cancel_ends_with_the_best_design_so_far(ros, core):
     assert_serves(ros)
 
 
-def test_second_goal_while_one_runs_is_busy(ros):
+def test_a_goal_sent_while_one_runs_is_rejected_at_goal_time(ros):
+    # It was accepted, then aborted BUSY: a client could not tell it from a failed run.
     feedback = []
     running = send(ros, feedback, **LONG_GOAL)
     try:
         ros.spin_until(lambda: feedback)
-        status, result = run_goal(ros)
-        assert (status, result.code) == (GoalStatus.STATUS_ABORTED, ResultCode.BUSY)
-        assert goal_name(running.goal_id) in result.message
+        future = ros.action.send_goal_async(OptimiseDesign.Goal(**SMALL_GOAL))
+        ros.spin_until(future.done)
+        assert not future.result().accepted
         assert not running.get_result_async().done()
+        status = ros.diagnostics(OPTIMISER_STATUS, lambda status: 'rejected a goal' in
+                                 dict((v.key, v.value) for v in status.values)['last error'])
+        assert goal_name(running.goal_id) in status.values[-1].value
     finally:
         cancel = running.cancel_goal_async()
         ros.spin_until(cancel.done)
@@ -198,12 +203,50 @@ def test_second_goal_while_one_runs_is_busy(ros):
     assert_serves(ros)
 
 
+def set_optimiser(ros, **values):
+    results = optimiser(ros).set_parameters(
+        [Parameter(name, value=value) for name, value in values.items()])
+    assert all(result.successful for result in results), results
+
+
+def test_a_goal_past_its_deadline_ends_with_the_best_design_so_far(ros):
+    set_optimiser(ros, goal_deadline_s=1.0)
+    try:
+        status, result = run_goal(ros, **LONG_GOAL)
+    finally:
+        set_optimiser(ros, goal_deadline_s=optimiser_node.DEFAULT_GOAL_DEADLINE_S)
+    assert (status, result.code) == (GoalStatus.STATUS_ABORTED, ResultCode.LIMIT_REACHED)
+    assert 'deadline of 1 s (goal_deadline_s)' in result.message
+    assert 0 < result.outcome.evaluations < LONG_GOAL_EVALUATIONS
+    assert not result.outcome.complete and result.outcome.feasible
+    assert_serves(ros)
+
+
+def test_a_goals_evaluations_are_bounded(ros):
+    # A path-peak brute force on a 258-point path (1.4e9 evaluations, 24 minutes) was accepted.
+    set_optimiser(ros, max_goal_evaluations=3000)
+    try:
+        # 3^4 designs x 45 points = 3645 evaluations: refused before any.
+        status, result = run_goal(ros, method='brute', **SMALL_GOAL)
+        assert (status, result.code) == (GoalStatus.STATUS_ABORTED, ResultCode.INVALID_GRID)
+        assert '3645 criterion evaluations' in result.message
+        assert 'max_goal_evaluations' in result.message
+        # Culling's count is not known before: it ends on reaching the budget.
+        status, culled = run_goal(ros, method='culling', n_min=[3], n_max=[3])
+    finally:
+        set_optimiser(ros, max_goal_evaluations=optimiser_node.DEFAULT_MAX_GOAL_EVALUATIONS)
+    assert (status, culled.code) == (GoalStatus.STATUS_ABORTED, ResultCode.LIMIT_REACHED)
+    assert '3000 criterion evaluations' in culled.message
+    assert 3000 <= culled.outcome.evaluations
+    assert_serves(ros)
+
+
 @pytest.mark.parametrize('fields, code, named', [
     ({'method': 'bogus'}, ResultCode.INVALID_INPUT, 'bogus'),
     ({'optimise': ['L9']}, ResultCode.INVALID_INPUT, 'L9'),
     ({'optimise': ['l1'], 'step': [300.0], 'n_min': [0]}, ResultCode.INVALID_GRID, 'domain'),
     ({'n_min': [1000], 'n_max': [1000]}, ResultCode.INVALID_GRID, '1.603e+13 designs'),
-    ({'method': 'x' * 10_000}, ResultCode.INVALID_INPUT, '10000 characters'),
+    ({'method': 'x' * 200}, ResultCode.INVALID_INPUT, '200 characters'),
     ({'bounds': 'box'}, ResultCode.INVALID_INPUT, 'box'),
     ({'inertia': 'bogus'}, ResultCode.INVALID_INPUT, 'bogus'),
     ({'step': [-0.02]}, ResultCode.INVALID_GRID, '-0.02'),

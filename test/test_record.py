@@ -6,13 +6,14 @@ import subprocess
 import sys
 import time
 
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 from ros_processes import node_environment, start_node, stop_processes
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
-from std_srvs.srv import Trigger
 import yaml
 
 from manip_design.cli import main
@@ -90,7 +91,8 @@ def test_definitions_hold_every_type_they_use_once():
 def test_inner_messages_of_services_and_actions():
     response = own_text('manip_design/srv/PlanTrajectory_Response')
     assert 'uint8 OUTSIDE_LIMITS=7' in response and 'geometry_msgs/Point[]' not in response
-    assert 'geometry_msgs/Point[] points' in own_text('manip_design/srv/PlanTrajectory_Request')
+    request = own_text('manip_design/srv/PlanTrajectory_Request')
+    assert 'geometry_msgs/Point[<=1024] points' in request
     result = message_definition('manip_design/action/OptimiseDesign_Result')
     assert 'MSG: manip_design/Design' in result
     with pytest.raises(InputError, match='no definition'):
@@ -237,8 +239,10 @@ def test_record_a_cycle_of_the_running_node(tmp_path):
                 time.sleep(0.05)
             # Every default topic is subscribed once the stream's is.
             time.sleep(0.5)
-            assert client.call(Trigger, 'restart_trajectory', Trigger.Request(),
-                               START_DEADLINE_S).success
+            # The stream starts from its first sample when the node is activated.
+            for label in ('configure', 'activate'):
+                assert client.call(ChangeState, 'trajectory/change_state', ChangeState.Request(
+                    transition=Transition(label=label)), START_DEADLINE_S).success
             printed, errors = recorder.communicate(timeout=RECORD_S + START_DEADLINE_S)
         assert recorder.returncode == 0, errors
     finally:

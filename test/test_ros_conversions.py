@@ -256,6 +256,14 @@ def test_only_a_result_at_least_as_meaningful_is_latched():
     # Cancelled before a design was fully evaluated: nothing to keep.
     assert rank(cancelled=True, min_J=0.0, tau_max=math.inf) == 0
     assert rank(min_J=0.0, tau_max=math.inf, min_margin=math.nan) == 0
+    # A brute force cancelled before its first chunk reports its grid's centre, summarised
+    # (min_J > 0) but never evaluated by the run: it latched that, though nothing ran.
+    assert rank(cancelled=True, evaluations=0) == 0
+    # Cut short by the node's deadline or evaluation budget: like a cancelled run.
+    limited = conversions.fill_optimise_result(OptimiseDesign.Result(),
+                                               core_result(cancelled=True))
+    limited.code = int(ResultCode.LIMIT_REACHED)
+    assert conversions.latch_rank(limited) == 1
     assert conversions.latch_rank(conversions.fail(
         OptimiseDesign.Result(), RequestError(ResultCode.BUSY, 'busy'))) == 0
 

@@ -76,7 +76,9 @@ def choices(*valid):
 floats = numbers(-2.0, 2.0)
 vectors = mostly(st.lists(floats, min_size=2, max_size=2),
                  st.one_of(st.lists(floats, max_size=4),
-                           st.integers(1, 3).map(lambda n: [0.5] * (1000 * n))))
+                           # Up to the interfaces' bound (float64[<=16]): a longer array
+                           # cannot be sent (test_interfaces).
+                           st.integers(5, 16).map(lambda n: [0.5] * n)))
 inertias = choices('report', 'physical')
 
 
@@ -204,7 +206,7 @@ def test_evaluate_design(ros, inertia, use_design, design):
 
 points = st.builds(Point, x=numbers(-1.0, -0.1), y=numbers(0.2, 0.7), z=floats)
 paths = mostly(st.lists(points, min_size=2, max_size=4),
-               st.one_of(st.lists(points, max_size=1), st.just([Point(x=-0.5, y=0.4)] * 5000)))
+               st.one_of(st.lists(points, max_size=1), st.just([Point(x=-0.5, y=0.4)] * 1024)))
 
 
 @FEW

@@ -229,10 +229,6 @@ def test_sigterm_stops_every_node_cleanly(nodes, client):
 # --- manip-design bringup: the three nodes in one process -----------------------------------
 
 
-# Once in many full runs the bring-up has died of SIGSEGV while it stopped, after every node
-# had answered: the log of a repeat carries the faulthandler's stacks (see ros_processes). Only
-# that crash is tried again; any other failure fails at once.
-@pytest.mark.flaky(reruns=1, only_rerun=[r'assert -11 == 0'])
 def test_bringup_serves_every_node_and_stops_on_ctrl_c(tmp_path, model):
     # -p follows the file: it overrides the file's entries for every node (/**).
     command = CLI + ['bringup', '--params-file', str(PARAMS_FILE), '--ros-args', '-p',

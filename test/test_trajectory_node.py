@@ -7,6 +7,8 @@ from builtin_interfaces.msg import Time
 from conftest import arm
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 import numpy as np
 import pytest
 import rclpy
@@ -68,6 +70,8 @@ class StreamHarness:
                                           self.diagnostics.append, 10)
         self.restart_client = self.listener.create_client(Trigger,
                                                           PREFIX + 'restart_trajectory')
+        self.change_state = self.listener.create_client(ChangeState,
+                                                        PREFIX + 'trajectory/change_state')
         self.node = TrajectoryNode(context=self.context, parameter_overrides=[
             Parameter(name, value=value) for name, value in parameters.items()])
         # rclpy's MultiThreadedExecutor takes a whole core and falls far behind a 200 Hz
@@ -95,6 +99,18 @@ class StreamHarness:
         future = self.restart_client.call_async(Trigger.Request())
         self.wait_until(future.done)
         return future.result()
+
+    def transition(self, label):
+        """Ask for a lifecycle transition by its label; return whether it succeeded."""
+        self.wait_until(self.change_state.service_is_ready)
+        future = self.change_state.call_async(
+            ChangeState.Request(transition=Transition(label=label)))
+        self.wait_until(future.done)
+        return future.result().success
+
+    def activate(self):
+        """Configure and activate a node started with autostart false."""
+        assert self.transition('configure') and self.transition('activate')
 
     def publish_result(self, design, complete=True):
         """Publish an optimiser outcome for `design` (a Design or xi) on optimised_design."""
@@ -233,12 +249,11 @@ def test_stream_matches_the_core(harness):
         [Parameter('rate_hz', value=50.0)]).successful
     ros.wait_for_listener()
     time.sleep(0.2)
-    assert ros.joint_states == [], 'autostart false must wait for restart_trajectory'
+    assert ros.joint_states == [], 'autostart false must wait for the activation'
+    assert not ros.restart().success, 'an unconfigured node does not stream'
 
-    response = ros.restart()
+    ros.activate()
     started = time.monotonic()
-    assert response.success
-    assert 'first sample' in response.message
     window_s = 1.0
     time.sleep(window_s)
     elapsed_s = time.monotonic() - started
@@ -284,7 +299,10 @@ def test_one_shot_stops_after_one_cycle(harness, short_path_file):
                 if sample_index(samples, msg) == cycle - 1]
 
     for cycles in (1, 2):
-        assert ros.restart().success
+        if cycles == 1:
+            ros.activate()
+        else:
+            assert ros.restart().success
         ros.wait_until(lambda: len(ends()) >= cycles)
         # Half a cycle more: nothing comes after the last sample.
         time.sleep(0.5 * cycle / rate_hz + 0.1)

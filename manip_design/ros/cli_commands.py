@@ -49,6 +49,10 @@ def register(subparsers):
     parser.add_argument('--params-file', metavar='FILE.yaml',
                         help='ROS parameter file for the nodes (example: config/nodes.yaml)')
     _add_namespace(parser, "the nodes' namespace")
+    parser.add_argument('--autostart', choices=('true', 'false'), default='true',
+                        help='true: the nodes configure and activate themselves; false: they '
+                        'wait unconfigured for ros2 lifecycle set NODE configure, then '
+                        'activate (default: true)')
     parser.add_argument('--ros-args', nargs=argparse.REMAINDER, default=[], metavar='ARG',
                         help='ROS arguments for the nodes (-p name:=value, -r ..., etc.)')
     parser.set_defaults(handler=_run_bringup)
@@ -146,7 +150,8 @@ def namespace_path(namespace):
 
 def _run_bringup(args):
     from . import bringup
-    return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace))
+    return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace),
+                       autostart=args.autostart == 'true')
 
 
 # --- call ---------------------------------------------------------------------------------
@@ -199,7 +204,8 @@ def _run_goal(args, client, action_type, name, goal):
                    ) if args.feedback else None
     handle = client.send_goal(action_type, name, goal, on_feedback, args.wait)
     if not handle.accepted:
-        print(f'goal rejected by {name}', file=sys.stderr)
+        print(f'goal rejected by {name}: it runs another goal, or is not active (its '
+              '/diagnostics says which)', file=sys.stderr)
         return EXIT_REFUSED
     _print_line(args, {'goal': 'accepted'}, f'goal accepted by {name}')
     try:

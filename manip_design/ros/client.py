@@ -31,6 +31,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosidl_parser import definition
 
+from .names import SERVICE_QOS
 from ..errors import InputError, ManipDesignError
 
 DEFAULT_NAMESPACE = '/manip_design'
@@ -412,7 +413,8 @@ class RosClient:
         deadline = time.monotonic() + timeout_s
         key = (service_type, resolve_name(name, self.namespace))
         if key not in self._clients:
-            self._clients[key] = self.node.create_client(*key)
+            # A deep response queue: a burst of calls gets every response (names.py).
+            self._clients[key] = self.node.create_client(*key, qos_profile=SERVICE_QOS)
         client = self._clients[key]
         if not self.wait_until(client.service_is_ready, timeout_s):
             raise ClientTimeout(f'no service {key[1]} within {timeout_s:g} s')
@@ -455,7 +457,10 @@ class RosClient:
             If no server appears, or it does not answer, within `timeout_s`.
         """
         absolute = resolve_name(name, self.namespace)
-        client = ActionClient(self.node, action_type, absolute)
+        client = ActionClient(self.node, action_type, absolute,
+                              goal_service_qos_profile=SERVICE_QOS,
+                              result_service_qos_profile=SERVICE_QOS,
+                              cancel_service_qos_profile=SERVICE_QOS)
         if not self.wait_until(client.server_is_ready, timeout_s):
             raise ClientTimeout(f'no action server {absolute} within {timeout_s:g} s')
         callback = None if on_feedback is None else (lambda msg: on_feedback(msg.feedback))

@@ -34,6 +34,8 @@ class ResultCode(enum.IntEnum):
     OUTSIDE_LIMITS = 7
     SINGULAR = 8
     CLUSTER_UNAVAILABLE = 9
+    LIMIT_REACHED = 10
+    NOT_ACTIVE = 11
     INTERNAL_ERROR = 255
 
 

@@ -509,12 +509,16 @@ def latch_rank(result_msg: OptimiseDesign.Result) -> int:
     """Return how meaningful a result is to latch: 2 complete, 1 cancelled with a design, 0.
 
     A complete run (SUCCESS) answers the question asked; a cancelled one is worth keeping
-    only if it had fully evaluated a design in reach of the whole workspace (min_j > 0);
+    (or cut short by a limit of the node) only if it had evaluated designs and the best is in
+    reach of the whole workspace (min_j > 0);
     anything else (a refusal, a run stopped before its first design) holds nothing.
     """
     if result_msg.code == ResultCode.SUCCESS:
         return 2
-    if result_msg.code == ResultCode.CANCELED and result_msg.outcome.min_j > 0.0:
+    # A run stopped before its first chunk reports its grid's centre, summarised but never
+    # evaluated by the run (0 evaluations): nothing to keep.
+    if (result_msg.code in (ResultCode.CANCELED, ResultCode.LIMIT_REACHED)
+            and result_msg.outcome.min_j > 0.0 and result_msg.outcome.evaluations > 0):
         return 1
     return 0
 

@@ -72,10 +72,17 @@ class Health:
         report = self._report()
         with self._lock:
             last_error, errors = self._last_error, self._errors
+        level, message = report.level, report.message
         values: List[Tuple[str, str]] = list(report.values)
+        # A managed node (lifecycle.ManagedNode) says its state first.
+        state = getattr(self._node, 'lifecycle_state', None)
+        if state is not None:
+            values.insert(0, ('lifecycle state', state))
+            if state != 'active':
+                level, message = max(level, WARN), f'{state}, not serving; {message}'
         values += [('errors', str(errors)), ('last error', last_error or NO_ERROR)]
         return DiagnosticStatus(
-            level=report.level, name=self.name, message=report.message, hardware_id='',
+            level=level, name=self.name, message=message, hardware_id='',
             values=[KeyValue(key=key, value=value) for key, value in values])
 
     def publish(self) -> None:

@@ -5,8 +5,10 @@ Services (in the node's namespace, /manip_design in the launch file and the brin
   solve_dgm        manip_design/srv/SolveDGM         q -> X, J_man, passive joints
   solve_idm        manip_design/srv/SolveIDM         q, qd, qdd, F -> tau, B, G, C qd, J^T F
   evaluate_design  manip_design/srv/EvaluateDesign   design -> the criterion over the workspace
-Topic /diagnostics (diagnostic_msgs/DiagnosticArray, 1 Hz): requests served and refused,
-the model served, the last error.
+Topic /diagnostics (diagnostic_msgs/DiagnosticArray, 1 Hz): the lifecycle state, requests
+served and refused, the model served, the last error.
+
+A managed node (lifecycle.ManagedNode): until it is active every service answers NOT_ACTIVE.
 
 Every answer goes through codes.answer: a typed code for whatever the core refuses, and
 SUCCESS only with finite numbers.
@@ -14,13 +16,12 @@ SUCCESS only with finite numbers.
 
 import threading
 
-from rclpy.node import Node
-
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 from . import conversions
 from .codes import answer, ResultCode
 from .health import Health, OK, Report
-from .names import EVALUATE_DESIGN, SOLVE_DGM, SOLVE_IDM, SOLVE_IGM
+from .lifecycle import ManagedNode
+from .names import EVALUATE_DESIGN, SERVICE_QOS, SOLVE_DGM, SOLVE_IDM, SOLVE_IGM
 from .parameters import declare_model
 from .runtime import run_nodes
 from ..criteria.criterion import angle_margin_point, evaluate_design
@@ -30,7 +31,7 @@ from ..model.kinematics import dgm, igm_point, jacobian, passive_joints, passive
 NODE_NAME = 'model'
 
 
-class ModelNode(Node):
+class ModelNode(ManagedNode):
     """Serves IGM, DGM, IDM and the design criterion from the core."""
 
     def __init__(self, **kwargs):
@@ -43,10 +44,12 @@ class ModelNode(Node):
         for service_type, name, handler in (
                 (SolveIGM, SOLVE_IGM, solve_igm), (SolveDGM, SOLVE_DGM, solve_dgm),
                 (SolveIDM, SOLVE_IDM, solve_idm), (EvaluateDesign, EVALUATE_DESIGN, evaluate)):
-            self.create_service(service_type, name, self._server(name, handler))
+            self.create_service(service_type, name, self._server(name, handler),
+                                qos_profile=SERVICE_QOS)
         self.get_logger().info(
             f'serving the model of design {self._params.design.xi.tolist()} '
             f'({self._params.mass.inertia.value} inertias)')
+        self.start()
 
     def _set_params(self, params):
         # One assignment: a callback running meanwhile sees the old or the new model whole.
@@ -58,6 +61,8 @@ class ModelNode(Node):
     def _server(self, name, handler):
         """Return the service callback answering with handler(request, response, params)."""
         def serve(request, response):
+            if not self.is_active:
+                return self.not_active(response)
             params = self._params
             answered = answer(response, lambda: handler(request, response, params),
                               self.get_logger(), name, self._health.record_error)

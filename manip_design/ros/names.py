@@ -6,7 +6,19 @@ namespace (given by the launch file or the bring-up, never by node code), except
 diagnostics topic, which is absolute as in every ROS 2 package.
 """
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Every service and every service of the action, on the server's side. The default services
+# QoS keeps the last 10 requests: the requests of a burst that arrive while the executor is
+# busy push the oldest out of that queue, and those vanish with no answer, no code and no log
+# line on either side (of 50 concurrent requests from one client, 10-13 were answered). A
+# queue of SERVICE_QUEUE_DEPTH requests holds any burst a cell sends; the requests are small
+# and bounded (every array and string of a request has a bound in its interface file), so the
+# queue's memory is bounded too.
+SERVICE_QUEUE_DEPTH = 1000
+SERVICE_QOS = QoSProfile(depth=SERVICE_QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 # The model node.
 SOLVE_IGM = 'solve_igm'

@@ -9,8 +9,13 @@ In the node's namespace (/manip_design in the launch file and the bring-up):
   /diagnostics      topic  diagnostic_msgs/DiagnosticArray       idle or running, the last
                                                                  result, the last error (1 Hz)
 
-One goal at a time: a goal sent while another runs is accepted and ends at once, aborted
-with code BUSY and a message naming the running goal. With dask_workers or dask_scheduler
+One goal at a time: a goal sent while another is accepted or runs is rejected at goal time
+(the goal response says accepted false; the node logs which goal runs). No goal holds the
+node longer than the cell allows: a goal ends after goal_deadline_s, after
+max_goal_evaluations criterion evaluations (a brute force that would need more is refused
+at once, code INVALID_GRID), or once no client of the action is left in the ROS graph (its
+client was killed): aborted with code LIMIT_REACHED (deadline, evaluations) or CANCELED
+(client gone), the outcome holding the best design so far. With dask_workers or dask_scheduler
 set, brute-force goals run their tasks on a Dask cluster (started or connected at the first
 such goal, kept for the node's life); a cluster that cannot be had aborts the goal with
 code CLUSTER_UNAVAILABLE. The optimisation runs in a reentrant
@@ -28,22 +33,23 @@ change that would make it so is refused.
 from dataclasses import replace
 import threading
 import time
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
-from rclpy.action import ActionServer, CancelResponse
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
 
 from manip_design.action import OptimiseDesign
 from manip_design.msg import OptimisationResult
 from . import conversions
-from .codes import answer, fail, RequestError, ResultCode
+from .codes import answer, RequestError, ResultCode
 from .conversions import (
     DEFAULT_MAX_GOAL_DESIGNS, latch_rank, MAX_GOAL_DESIGNS_LIMIT, OptimiserDefaults)
 from .health import Health, OK, Report
-from .names import OPTIMISE_ACTION, RESULT_QOS, RESULT_TOPIC
+from .lifecycle import ManagedNode
+from .names import OPTIMISE_ACTION, RESULT_QOS, RESULT_TOPIC, SERVICE_QOS
 from .parameters import declare, declare_model, Interval, ParameterSpec
 from .runtime import run_nodes
+from ..criteria.criterion import criterion_sites
 from ..errors import ClusterError, ParameterError
 from ..model.params import ModelParams
 from ..optimise import load_optimise_config, Method, optimise, OptimiseConfig
@@ -58,6 +64,19 @@ FEEDBACK_RATE_INTERVAL = Interval(0.1, 100.0, 'Hz')
 MAX_GOAL_DESIGNS_INTERVAL = Interval(1, MAX_GOAL_DESIGNS_LIMIT, 'designs')
 # A goal sees a shutdown within one chunk of evaluations; this bounds the wait for it.
 GOAL_STOP_WAIT_S = 10.0
+# A goal's wall-clock budget: an hour by default (the report's brute force took 55 min in
+# Matlab; here about a minute), at most a day.
+DEFAULT_GOAL_DEADLINE_S = 3600.0
+GOAL_DEADLINE_INTERVAL = Interval(1.0, 86400.0, 's')
+# A goal's budget of criterion evaluations: 4e8 is the report's brute force (658845) six
+# hundred times over, a few minutes of this machine.
+DEFAULT_MAX_GOAL_EVALUATIONS = 400_000_000
+MAX_GOAL_EVALUATIONS_INTERVAL = Interval(1, 10**12, 'evaluations')
+# How often a running goal looks whether a client of the action is still in the graph (s),
+# and how long none must be seen before the goal ends: a client's discovery can lag its goal.
+CLIENT_CHECK_S = 1.0
+CLIENT_GONE_S = 2.0
+DEACTIVATED = 'the node was deactivated'
 
 OPTIMISE_FILE = ParameterSpec(
     'optimise_file', '', 'YAML file overriding the packaged config/optimise.yaml (grid, '
@@ -76,6 +95,15 @@ def option_specs(config: OptimiseConfig) -> list:
             'feedback_rate_hz', DEFAULT_FEEDBACK_RATE_HZ,
             'rate of the action feedback while a goal runs (Hz)', read_only=True,
             interval=FEEDBACK_RATE_INTERVAL),
+        ParameterSpec(
+            'goal_deadline_s', DEFAULT_GOAL_DEADLINE_S,
+            "a goal's wall-clock budget (s): it then ends, aborted with code LIMIT_REACHED "
+            'and the best design so far', interval=GOAL_DEADLINE_INTERVAL),
+        ParameterSpec(
+            'max_goal_evaluations', DEFAULT_MAX_GOAL_EVALUATIONS,
+            "a goal's budget of criterion evaluations (one design at one point): a brute "
+            'force that needs more is refused, any other goal ends on reaching it (code '
+            'LIMIT_REACHED)', interval=MAX_GOAL_EVALUATIONS_INTERVAL),
         ParameterSpec(
             'max_grid_designs', DEFAULT_MAX_GOAL_DESIGNS,
             'the largest grid a goal may search (designs): a culling run keeps a few bytes '
@@ -145,22 +173,54 @@ def with_top(config: OptimiseConfig, top: int) -> OptimiseConfig:
 
 
 class _Run:
-    """The goal being optimised, as the feedback timer reads it."""
+    """The goal being optimised, as the feedback timer reads it, and its budget."""
 
-    def __init__(self, goal_handle):
+    def __init__(self, goal_handle, deadline_s: float, max_evaluations: int):
         self.goal_handle = goal_handle
         self.name = conversions.goal_name(goal_handle.goal_id)
         self.started = time.monotonic()
+        self.deadline_s = deadline_s
+        self.max_evaluations = max_evaluations
         self.grid = None
         self.progress = None
+        # Why the goal ends before its end, other than a cancel: (code, reason).
+        self.limit: Optional[Tuple[ResultCode, str]] = None
+        self._client_checked = self.started
+        self._client_seen = self.started
 
     def store(self, progress):
         """Keep the latest Progress (the optimiser's on_progress)."""
         # One assignment: the timer sees the previous report or this one, whole.
         self.progress = progress
 
+    def over_budget(self, clients: Callable[[], int]) -> bool:
+        """Return True once the goal is past its deadline or evaluations, or its client left.
 
-class OptimiserNode(Node):
+        `clients` counts the action's clients in the graph; it is asked every CLIENT_CHECK_S.
+        """
+        if self.limit is not None:
+            return True
+        now = time.monotonic()
+        evaluations = self.progress.evaluations if self.progress is not None else 0
+        if now - self.started > self.deadline_s:
+            self.limit = (ResultCode.LIMIT_REACHED,
+                          f'the goal ran past its deadline of {self.deadline_s:g} s '
+                          '(goal_deadline_s)')
+        elif evaluations >= self.max_evaluations:
+            self.limit = (ResultCode.LIMIT_REACHED,
+                          f'the goal reached {self.max_evaluations} criterion evaluations '
+                          '(max_goal_evaluations)')
+        elif now - self._client_checked >= CLIENT_CHECK_S:
+            self._client_checked = now
+            if clients() > 0:
+                self._client_seen = now
+            elif now - self._client_seen >= CLIENT_GONE_S:
+                self.limit = (ResultCode.CANCELED,
+                              "no client of the action is left: the goal's client is gone")
+        return self.limit is not None
+
+
+class OptimiserNode(ManagedNode):
     """Runs the design optimisation as the OptimiseDesign action, one goal at a time."""
 
     # An optimisation runs in its goal's callback: the executor needs more threads.
@@ -175,6 +235,7 @@ class OptimiserNode(Node):
                           on_change=self._set_options)
         self._config = with_local_method(self._config, options['local_method'])
         self._max_designs = options['max_grid_designs']
+        self._budget = (options['goal_deadline_s'], options['max_goal_evaluations'])
         self._cluster_spec = cluster_spec(options)
         self._cluster: Optional[SweepCluster] = None
         self._params = declare_model(
@@ -183,6 +244,8 @@ class OptimiserNode(Node):
                                                              self._max_designs))
         self._lock = threading.Lock()
         self._running: Optional[_Run] = None
+        # Set from a goal's acceptance to its end: the next goal is rejected meanwhile.
+        self._reserved_at: Optional[float] = None
         # (goal, code, message) of the last goal that ended, and the latched result's rank.
         self._last: Optional[Tuple[str, ResultCode, str]] = None
         self._latched_rank = 0
@@ -194,8 +257,11 @@ class OptimiserNode(Node):
         self._stop_reason: Optional[str] = None
         group = ReentrantCallbackGroup()
         self._results = self.create_publisher(OptimisationResult, RESULT_TOPIC, RESULT_QOS)
-        self._server = ActionServer(self, OptimiseDesign, OPTIMISE_ACTION, self._execute,
-                                    callback_group=group, cancel_callback=_accept_cancel)
+        self._server = ActionServer(
+            self, OptimiseDesign, OPTIMISE_ACTION, self._execute, callback_group=group,
+            goal_callback=self._on_goal, cancel_callback=_accept_cancel,
+            goal_service_qos_profile=SERVICE_QOS, result_service_qos_profile=SERVICE_QOS,
+            cancel_service_qos_profile=SERVICE_QOS)
         self.create_timer(1.0 / options['feedback_rate_hz'], self._publish_feedback,
                           callback_group=group)
         self._health = Health(self, 'optimiser', self._report)
@@ -204,6 +270,7 @@ class OptimiserNode(Node):
             f'({self._params.mass.inertia.value} inertias), pipeline local method '
             f'{self._config.pipeline_local.value}, feedback at '
             f'{options["feedback_rate_hz"]:g} Hz')
+        self.start()
 
     def destroy_node(self):
         """Let a running goal stop (it sees the shutdown), then destroy the server and node."""
@@ -212,6 +279,18 @@ class OptimiserNode(Node):
         self._close_cluster()
         self._server.destroy()
         super().destroy_node()
+
+    def deactivate_work(self) -> None:
+        """Abort a running goal (its client told why) and wait for its end."""
+        with self._lock:
+            if self._running is not None:
+                self._running.limit = (ResultCode.CANCELED, DEACTIVATED)
+        if not self._idle.wait(timeout=GOAL_STOP_WAIT_S):
+            self.get_logger().warning('a goal did not stop in time at deactivate')
+
+    def cleanup_work(self) -> None:
+        """Close the Dask cluster of brute-force goals, if one was started."""
+        self._close_cluster()
 
     def stop_work(self, reason: str) -> bool:
         """End a running goal soon, aborted with `reason`; return True if one was running."""
@@ -255,6 +334,7 @@ class OptimiserNode(Node):
 
     def _set_options(self, values) -> None:
         self._max_designs = values['max_grid_designs']
+        self._budget = (values['goal_deadline_s'], values['max_goal_evaluations'])
         config = with_local_method(self._config, values['local_method'])
         if config == self._config:
             return
@@ -262,17 +342,33 @@ class OptimiserNode(Node):
         self._config = config
         self.get_logger().info(f'pipeline local method now {config.pipeline_local.value}')
 
-    def _execute(self, goal_handle):
-        run = _Run(goal_handle)
+    def _on_goal(self, goal_request) -> GoalResponse:
+        """Accept a goal if none is accepted or running; reserve the node for it."""
         with self._lock:
-            running = self._running
-            if running is None:
-                self._running = run
+            running, reserved_at = self._running, self._reserved_at
+            if reserved_at is None and self._stop_reason is None and self.is_active:
+                self._reserved_at = time.monotonic()
                 self._idle.clear()
+                return GoalResponse.ACCEPT
         if running is not None:
             error = conversions.busy(running.name, time.monotonic() - running.started)
-            self.get_logger().warning(f'goal {run.name}: {error}')
-            return self._finish(run, fail(OptimiseDesign.Result(), error))
+        elif reserved_at is not None:
+            error = RequestError(ResultCode.BUSY, 'another goal was just accepted')
+        elif not self.is_active:
+            error = RequestError(ResultCode.NOT_ACTIVE, f'the node is {self.lifecycle_state}')
+        else:
+            error = RequestError(ResultCode.BUSY, self._stop_reason or 'stopping')
+        self.get_logger().warning(f'rejected a goal: {error}')
+        self._health.record(f'rejected a goal: {error}')
+        return GoalResponse.REJECT
+
+    def _execute(self, goal_handle):
+        run = _Run(goal_handle, *self._budget)
+        with self._lock:
+            self._running = run
+            if not self.is_active:
+                # Deactivated between the goal's acceptance and its start.
+                run.limit = (ResultCode.CANCELED, DEACTIVATED)
         try:
             result = answer(OptimiseDesign.Result(), lambda: self._optimise(run),
                             self.get_logger(), f'goal {run.name}', self._health.record_error)
@@ -283,6 +379,8 @@ class OptimiserNode(Node):
         try:
             return self._finish(run, result)
         finally:
+            with self._lock:
+                self._reserved_at = None
             self._idle.set()
 
     def _optimise(self, run: _Run) -> OptimiseDesign.Result:
@@ -293,6 +391,7 @@ class OptimiserNode(Node):
             OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid,
                               max_designs=self._max_designs, criterion=params.criterion))
         run.grid = request.grid
+        require_evaluation_budget(request, run.max_evaluations)
         self.get_logger().info(
             f'goal {run.name}: {request.method.value} over {" ".join(request.grid.names)}, '
             f'a grid of {request.grid.size} designs, criterion {request.criterion.name.value}')
@@ -302,7 +401,7 @@ class OptimiserNode(Node):
                 replace(params, design=request.base_design, mass=request.mass,
                         criterion=request.criterion),
                 with_top(with_bounds(config, request.bounds), request.top), run.store,
-                lambda: self._should_stop(run.goal_handle),
+                lambda: self._should_stop(run),
                 cluster=self._sweep_cluster(request.method))
         except ClusterError:
             # CLUSTER_UNAVAILABLE; the next brute-force goal starts or connects anew.
@@ -310,10 +409,13 @@ class OptimiserNode(Node):
             raise
         return conversions.fill_optimise_result(OptimiseDesign.Result(), result)
 
-    def _should_stop(self, goal_handle) -> bool:
+    def _should_stop(self, run: _Run) -> bool:
         # A shutdown (Ctrl-C) stops the run too, so that the executor can end.
         return (self._stop_reason is not None or not self.context.ok()
-                or goal_handle.is_cancel_requested)
+                or run.goal_handle.is_cancel_requested or run.over_budget(self._action_clients))
+
+    def _action_clients(self) -> int:
+        return self.count_clients(f'{OPTIMISE_ACTION}/_action/get_result')
 
     def _finish(self, run: _Run, result_msg: OptimiseDesign.Result) -> OptimiseDesign.Result:
         """Set the goal's terminal state, latch a result worth keeping; return it."""
@@ -324,10 +426,14 @@ class OptimiserNode(Node):
         goal_handle = run.goal_handle
         outcome = result_msg.outcome
         # Cut short by the process's stop, not by its client: aborted, saying why.
-        stopped = (code is ResultCode.CANCELED and self._stop_reason is not None
-                   and not goal_handle.is_cancel_requested)
-        if stopped:
-            result_msg.message = (f'aborted: {self._stop_reason}; the outcome holds the best '
+        cut_short = code is ResultCode.CANCELED and not goal_handle.is_cancel_requested
+        stopped = cut_short and self._stop_reason is not None
+        reason = self._stop_reason if stopped else (run.limit[1] if run.limit else None)
+        if cut_short and reason is not None:
+            if not stopped and run.limit is not None:
+                code = run.limit[0]
+                result_msg.code = int(code)
+            result_msg.message = (f'aborted: {reason}; the outcome holds the best '
                                   f'design after {outcome.evaluations} evaluations')
             self.get_logger().warning(f'goal {run.name}: {result_msg.message}')
         if code is ResultCode.SUCCESS:
@@ -336,7 +442,7 @@ class OptimiserNode(Node):
             goal_handle.canceled()
         else:
             goal_handle.abort()
-        if code in (ResultCode.SUCCESS, ResultCode.CANCELED) and not stopped:
+        if code in (ResultCode.SUCCESS, ResultCode.CANCELED) and reason is None:
             self.get_logger().info(
                 f'goal {run.name}: {code.name.lower()}, tau_max {outcome.tau_max:.2f} N m '
                 f'after {outcome.evaluations} evaluations in {outcome.seconds:.2f} s')
@@ -389,6 +495,19 @@ class OptimiserNode(Node):
                    ('local method', self._config.pipeline_local.value),
                    ('max grid designs', str(self._max_designs))]
         return Report(OK, message, values)
+
+
+def require_evaluation_budget(request: conversions.OptimiseRequest, budget: int) -> None:
+    """Refuse a brute force that needs more than `budget` evaluations (INVALID_GRID)."""
+    if request.method is not Method.BRUTE:
+        return
+    needed = request.grid.size * len(criterion_sites(request.criterion))
+    if needed > budget:
+        raise RequestError(
+            ResultCode.INVALID_GRID,
+            f'a brute force over {request.grid.size} designs at '
+            f'{needed // request.grid.size} points needs {needed} criterion evaluations, more '
+            f'than the {budget} of a goal (max_goal_evaluations)')
 
 
 def _accept_cancel(cancel_request):

@@ -11,11 +11,22 @@
 - SIGINT and SIGTERM, once or repeatedly (a terminal's Ctrl-C reaches a node under
   `ros2 launch` twice: from the terminal, then from launch), ask for one orderly stop: the
   nodes end their running work while the executor still spins (a running goal is aborted
-  with a result that says why, and that result is delivered), then the nodes are destroyed
-  and the process exits with code 0, without a traceback.
+  with a result that says why, and that result is delivered), then every callback still
+  running or queued ends, then the nodes are destroyed and the process exits with code 0,
+  without a traceback. So does a process whose managed nodes were all shut down
+  (`ros2 lifecycle set NODE shutdown`, lifecycle.py).
+
+rclpy 7.1.6's `Executor.shutdown()` does not wait for running callbacks, though it says so:
+it sets its flag, then tests the flag it has just set (`if not self._is_shutdown`) before
+waiting, and returns at once (with a 2 s callback running it returned after 0.000 s). The
+nodes destroyed then are destroyed under a callback of the thread pool: the callback fails
+with "cannot use Destroyable because destruction was requested" (printed at exit as "The
+following exception was never retrieved"), and now and then the middleware's C code crashes
+(SIGSEGV). `stop_executor` waits for them before any node is destroyed.
 """
 
 from collections import Counter
+import ctypes
 import math
 import os
 import signal
@@ -29,6 +40,7 @@ from rclpy.executors import (
     ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor)
 from rclpy.signals import SignalHandlerOptions
 
+from .lifecycle import FINALIZED
 from ..errors import ManipDesignError
 
 MIN_THREADS = 4
@@ -48,6 +60,14 @@ STOP_WORK_S = 5.0
 # and for the middleware to deliver them before the node and its server are destroyed.
 LAST_ANSWERS_S = 0.3
 EXIT_OK, EXIT_REFUSED = 0, 2
+# glibc's mallopt parameter, and the size from which every allocation gets pages of its own,
+# given back to the system when it is freed. glibc's default threshold (128 KiB) rises to
+# the size of each large block freed, up to 32 MiB: the copies of a refused request of 10
+# million characters then stay in the heaps of the executor's threads (a node went from 120
+# to 214 MB after three, never given back; with this threshold, 146 MB, the middleware's one
+# buffer it reuses).
+M_MMAP_THRESHOLD = -3
+MMAP_THRESHOLD_BYTES = 256 * 1024
 PROGRAM = 'manip_design'
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -118,6 +138,7 @@ def run_nodes(node_factories, args=None, node_names=()):
     """
     stop = StopRequest()
     stop.install()
+    give_back_large_blocks()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as error:  # rcl's own error: command-line arguments it cannot parse
@@ -138,6 +159,14 @@ def run_nodes(node_factories, args=None, node_names=()):
     finally:
         _destroy(nodes)
     return EXIT_OK
+
+
+def give_back_large_blocks():
+    """Let every large allocation of the process go back to the system when freed (glibc)."""
+    try:
+        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
+    except (AttributeError, OSError):
+        pass  # not glibc: its own allocator's policy holds
 
 
 def _refuse(error):
@@ -219,14 +248,61 @@ def _spin(nodes, stop):
         executor.add_node(node)
     try:
         # Not executor.spin(): it can miss the wake-up of a shutdown under load and wait on.
-        while rclpy.ok() and not stop.requested:
+        while rclpy.ok() and not stop.requested and not all_finalized(nodes):
             executor.spin_once(timeout_sec=SPIN_STEP_S)
         if rclpy.ok():
             _stop_work(nodes, executor, stop.reason)
     except ExternalShutdownException:
         pass
     finally:
-        executor.shutdown()
+        stop_executor(executor)
+
+
+def stop_executor(executor, timeout_s=STOP_WORK_S):
+    """Shut `executor` down and wait until no callback of it runs or waits to run.
+
+    Parameters
+    ----------
+    executor : rclpy.executors.Executor
+    timeout_s : float
+        The longest wait for the running callbacks (s); a callback that takes longer (one
+        that ignores the stop) is left running, with a warning.
+
+    Returns
+    -------
+    bool
+        True if every callback ended in time.
+    """
+    # rclpy's MultiThreadedExecutor keeps the tasks it handed to its thread pool in
+    # `_futures` (7.1.6); the SingleThreadedExecutor runs each callback inside spin_once.
+    # Waited for before shutdown(), which destroys the guard condition that a running
+    # callback triggers when it ends.
+    tasks = list(getattr(executor, '_futures', ()))
+    deadline = time.monotonic() + timeout_s
+    ended = True
+    while ended and not all(task.done() for task in tasks):
+        ended = time.monotonic() < deadline
+        time.sleep(SPIN_STEP_S / 10)
+    executor.shutdown(timeout_sec=0.0)
+    if not ended:
+        print(f'{PROGRAM}: warning: a callback did not end within {timeout_s:g} s of the '
+              'stop', file=sys.stderr)
+        return False
+    for task in tasks:
+        # Fetched and told here, once: not again as "never retrieved" at the task's end.
+        error = task.exception()
+        if error is not None:
+            print(f'{PROGRAM}: a callback failed during the stop: {error!r}', file=sys.stderr)
+    pool = getattr(executor, '_executor', None)
+    if pool is not None:
+        pool.shutdown(wait=True)
+    return True
+
+
+def all_finalized(nodes):
+    """Return True once every managed node of `nodes` was shut down (lifecycle.py)."""
+    states = [getattr(node, 'lifecycle_state', None) for node in nodes]
+    return bool(states) and all(state == FINALIZED for state in states)
 
 
 def _stop_work(nodes, executor, reason):

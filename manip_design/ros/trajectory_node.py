@@ -23,9 +23,12 @@ actuator torques of q1 and q2 (N m) and 0 for the five passive joints, which no 
 drives. Every cycle starts at rest on the first point and ends at rest on the last (its
 first and last samples are always published): a looping stream jumps back to the first
 point between cycles unless the path ends where it starts. With loop false the stream
-stops after one cycle; restart_trajectory starts it again (and starts a node with
-autostart false). The stream's state (rate achieved against rate_hz, ticks skipped, the
-design and its feasibility, the last refusal) is on /diagnostics once a second.
+stops after one cycle; restart_trajectory starts it again. A managed node
+(lifecycle.ManagedNode): the stream starts from its first sample at each activation and
+stops at deactivation; until the node is active nothing but /diagnostics is published,
+restart_trajectory answers success false and plan_trajectory NOT_ACTIVE. The stream's
+state (rate achieved against rate_hz, ticks skipped, the design and its feasibility, the
+last refusal) is on /diagnostics once a second.
 
 A new model (a complete optimiser result, when follow_optimiser is set, or a change of
 the design.*, mass.* or inertia parameters) is sampled at once and streamed from the start
@@ -45,7 +48,6 @@ from typing import Optional
 
 from geometry_msgs.msg import PointStamped
 import numpy as np
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -53,9 +55,10 @@ from std_srvs.srv import Trigger
 from manip_design.msg import OptimisationResult
 from . import conversions
 from .health import Health, OK, Report, WARN
+from .lifecycle import ManagedNode
 from .names import (
     END_EFFECTOR_TOPIC, JOINT_STATES_TOPIC, RESTART_SERVICE, RESULT_QOS,
-    RESULT_TOPIC, STREAM_QUEUE_DEPTH)
+    RESULT_TOPIC, SERVICE_QOS, STREAM_QUEUE_DEPTH)
 from .parameters import (
     declare, declare_model, design_parameter_values, DOMAIN, Interval, ParameterSpec)
 from .runtime import run_nodes
@@ -113,8 +116,6 @@ def stream_specs(config) -> list:
         ParameterSpec('follow_optimiser', True,
                       'switch to the design of each complete result on optimised_design, '
                       'if its path is feasible'),
-        ParameterSpec('autostart', True, 'start streaming at start-up; false: wait for '
-                      'restart_trajectory', read_only=True),
     ]
 
 
@@ -129,7 +130,7 @@ def tick_due(epoch_s: float, period_s: float, now_s: float) -> int:
     return max(int(math.floor((now_s - epoch_s) / period_s + TICK_ROUNDING)), 0)
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(ManagedNode):
     """Streams the demo trajectory's joint states, torques and end-effector point."""
 
     def __init__(self, **kwargs):
@@ -161,7 +162,7 @@ class TrajectoryNode(Node):
                                check_params=self._check_params)
         self._streamed: Cycle = self._sample(params)
         self._next: Optional[Cycle] = None
-        self._running = options['autostart']
+        self._running = False
         self._closing = False
         self._published = 0
         self._skipped = 0
@@ -174,21 +175,33 @@ class TrajectoryNode(Node):
                                                    STREAM_QUEUE_DEPTH)
         self.create_subscription(OptimisationResult, RESULT_TOPIC, self._on_optimised_design,
                                  RESULT_QOS)
-        self.create_service(Trigger, RESTART_SERVICE, self._restart)
+        self.create_service(Trigger, RESTART_SERVICE, self._restart, qos_profile=SERVICE_QOS)
         self._health = Health(self, 'stream', self._report)
         # robot_description, markers, joint_trajectory and plan_trajectory, of the streamed
         # design.
         self._visualisation = ArmVisualisation(self, config, self._rate_hz, lambda: self._index)
-        self._visualisation.show(self._streamed.params, self._streamed.samples)
         # A thread of its own rather than an executor timer: rclpy's MultiThreadedExecutor
         # starves timers while subscriptions in the same executor are busy (rclpy issue
         # 1223), which would stall the stream in a process that also receives messages.
         self._stream_thread = threading.Thread(target=self._stream, name='trajectory_stream',
                                                daemon=True)
         self._stream_thread.start()
-        self.get_logger().info(
-            f'{self._cycle_text()} of {self._streamed.describe()}; '
-            + ('streaming' if self._running else 'waiting for restart_trajectory'))
+        self.get_logger().info(f'{self._cycle_text()} of {self._streamed.describe()}')
+        self.start()
+
+    def activate_work(self) -> None:
+        """Show the streamed design and stream its cycle from the first sample."""
+        with self._condition:
+            self._visualisation.show(self._streamed.params, self._streamed.samples)
+            self._start_timeline(time.monotonic())
+            self._running = True
+            self._condition.notify_all()
+
+    def deactivate_work(self) -> None:
+        """Stop the stream (it starts again from the first sample at the next activation)."""
+        with self._condition:
+            self._running = False
+            self._condition.notify_all()
 
     def destroy_node(self):
         """Stop the stream, then destroy the node."""
@@ -297,6 +310,10 @@ class TrajectoryNode(Node):
             'restart_trajectory to stream it again')
 
     def _restart(self, request, response):
+        if not self.is_active:
+            response.success = False
+            response.message = f'not restarted: the node is {self.lifecycle_state}, not active'
+            return response
         with self._condition:
             self._start_timeline(time.monotonic())
             self._running = True

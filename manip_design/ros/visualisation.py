@@ -32,6 +32,7 @@ from visualization_msgs.msg import MarkerArray
 from manip_design.srv import PlanTrajectory
 from . import conversions
 from .codes import answer, RequestError, ResultCode
+from .names import SERVICE_QOS
 from ..criteria.criterion import evaluate_design
 from ..errors import ManipDesignError
 from ..model.urdf import load_actuator_limits, robot_description
@@ -87,7 +88,7 @@ class ArmVisualisation:
         self._markers = node.create_publisher(MarkerArray, MARKER_TOPIC, LATCHED_QOS)
         self._trajectory = node.create_publisher(JointTrajectory, TRAJECTORY_TOPIC,
                                                  LATCHED_QOS)
-        node.create_service(PlanTrajectory, PLAN_SERVICE, self._plan)
+        node.create_service(PlanTrajectory, PLAN_SERVICE, self._plan, qos_profile=SERVICE_QOS)
         node.create_timer(MARKER_PERIOD_S, self._publish_markers)
 
     def show(self, params, samples):
@@ -135,7 +136,8 @@ class ArmVisualisation:
     def _publish_markers(self):
         with self._lock:
             shown = self._shown
-        if shown is None:
+        # A managed node that is not active publishes nothing (lifecycle.py).
+        if shown is None or not self._node.is_active:
             return
         index = min(self._pose_index(), len(shown.samples.t_s) - 1)
         scene = arm_scene(shown.params, shown.samples, index, shown.evaluation,
@@ -144,6 +146,8 @@ class ArmVisualisation:
         self._markers.publish(conversions.marker_array(scene, stamp))
 
     def _plan(self, request, response):
+        if not self._node.is_active:
+            return self._node.not_active(response)
         return answer(response, lambda: self._planned(request, response),
                       self._node.get_logger(), PLAN_SERVICE)
 
