@@ -7,6 +7,7 @@ import signal
 import subprocess
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from ros_processes import CLI, node_environment, start_node, stop_processes
@@ -21,7 +22,7 @@ from manip_design.errors import InputError
 from manip_design.model.kinematics import igm
 from manip_design.model.params import Design, load_params
 from manip_design.msg import CriterionPoint
-from manip_design.ros.cli_commands import parse_fields
+from manip_design.ros.cli_commands import message_text, parse_fields
 from manip_design.ros.client import (
     interface_type, Kind, message_to_dict, resolve_name, RosClient, set_fields)
 from manip_design.srv import EvaluateDesign, SolveIDM, SolveIGM
@@ -91,6 +92,16 @@ def test_message_to_dict_round_trips(rng):
     tau = message_to_dict(SolveIDM.Response(tau=[1.5, -2.0]))['tau']
     assert tau == [1.5, -2.0] and type(tau[0]) is float
     json.dumps(plain)
+
+
+def test_a_byte_field_prints_as_its_number_in_json_and_yaml():
+    # echo /diagnostics --json crashed (bytes not JSON serialisable); YAML showed !!binary AA==.
+    array = DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.WARN, name='n')])
+    plain = message_to_dict(array)
+    assert plain['status'][0]['level'] == 1
+    assert json.loads(json.dumps(plain))['status'][0]['level'] == 1
+    text = message_text(array)
+    assert 'level: 1' in text and 'binary' not in text
 
 
 def test_resolve_name():

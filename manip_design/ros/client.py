@@ -264,6 +264,10 @@ def _plain(value):
         return [_plain(item) for item in value]
     if isinstance(value, np.generic):
         return value.item()
+    if isinstance(value, bytes):
+        # A `byte` field (DiagnosticStatus.level) is a bytes of length 1 in rclpy: its number,
+        # as JSON and YAML print it (not a bytes object, YAML's '!!binary AA==').
+        return value[0] if len(value) == 1 else list(value)
     return value
 
 
