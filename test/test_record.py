@@ -203,6 +203,31 @@ def test_bag_info_of_what_is_not_a_finished_bag(capsys, tmp_path):
         bag_summary(tmp_path / 'missing.mcap')
 
 
+def test_bag_info_of_an_empty_file_says_why(capsys, tmp_path):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    code, _, error = run(capsys, 'bag-info', empty)
+    # It ended at a colon: the reader's error had no text.
+    assert code == 2 and error.strip().endswith('is not a readable MCAP file: EndOfFile')
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures('private_ros_domain')
+def test_a_recorder_killed_by_sigkill_leaves_no_file(tmp_path):
+    out = tmp_path / 'killed.mcap'
+    # It waits for a suite that does not run: killed while its file is open.
+    recorder = subprocess.Popen(CLI + ['record', '--out', str(out), '--wait', '30'],
+                                env=node_environment(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+    try:
+        time.sleep(3.0)
+        assert recorder.poll() is None, recorder.communicate()
+    finally:
+        recorder.kill()
+        recorder.wait()
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_default_topics_are_those_of_the_namespace():
     assert default_topic('/manip_design/joint_states')
     assert default_topic('/cell1/joint_states', '/cell1')

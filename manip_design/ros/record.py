@@ -252,12 +252,7 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
     duration_s = check_duration(duration_s)
     path = check_output(out)
     names = [resolve_name(name, namespace) for name in topics]
-    # A hidden name of this process's own beside the output: renamed at the end, atomically.
-    temporary = path.with_name(f'.{path.name}.{os.getpid()}.part')
-    try:
-        stream = open(temporary, 'xb')
-    except OSError as error:
-        raise InputError(f'cannot write {path}: {error.strerror}') from None
+    stream, temporary = _open_unnamed(path)
     try:
         with stream, RosClient(namespace=namespace) as client:
             writer = BagWriter(stream, library)
@@ -266,11 +261,54 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
             _spin(client, recorder, duration_s, should_stop, wanted=(
                 None if names else lambda name: default_topic(name, namespace)))
             writer.finish()
-        os.replace(temporary, path)
+            stream.flush()
+            _publish(stream, temporary, path)
     except BaseException:
-        temporary.unlink(missing_ok=True)
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
         raise
     return bag_summary(path)
+
+
+def _open_unnamed(path):
+    """Open the file the recording is written to before it gets its name.
+
+    On Linux an unnamed file in the output's folder (O_TMPFILE): a recorder killed by
+    SIGKILL leaves nothing behind (a named temporary file stayed, 0 bytes, hidden). Where
+    the file system cannot, a hidden name of this process's own beside the output.
+
+    Returns
+    -------
+    (binary file, Path or None)
+        The stream, and the temporary name (None for an unnamed file).
+    """
+    unnamed = getattr(os, 'O_TMPFILE', None)
+    if unnamed is not None:
+        try:
+            descriptor = os.open(path.parent, unnamed | os.O_WRONLY, 0o644)
+            return os.fdopen(descriptor, 'wb'), None
+        except OSError:
+            pass  # a file system without unnamed files: a named temporary file
+    temporary = path.with_name(f'.{path.name}.{os.getpid()}.part')
+    try:
+        return open(temporary, 'xb'), temporary
+    except OSError as error:
+        raise InputError(f'cannot write {path}: {error.strerror}') from None
+
+
+def _publish(stream, temporary, path):
+    """Give the finished recording its name, atomically; never replace an existing file."""
+    if temporary is None:
+        # linkat(AT_SYMLINK_FOLLOW) of the descriptor's /proc entry: Python calls it only
+        # with a directory descriptor (else link(), which links the /proc entry itself).
+        root = os.open('/', os.O_RDONLY)
+        try:
+            os.link(f'/proc/self/fd/{stream.fileno()}', path, src_dir_fd=root,
+                    follow_symlinks=True)
+        finally:
+            os.close(root)
+    else:
+        os.replace(temporary, path)
 
 
 def _subscribe(client, recorder, names, wait_s):
@@ -316,7 +354,9 @@ def bag_summary(path):
     except OSError as error:
         raise InputError(f'cannot read {path}: {error.strerror}') from None
     except Exception as error:  # noqa: B902 (the mcap reader's errors have no common base)
-        raise InputError(f'{path} is not a readable MCAP file: {error}') from None
+        # Some of the reader's errors have no text (an empty file: an EndOfFile()).
+        reason = str(error) or type(error).__name__
+        raise InputError(f'{path} is not a readable MCAP file: {reason}') from None
     if summary is None or summary.statistics is None:
         raise InputError(f'{path} has no summary section: it was not finished')
     counts = summary.statistics.channel_message_counts
