@@ -150,3 +150,24 @@ def test_model_specs_round_trip(report_params):
     assert model_params_from_values(report_params, values) == report_params
     assert load_params() == report_params
     assert trajectory_node.RATE_INTERVAL.upper == 1000.0
+
+
+def test_a_whole_number_for_a_float_parameter_is_that_float(context):
+    # -p rate_hz:=1000 (an integer to rclpy) was refused for the float parameter rate_hz.
+    node = make(TrajectoryNode, context, rate_hz=1000, v_max=1, autostart=False)
+    try:
+        assert node.get_parameter('rate_hz').value == 1000.0
+        assert node.get_parameter('rate_hz').type_ == Parameter.Type.DOUBLE
+        assert node.get_parameter('v_max').value == 1.0
+    finally:
+        node.destroy_node()
+
+
+def test_an_undeclared_parameter_is_refused_by_its_name(context):
+    node = make(ModelNode, context)
+    try:
+        with pytest.raises(rclpy.exceptions.ParameterNotDeclaredException,
+                           match=r"\['no_such'\]"):
+            node.set_parameters_atomically([Parameter('no_such', value=1.0)])
+    finally:
+        node.destroy_node()

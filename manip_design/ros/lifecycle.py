@@ -26,7 +26,9 @@ at start-up, so that a plain `manip-design bringup` or `ros2 launch` serves at o
 import threading
 from typing import Any
 
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
 
 from .codes import fail, RequestError, ResultCode
 from .parameters import declare, ParameterSpec
@@ -44,6 +46,19 @@ class ManagedNode(LifecycleNode):
         super().__init__(node_name, **kwargs)
         self._active = threading.Event()
         self.autostart = declare(self, [AUTOSTART])[AUTOSTART.name]
+
+    def _check_undeclared_parameters(self, parameter_list: Any) -> None:
+        """Refuse a set of undeclared parameters naming them (rclpy's check, corrected).
+
+        rclpy 7.1.6 tests its generator of undeclared names with any() and then lists what is
+        left of it: the reason read 'undeclared parameter(s): []'.
+        """
+        undeclared = [parameter.name for parameter in parameter_list
+                      if isinstance(parameter, Parameter) and parameter.name not in
+                      self._parameters]
+        if undeclared and not self._allow_undeclared_parameters:
+            raise ParameterNotDeclaredException(undeclared)
+        super()._check_undeclared_parameters(parameter_list)
 
     def start(self) -> None:
         """Configure and activate the node if `autostart` is true (the process's start-up)."""

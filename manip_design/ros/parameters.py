@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ..errors import ManipDesignError, ParameterError
 from ..model import domain
@@ -137,6 +138,7 @@ def declare(node: Node, specs: Sequence[ParameterSpec],
     """
     by_name = {spec.name: spec for spec in specs}
     for spec in specs:
+        _float_override(node, spec)
         try:
             node.declare_parameter(spec.name, spec.default, spec.descriptor())
         except ParameterException as error:
@@ -177,6 +179,19 @@ def declare(node: Node, specs: Sequence[ParameterSpec],
     node.add_on_set_parameters_callback(accept)
     node.add_post_set_parameters_callback(applied)
     return dict(values)
+
+
+def _float_override(node: Node, spec: ParameterSpec) -> None:
+    """Read a whole number given for a float parameter as that float (-p rate_hz:=1000).
+
+    A command line's or file's 1000 is an integer to rclpy, which then refuses it for a float
+    parameter; it means 1000.0. rclpy keeps the start-up values in `_parameter_overrides`.
+    """
+    overrides = getattr(node, '_parameter_overrides', {})
+    given = overrides.get(spec.name)
+    if (isinstance(spec.default, float) and given is not None
+            and given.type_ == Parameter.Type.INTEGER):
+        overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(given.value))
 
 
 def _refusal(spec: ParameterSpec, error: ParameterException) -> str:
