@@ -1,6 +1,7 @@
 """The demo trajectory: its speed profile, the joint motion and torques along it, its errors."""
 
 import csv
+from dataclasses import replace
 import json
 import re
 
@@ -9,10 +10,11 @@ import numpy as np
 import pytest
 
 from manip_design.cli import main
-from manip_design.errors import InputError, ParameterError, UnreachableError
+from manip_design.errors import AngleLimitError, InputError, ParameterError, UnreachableError
 from manip_design.model import dynamics
 from manip_design.model.kinematics import dgm, passive_joints
-from manip_design.model.params import Design
+from manip_design.model.params import Design, load_params
+from manip_design.motion.planning import checked_trajectory, path_check_points
 from manip_design.motion.trajectory import (
     load_trajectory_config, path_state, plan_trajectory, sample_times, sample_trajectory,
     segment_profile, trajectory_at, TrajectoryConfig)
@@ -427,3 +429,20 @@ def test_cli_force_errors_exit_2_with_one_line(capsys, argv, message):
     code, out, err = run(capsys, 'trajectory', *argv)
     assert code == 2 and out == ''
     assert re.search(message, err) and err.count('\n') == 1
+
+
+def test_a_path_is_checked_between_its_samples():
+    # At 1 Hz the demo path of this design passed with margin 0.009 at the samples; between
+    # them it leaves the angle limits by 0.26 (at 1000 Hz it was refused).
+    params = load_params()
+    design = Design(L1=0.6, L2=0.45, L3=0.42, l=0.15, alpha=-1.0)
+    plan = load_trajectory_config(None).plan()
+    for rate_hz in (1.0, 1000.0):
+        with pytest.raises(AngleLimitError, match='segment 1') as error:
+            checked_trajectory(plan, replace(params, design=design), rate_hz)
+        assert error.value.segment == 1
+    points, segments = path_check_points(plan)
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)[np.diff(segments) == 0]
+    assert steps.max() <= 1e-3 + 1e-12
+    # The nominal design follows the demo path at any rate.
+    checked_trajectory(plan, params, 1.0)

@@ -4,6 +4,10 @@
 that a controller may execute checked first, and a failure that names the segment: the
 service that plans trajectories for given points answers with it. Positions in m in the
 base frame F0, times in s.
+
+The requirements hold along the whole path, not only at the sample times: the path's
+straight segments are also checked at points PATH_CHECK_STEP_M apart, whatever the sampling
+rate (at 1 Hz a path could leave the angle limits by 0.19 between two samples and pass).
 """
 
 from __future__ import annotations
@@ -12,10 +16,17 @@ import numpy as np
 
 from .trajectory import (path_state, sample_times, trajectory_at, TrajectoryPlan,
                          TrajectorySamples)
+from ..criteria.criterion import angle_margins
 from ..errors import AngleLimitError, SegmentUnreachableError
 from ..model import domain
 from ..model.kinematics import Branch, igm
 from ..model.params import ModelParams
+
+# The spacing of the points checked along each segment (m): the angle margins change with
+# the position by at most a few 0.1 rad per mm near the limits, so a dip between two checked
+# points is far below the margins' digits. At most MAX_CHECKS_PER_SEGMENT per segment.
+PATH_CHECK_STEP_M = 1e-3
+MAX_CHECKS_PER_SEGMENT = 5000
 
 
 def checked_trajectory(plan: TrajectoryPlan, params: ModelParams,
@@ -87,7 +98,56 @@ def checked_trajectory(plan: TrajectoryPlan, params: ModelParams,
             f'design {design.xi.tolist()} at X = {_point_text(samples.x_ee[first])} m '
             f'(t = {samples.t_s[first]:.3f} s, margin {samples.angle_margin[first]:.3g})',
             segment + 1)
+    # What the samples did not catch: the path between them.
+    _check_between_samples(plan, params)
     return samples
+
+
+def path_check_points(plan: TrajectoryPlan) -> tuple[np.ndarray, np.ndarray]:
+    """Return points along the path's segments, PATH_CHECK_STEP_M apart or closer.
+
+    Returns
+    -------
+    points : ndarray, shape (K, 2)
+        In path order, each segment's start and end included (m, F0).
+    segment : ndarray of int, shape (K,)
+        The segment of each point, from 0.
+    """
+    chunks, owners = [], []
+    for index, (start, end) in enumerate(zip(plan.points[:-1], plan.points[1:])):
+        length = float(np.linalg.norm(end - start))
+        count = min(max(int(np.ceil(length / PATH_CHECK_STEP_M)) + 1, 2), MAX_CHECKS_PER_SEGMENT)
+        fraction = np.linspace(0.0, 1.0, count)[:, None]
+        chunks.append(start + fraction * (end - start))
+        owners.append(np.full(count, index))
+    return np.concatenate(chunks), np.concatenate(owners)
+
+
+def _check_between_samples(plan: TrajectoryPlan, params: ModelParams) -> None:
+    """Raise the error of the first point of the path, in path order, that fails."""
+    design = params.design
+    points, segments = path_check_points(plan)
+    solution = igm(points, design, Branch.REPORT)
+    with np.errstate(invalid='ignore'):
+        singular = domain.singular(solution.q_active[:, 1])
+        margin = np.minimum(*angle_margins(solution.q_active, design.xi,
+                                           params.criterion.gamma_min))
+    failing = ~solution.reachable | singular
+    if np.any(failing):
+        first = int(np.flatnonzero(failing)[0])
+        reason = 'leaves the reach of' if not solution.reachable[first] else (
+            'meets the singular boundary (links 1 and 4 aligned) of')
+        raise SegmentUnreachableError(
+            f'{_segment_text(plan, segments[first])} {reason} the design '
+            f'{design.xi.tolist()} at X = {_point_text(points[first])} m', segments[first] + 1)
+    outside = margin < 0.0
+    if np.any(outside):
+        first = int(np.flatnonzero(outside)[0])
+        raise AngleLimitError(
+            f'{_segment_text(plan, segments[first])} leaves the parallelogram angle limits of '
+            f'the design {design.xi.tolist()} at X = {_point_text(points[first])} m '
+            f'(margin {float(np.min(margin[segments == segments[first]])):.3g} on the segment)',
+            int(segments[first]) + 1)
 
 
 def _segment_text(plan, index):
