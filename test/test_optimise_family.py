@@ -9,10 +9,11 @@ import pytest
 from manip_design.errors import ParameterError
 from manip_design.model.params import Aggregate, CriterionName, JointRange, load_params
 from manip_design.optimise import (
-    ArrayMatrix, brute_force, CriterionMatrix, cull, load_optimise_config, optimise,
+    ArrayMatrix, brute_force, CriterionMatrix, cull, load_optimise_config, Method, optimise,
     optimise_brute_force, optimise_culling)
 from manip_design.optimise.brute import design_values, search_matrix
 from manip_design.optimise.grid_matrix import GridMatrix
+from manip_design.optimise.pipeline import feasibility_first
 from manip_design.optimise.results import MAX_TOP, summarise_design
 
 PROPERTY = settings(max_examples=150, deadline=None, derandomize=True,
@@ -172,3 +173,18 @@ def test_the_grid_kernel_serves_the_reports_criterion_and_the_rest_the_general_p
     designs = np.arange(small_grid.size)
     assert np.array_equal(design_values(matrix, designs, np.arange(matrix.shape[1])),
                           CriterionMatrix(small_grid, run_params).design_values(designs))
+
+
+@pytest.mark.parametrize('changes', [{'payloads': (1e9, 1e9)}, {'force': (1e12, -1e12)}],
+                         ids=['payloads 1e9 kg', 'force 1e12 N'])
+def test_feasibility_wins_at_any_scale(changes):
+    # Culling returned [0.58 0.4 0.3 0.15 -0.1], margin -0.042, for payloads of 1e9 kg: the
+    # penalties (1e8) drowned in J_obj ~ 9e9, though feasible designs were in the grid.
+    params = load_params()
+    params = replace(params, criterion=replace(params.criterion, **changes))
+    config = load_optimise_config()
+    grid = config.grid.grid(params.design.xi)
+    result = optimise(Method.CULLING, grid, params, config)
+    assert result.feasible and result.min_margin >= 0.0
+    # The scaled weights leave the report's scale alone.
+    assert feasibility_first(load_params(), grid) == load_params()

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 import time
 
+import numpy as np
 import numpy.typing as npt
 
 from .brute import optimise_brute_force
@@ -14,7 +15,13 @@ from .grid import DesignGrid
 from .local import refine_epigraph, refine_nelder_mead
 from .results import Method, OptimisationResult, ProgressCallback, StopRequest
 from .settings import OptimiseConfig
-from ..model.params import ModelParams
+from ..criteria.criterion import criterion_sites, point_values
+from ..model.params import CriterionName, ModelParams
+
+# The report's penalty weights K2 = K3 = 1e8 are sized for torques of the report's scale,
+# about 1e3 N m (1e6 N^2 m^2 for effort): a violation of the angle limits by 0.04 costs 4e6,
+# far above any torque of the workspace. See feasibility_first.
+PENALTY_SCALE_N_M = 1e3
 
 
 def run_pipeline(grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
@@ -69,6 +76,31 @@ def refine(method: Method | str, grid: DesignGrid, params: ModelParams, start_xi
     return refine_epigraph(grid, params, start_xi, config.epigraph, on_progress, should_stop)
 
 
+def feasibility_first(params: ModelParams, grid: DesignGrid) -> ModelParams:
+    """Return `params` with K2 and K3 scaled with the torques of the problem, if larger.
+
+    With a payload of 1e9 kg (or a force of 1e12 N) J_obj reaches 9e9 N m and the report's
+    penalties drowned in it: culling returned a design outside the angle limits (margin
+    -0.042) though feasible designs were in the grid. The weights are multiplied by
+    max(1, J_obj / PENALTY_SCALE_N_M) (squared for effort), J_obj the largest finite torque
+    measure of the grid's centre over the criterion's points, so that a violation costs as
+    much against the torques as it does at the report's scale, whatever the scale. At the
+    report's scale (its model, and every criterion of the family at it) the factor is 1: no
+    result changes there.
+    """
+    settings = params.criterion
+    centre = grid.designs(grid.center_index)
+    with np.errstate(invalid='ignore'):
+        j_obj = point_values(criterion_sites(settings), centre, params.mass, settings).J_obj
+        finite = j_obj[np.isfinite(j_obj)]
+    reference = PENALTY_SCALE_N_M ** (2 if settings.name is CriterionName.EFFORT else 1)
+    factor = max(1.0, float(finite.max()) / reference) if finite.size else 1.0
+    if factor == 1.0:
+        return params
+    return replace(params, criterion=replace(settings, K2=settings.K2 * factor,
+                                             K3=settings.K3 * factor))
+
+
 def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config: OptimiseConfig,
              on_progress: ProgressCallback | None = None,
              should_stop: StopRequest | None = None,
@@ -96,6 +128,7 @@ def optimise(method: Method | str, grid: DesignGrid, params: ModelParams, config
     OptimisationResult
     """
     method = Method(method)
+    params = feasibility_first(params, grid)
     chunk, top = config.search.chunk_evaluations, config.search.top
     if method is Method.BRUTE:
         if cluster is not None:
