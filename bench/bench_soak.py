@@ -10,6 +10,12 @@ typed error code. A call whose response does not come is sent again, as
 goal runs to its end (its design checked against the core's); at three fifths a second,
 longer goal is cancelled once it runs.
 
+After the load, the bursts a cell fires, each a few times: 50 concurrent solve_igm requests
+from one client (with the package's deep queue, names.SERVICE_QOS, and with rclpy's default
+queue of 10, as a plain client has it), and 20 goals sent at once, a cancel of the first
+sent meanwhile: every request must be answered, every goal get its goal response (accepted,
+or rejected at goal time as the optimiser runs another), the cancel its reply.
+
 Prints per client and in total: calls, failures (no answer after the retries, or a wrong
 answer), retries, latency median and p99; the goals; and the bring-up's resident memory
 (VmRSS) after the clients' warm-up and at the end. Targets: no failed call, RSS growth
@@ -36,6 +42,8 @@ import threading
 import time
 
 import numpy as np
+from rclpy.action import ActionClient
+from rclpy.qos import QoSProfile
 
 from manip_design.action import OptimiseDesign
 from manip_design.criteria.criterion import angle_margin_point, evaluate_design
@@ -46,6 +54,7 @@ from manip_design.msg import Design as DesignMsg
 from manip_design.optimise import load_optimise_config, make_grid, Method, optimise
 from manip_design.ros.cli_commands import DEFAULT_RETRIES
 from manip_design.ros.client import ClientTimeout, Kind, RosClient
+from manip_design.ros.names import SERVICE_QOS
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 
 # The node-process helpers the multi-process tests use (they are not part of the package).
@@ -97,6 +106,16 @@ TARGET_RSS_GROWTH_MB = 5.0
 MB = 1e6
 # Wrong answers quoted per client in the results.
 MAX_QUOTED_ERRORS = 5
+BURST_REQUESTS = 50
+BURST_GOALS = 20
+BURST_ROUNDS = 5
+BURST_DEADLINE_S = 30.0
+# rclpy's default queue of a client's responses (qos_profile_services_default).
+DEFAULT_CLIENT_DEPTH = 10
+# The first goal of a burst runs long (41^4 designs) until it is cancelled; the others are
+# 3^4-design brute forces.
+BURST_LONG_GOAL = {'method': 'brute', 'n_min': [20], 'n_max': [20], 'step': [0.001]}
+BURST_SHORT_GOAL = {'method': 'brute', 'n_min': [1], 'n_max': [1]}
 
 
 # --- the requests and the answers expected (in the clients) -------------------------------
@@ -205,9 +224,14 @@ def evaluate_cases(rng, params):
     cases = []
     for index in range(POOL_SIZE):
         use_design = index % 4 != 0
-        design = (Design.from_xi(nominal + rng.uniform(-1.0, 1.0, 5) * spread) if use_design
-                  else params.design)
-        expected = evaluate_design(design, params.mass, params.criterion)
+        while True:
+            design = (Design.from_xi(nominal + rng.uniform(-1.0, 1.0, 5) * spread)
+                      if use_design else params.design)
+            expected = evaluate_design(design, params.mass, params.criterion)
+            # A design that fails a workspace point is answered UNREACHABLE or SINGULAR,
+            # not SUCCESS: the valid cases are the designs with a finite torque bound.
+            if math.isfinite(expected.tau_max):
+                break
         request = EvaluateDesign.Request(use_design=use_design, design=design_msg(design))
         cases.append(Case('evaluate_design', request, EvaluateDesign.Response.SUCCESS, {
             'tau_max': expected.tau_max, 'min_j': expected.min_J,
@@ -506,6 +530,93 @@ def run_goals(ros, clients, pid, expected, deadline):
     return rows
 
 
+def request_burst(ros, qos):
+    """Send BURST_REQUESTS solve_igm requests at once; return (answered, seconds to all)."""
+    client = ros.node.create_client(SolveIGM, f'{ros.namespace}/solve_igm', qos_profile=qos)
+    try:
+        ros.wait_until(client.service_is_ready, BURST_DEADLINE_S)
+        started = time.perf_counter()
+        futures = [client.call_async(SolveIGM.Request(x=-0.5, y=0.2 + 0.01 * index))
+                   for index in range(BURST_REQUESTS)]
+        ros.spin_until(lambda: all(future.done() for future in futures), BURST_DEADLINE_S)
+        seconds = time.perf_counter() - started
+        answered = sum(future.done() and future.result().code == 0 for future in futures)
+        return answered, seconds
+    finally:
+        ros.node.destroy_client(client)
+
+
+def goal_burst(ros):
+    """Send BURST_GOALS goals at once and cancel the first; return what came back."""
+    action = ActionClient(ros.node, OptimiseDesign, f'{ros.namespace}/{ACTION_NAME}',
+                          goal_service_qos_profile=SERVICE_QOS,
+                          result_service_qos_profile=SERVICE_QOS,
+                          cancel_service_qos_profile=SERVICE_QOS)
+    try:
+        ros.wait_until(action.server_is_ready, BURST_DEADLINE_S)
+        started = time.perf_counter()
+        goals = [action.send_goal_async(OptimiseDesign.Goal(**BURST_LONG_GOAL))]
+        goals += [action.send_goal_async(OptimiseDesign.Goal(**BURST_SHORT_GOAL))
+                  for _ in range(BURST_GOALS - 1)]
+        ros.spin_until(goals[0].done, BURST_DEADLINE_S)
+        cancel = goals[0].result().cancel_goal_async() if goals[0].done() else None
+        ros.spin_until(lambda: all(goal.done() for goal in goals)
+                       and (cancel is None or cancel.done()), BURST_DEADLINE_S)
+        seconds = time.perf_counter() - started
+        handles = [goal.result() for goal in goals if goal.done()]
+        accepted = [handle for handle in handles if handle.accepted]
+        results = [handle.get_result_async() for handle in accepted]
+        ros.spin_until(lambda: all(result.done() for result in results), BURST_DEADLINE_S)
+        return {'responses': len(handles), 'accepted': len(accepted),
+                'rejected': len(handles) - len(accepted),
+                'results': sum(result.done() for result in results),
+                'cancel_replied': cancel is not None and cancel.done(),
+                'seconds_to_all_responses': seconds}
+    finally:
+        action.destroy()
+
+
+def run_bursts(ros):
+    """Run BURST_ROUNDS rounds of each burst; return the rows of the bursts table."""
+    rows = {'requests (deep client queue)': [], 'requests (default client queue 10)': [],
+            'goals': []}
+    for _ in range(BURST_ROUNDS):
+        rows['requests (deep client queue)'].append(request_burst(ros, SERVICE_QOS))
+        rows['requests (default client queue 10)'].append(
+            request_burst(ros, QoSProfile(depth=DEFAULT_CLIENT_DEPTH)))
+        rows['goals'].append(goal_burst(ros))
+    return {
+        'requests': {name: {'sent': BURST_REQUESTS * BURST_ROUNDS,
+                            'answered': sum(answered for answered, _ in rounds),
+                            'max_seconds': max(seconds for _, seconds in rounds)}
+                     for name, rounds in rows.items() if name != 'goals'},
+        'goals': {'sent': BURST_GOALS * BURST_ROUNDS,
+                  'responses': sum(row['responses'] for row in rows['goals']),
+                  'accepted': sum(row['accepted'] for row in rows['goals']),
+                  'rejected': sum(row['rejected'] for row in rows['goals']),
+                  'results': sum(row['results'] for row in rows['goals']),
+                  'cancels_replied': sum(row['cancel_replied'] for row in rows['goals']),
+                  'cancels_sent': BURST_ROUNDS,
+                  'max_seconds': max(row['seconds_to_all_responses'] for row in rows['goals'])},
+    }
+
+
+def burst_lines(bursts):
+    """Return the bursts table as lines."""
+    lines = ['', f'Bursts after the load ({BURST_ROUNDS} rounds each)',
+             f'  {"burst":<58}{"sent":>6}{"answered":>10}{"max s":>8}']
+    for name, row in bursts['requests'].items():
+        lines.append(f'  {f"{BURST_REQUESTS} solve_igm at once, " + name:<58}{row["sent"]:>6}'
+                     f'{row["answered"]:>10}{row["max_seconds"]:>8.2f}')
+    goals = bursts['goals']
+    lines.append(f'  {f"{BURST_GOALS} goals at once + a cancel":<58}{goals["sent"]:>6}'
+                 f'{goals["responses"]:>10}{goals["max_seconds"]:>8.2f}')
+    lines.append(f'    accepted {goals["accepted"]} (results {goals["results"]}), rejected at '
+                 f'goal time {goals["rejected"]}, cancels replied {goals["cancels_replied"]} of '
+                 f'{goals["cancels_sent"]}')
+    return lines
+
+
 def latency_stats(latencies_s):
     """Return the median, p99 and maximum of call times, in ms (NaN if none)."""
     if not latencies_s:
@@ -589,6 +700,7 @@ def soak(args, expected, logs, deadline):
             results['rss_peak_mb'] = rss_mb(bringup.pid, 'VmHWM')
             results['rss_samples'] = sampler.stop()
             results['complete'] = complete and deadline.left() > 0.0
+            results['bursts'] = run_bursts(ros)
     finally:
         if sampler is not None:
             sampler.stop()
@@ -610,6 +722,13 @@ def summary(args, soaked, total_s):
     goals = soaked['goals']
     problems = [f'client {row["client"]}: {error}' for row in rows for error in row['errors']]
     problems += [f'goal {goal["goal"]}: {goal["problem"]}' for goal in goals if goal['problem']]
+    bursts = soaked['bursts']
+    deep = bursts['requests']['requests (deep client queue)']
+    if deep['answered'] != deep['sent']:
+        problems.append(f'bursts: {deep["answered"]} of {deep["sent"]} requests answered')
+    if (bursts['goals']['responses'] != bursts['goals']['sent']
+            or bursts['goals']['cancels_replied'] != bursts['goals']['cancels_sent']):
+        problems.append(f'bursts: goals {bursts["goals"]}')
     if not soaked['complete'] or total['calls'] != args.clients * args.calls:
         problems.append(f'incomplete: {total["calls"]} of {args.clients * args.calls} calls '
                         'within the deadline')
@@ -629,6 +748,7 @@ def summary(args, soaked, total_s):
                      'retries': CALL_RETRIES, 'invalid_share': INVALID_SHARE,
                      'service_mix': SERVICE_MIX, 'deadline_s': args.deadline},
         'clients': rows, 'total': total, 'goals': goals, 'rss': rss, 'targets': targets,
+        'bursts': bursts,
         'complete': soaked['complete'], 'client_exit_codes': soaked['client_exit_codes'],
         'bringup_exit_code': soaked['bringup_exit_code'], 'problems': problems,
         'calls_seconds': soaked['calls_seconds'], 'total_seconds': total_s,
@@ -667,6 +787,7 @@ def main():
         soaked = soak(args, expected, logs, deadline)
     results, code = summary(args, soaked, time.perf_counter() - started)
     print(format_table(results['clients'], results['total'], results['goals'], results['rss']))
+    print('\n'.join(burst_lines(results['bursts'])))
     rss_met = results['targets']['rss_met']
     print(f'\nTargets: 0 failed calls after retries: '
           f'{"met" if results["targets"]["failures_met"] else "MISSED"}; RSS growth below '
