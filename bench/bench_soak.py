@@ -46,13 +46,13 @@ from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile
 
 from manip_design.action import OptimiseDesign
+from manip_design.cli.ros_commands import DEFAULT_RETRIES
 from manip_design.criteria.criterion import angle_margin_point, evaluate_design
 from manip_design.model import dynamics
 from manip_design.model.kinematics import dgm, igm, jacobian, passive_joints
 from manip_design.model.params import Design, DESIGN_NAMES, InertiaReading, load_params, MassModel
 from manip_design.msg import Design as DesignMsg
 from manip_design.optimise import load_optimise_config, make_grid, Method, optimise
-from manip_design.ros.cli_commands import DEFAULT_RETRIES
 from manip_design.ros.client import ClientTimeout, Kind, RosClient
 from manip_design.ros.names import SERVICE_QOS
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM

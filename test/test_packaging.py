@@ -1,4 +1,5 @@
-"""Packaging: the core never imports ROS, and there is one version string."""
+"""Packaging: the core never imports ROS (the ROS commands only in their handlers), and there
+is one version string."""
 
 import ast
 from importlib import metadata
@@ -14,9 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                'geometry_msgs', 'action_msgs', 'launch', 'ament_index_python')
 ROS_SUBPACKAGES = ('ros', 'msg', 'srv', 'action')
-# The one module of the ROS layer that the core's command line imports: it imports rclpy
-# inside its command handlers only, which the import test below checks.
-ROS_FREE_MODULE = 'manip_design.ros.cli_commands'
+# The command modules of the ROS commands: the ROS layer (rclpy, manip_design.ros) only
+# inside their command handlers, never at their top level, which the tests below check.
+ROS_COMMAND_MODULES = ('cli/ros_commands.py', 'cli/record_commands.py')
 
 
 def core_modules():
@@ -26,8 +27,9 @@ def core_modules():
             yield path
 
 
-def imported_names(path):
-    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+def imported_names(path, top_level_only=False):
+    tree = ast.parse(path.read_text(encoding='utf-8'))
+    for node in (tree.body if top_level_only else ast.walk(tree)):
         if isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -36,18 +38,15 @@ def imported_names(path):
             if node.level and not module:
                 yield from (alias.name for alias in node.names)
             if module.split('.')[-1] == 'ros':
-                # from ..ros import cli_commands: the module imported is ros.cli_commands.
+                # from ..ros import bringup: the module imported is ros.bringup.
                 yield from (f'{module}.{alias.name}' for alias in node.names)
 
 
 def test_core_sources_import_no_ros():
     offenders = []
-    allowed = {ROS_FREE_MODULE, ROS_FREE_MODULE.split('.', 1)[1]}
     for path in core_modules():
-        names = set(imported_names(path))
-        if path.parent.name == 'cli' and names & allowed:
-            # The package of the allowed module comes with it.
-            names -= allowed | {'ros', 'manip_design.ros'}
+        relative = path.relative_to(PACKAGE_DIR).as_posix()
+        names = set(imported_names(path, top_level_only=relative in ROS_COMMAND_MODULES))
         for name in names:
             top = name.split('.')[0]
             if top in ROS_MODULES or top in ROS_SUBPACKAGES or name.startswith(
@@ -60,7 +59,7 @@ def test_importing_the_core_loads_no_ros_module():
     modules = sorted('manip_design.' + '.'.join(path.relative_to(PACKAGE_DIR).with_suffix(
         '').parts) for path in core_modules() if path.name != '__init__.py')
     # Building the command line imports every command module, the ROS commands included.
-    modules += [ROS_FREE_MODULE, 'manip_design.cli']
+    modules += ['manip_design.cli']
     script = ('import sys\n' + ''.join(f'import {name}\n' for name in modules)
               + 'manip_design.cli.build_parser()\n'
               + f'print(sorted(m for m in sys.modules if m.split(".")[0] in {ROS_MODULES!r}))')
@@ -102,3 +101,11 @@ def test_the_package_leaves_the_environment_alone():
     assert writes == []
     # The check itself finds what it looks for.
     assert list(environment_writes(ROOT / 'test' / 'ros_helpers.py'))
+
+
+def test_the_ros_layer_never_imports_the_command_line():
+    offenders = [f'{path.relative_to(PACKAGE_DIR)}: {name}'
+                 for path in sorted((PACKAGE_DIR / 'ros').rglob('*.py'))
+                 for name in imported_names(path)
+                 if name == 'cli' or name.startswith(('cli.', 'manip_design.cli'))]
+    assert not offenders, offenders

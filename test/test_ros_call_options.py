@@ -15,8 +15,8 @@ from std_srvs.srv import Trigger
 
 from manip_design.action import OptimiseDesign
 from manip_design.cli import main
+from manip_design.cli.ros_commands import parse_fields
 from manip_design.errors import InputError
-from manip_design.ros.cli_commands import parse_fields
 from manip_design.ros.client import RosClient, set_fields
 from manip_design.srv import SolveIDM, SolveIGM
 

@@ -17,12 +17,12 @@ import yaml
 
 from manip_design.action import OptimiseDesign
 from manip_design.cli import main
+from manip_design.cli.ros_commands import message_text, parse_fields
 from manip_design.criteria.criterion import evaluate_design
 from manip_design.errors import InputError
 from manip_design.model.kinematics import igm
 from manip_design.model.params import Design, load_params
 from manip_design.msg import CriterionPoint
-from manip_design.ros.cli_commands import message_text, parse_fields
 from manip_design.ros.client import (
     interface_type, Kind, message_to_dict, resolve_name, RosClient, set_fields)
 from manip_design.srv import EvaluateDesign, SolveIDM, SolveIGM

@@ -25,10 +25,9 @@ COMMAND_MODULES = {
     'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
     'optimise': 'optimise_commands', 'table': 'optimise_commands',
     'urdf': 'urdf_commands',
-    # The ROS commands import rclpy inside their handlers only.
-    'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',
-    'echo': '..ros.cli_commands',
-    'record': '..ros.record_commands', 'bag-info': '..ros.record_commands',
+    # The ROS commands import rclpy and the ROS layer inside their handlers only.
+    'bringup': 'ros_commands', 'call': 'ros_commands', 'echo': 'ros_commands',
+    'record': 'record_commands', 'bag-info': 'record_commands',
 }
 
 

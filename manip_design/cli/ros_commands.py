@@ -18,10 +18,11 @@ modules only inside the handlers: the core's commands run without ROS.
 import argparse
 import json
 import sys
+from typing import Any
 
 import yaml
 
-from ..cli.common import jsonable
+from .common import jsonable
 from ..errors import InputError
 
 DEFAULT_NAMESPACE = 'manip_design'
@@ -41,7 +42,7 @@ EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 YAML_WIDTH = 1 << 16
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add bringup, call and echo to the manip-design parser."""
     description = ('run the model, optimiser and trajectory nodes in this process (one '
                    'MultiThreadedExecutor) until Ctrl-C or SIGTERM')
@@ -97,7 +98,7 @@ def _add_namespace(parser, what):
                         help=f'{what}, absolute or relative to / (default {DEFAULT_NAMESPACE})')
 
 
-def seconds(text):
+def seconds(text: str) -> float:
     """Parse a deadline (argparse type): a positive, finite number of s, at most a week."""
     try:
         value = float(text)
@@ -109,7 +110,7 @@ def seconds(text):
     return value
 
 
-def retry_count(text):
+def retry_count(text: str) -> int:
     """Parse a number of retries (argparse type): an integer from 0 to MAX_RETRIES."""
     try:
         value = int(text)
@@ -127,7 +128,7 @@ def _prefix(text):
     return f'{text[:QUOTED_REQUEST]!r}... ({len(text)} characters)'
 
 
-def namespace_path(namespace):
+def namespace_path(namespace: str) -> str:
     """Return the absolute form of a --namespace value ('cell1' -> '/cell1').
 
     Raises
@@ -149,7 +150,7 @@ def namespace_path(namespace):
 
 
 def _run_bringup(args):
-    from . import bringup
+    from ..ros import bringup
     return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace),
                        autostart=args.autostart == 'true')
 
@@ -157,7 +158,7 @@ def _run_bringup(args):
 # --- call ---------------------------------------------------------------------------------
 
 
-def parse_fields(text):
+def parse_fields(text: str) -> dict:
     """Return the mapping of a YAML request text ('' or null: {}).
 
     Raises
@@ -179,7 +180,7 @@ def parse_fields(text):
 
 
 def _run_call(args):
-    from .client import Kind, RosClient, set_fields
+    from ..ros.client import Kind, RosClient, set_fields
     fields = parse_fields(args.request)
 
     def on_retry(attempt, attempts, waited_s):
@@ -234,7 +235,7 @@ def _exit_code(response):
 
 
 def _run_echo(args):
-    from .client import RosClient
+    from ..ros.client import RosClient
     if args.count is not None and args.count < 1:
         raise InputError(f'--count must be at least 1, got {args.count}')
 
@@ -255,12 +256,12 @@ def _run_echo(args):
 # --- output -------------------------------------------------------------------------------
 
 
-def message_text(message, flow=False):
+def message_text(message: Any, flow: bool = False) -> str:
     """Return a message as YAML text: a field a line, its lists and small messages inline.
 
     flow=True puts the whole message on one line.
     """
-    from .client import message_to_dict
+    from ..ros.client import message_to_dict
     fields = message_to_dict(message)
     if flow:
         return _yaml(fields, flow_style=True)
@@ -276,7 +277,7 @@ def _yaml(value, flow_style):
 
 
 def _print_message(args, message, label=None, flow=False):
-    from .client import message_to_dict
+    from ..ros.client import message_to_dict
     if args.json:
         payload = message_to_dict(message)
         _print_line(args, {label: payload} if label else payload, None)

@@ -8,14 +8,15 @@ only, so the core's commands start without ROS.
 
 import argparse
 import signal
+from typing import Any
 
-from ..cli.common import finite_float
+from .common import finite_float
 
 DEFAULT_WAIT_S = 10.0
 DEFAULT_NAMESPACE = 'manip_design'
 
 
-def positive_seconds(text):
+def positive_seconds(text: str) -> float:
     """Parse a positive, finite number of seconds (argparse type)."""
     value = finite_float(text)
     if not value > 0.0:
@@ -23,7 +24,7 @@ def positive_seconds(text):
     return value
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add record and bag-info to the manip-design parser."""
     description = ('record the topics of the suite into an MCAP file in the ROS 2 format '
                    '(what ros2 bag record -s mcap writes), for a duration or until Ctrl-C')
@@ -52,8 +53,8 @@ def register(subparsers):
 
 def _run_record(args):
     from .. import __version__
-    from .cli_commands import namespace_path
-    from .record import record, summary_text
+    from .ros_commands import namespace_path
+    from ..ros.record import record, summary_text
     stopping = []
     # SIGTERM ends the recording like Ctrl-C: the file is finished, not left half written.
     previous = signal.signal(signal.SIGTERM, lambda *_: stopping.append(True))
@@ -68,5 +69,5 @@ def _run_record(args):
 
 
 def _run_bag_info(args):
-    from .record import bag_summary, summary_text
+    from ..ros.record import bag_summary, summary_text
     print(summary_text(bag_summary(args.path)))
