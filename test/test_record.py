@@ -24,10 +24,10 @@ from manip_design.motion.trajectory import load_trajectory_config, sample_trajec
 from manip_design.ros import conversions
 from manip_design.ros.client import ClientTimeout, RosClient
 from manip_design.ros.message_definitions import message_definition, own_text, used_types
+from manip_design.ros.names import LATCHED_QOS
 from manip_design.ros.record import (
     bag_summary, BagWriter, check_duration, check_output, default_topic, qos_profiles_yaml,
     record)
-from manip_design.ros.visualisation import LATCHED_QOS
 
 # A 0.01 m hop at the far top of the workspace: a 0.2 s cycle, 51 samples at 250 Hz.
 SHORT_PATH = {'points': [[-0.85, 0.60], [-0.84, 0.60]], 'rate': 250.0}

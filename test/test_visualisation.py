@@ -28,8 +28,8 @@ from manip_design.motion.trajectory import (
 from manip_design.report.scene import arm_scene, criterion_colours, PENALISED_RGBA
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode
+from manip_design.ros.names import DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC
 from manip_design.ros.trajectory_node import TrajectoryNode
-from manip_design.ros.visualisation import DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC
 from manip_design.srv import PlanTrajectory
 
 PREFIX = '/manip_design/'

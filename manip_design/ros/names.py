@@ -35,6 +35,14 @@ RESULT_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
 
 # The trajectory node.
 JOINT_STATES_TOPIC = 'joint_states'
+# Its visualisation (visualisation.ArmVisualisation).
+DESCRIPTION_TOPIC = 'robot_description'
+MARKER_TOPIC = 'markers'
+TRAJECTORY_TOPIC = 'joint_trajectory'
+PLAN_SERVICE = 'plan_trajectory'
+# The latest message stays with the topic for subscribers that come later (RViz, a bag).
+LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
 END_EFFECTOR_TOPIC = 'end_effector'
 RESTART_SERVICE = 'restart_trajectory'
 # Reliable, keep last 10: the default of ROS 2 publishers, which every subscriber matches.

@@ -25,6 +25,7 @@ import yaml
 
 from .client import interface_type, Kind, resolve_name, RosClient
 from .message_definitions import message_definition
+from .names import JOINT_STATES_TOPIC
 from ..errors import InputError, ParameterError
 
 PROFILE = 'ros2'
@@ -34,8 +35,6 @@ QOS_METADATA_KEY = 'offered_qos_profiles'
 NAMESPACE = '/manip_design'
 # Recorded by default beside the suite's namespace, when published.
 EXTRA_TOPICS = ('/diagnostics',)
-# The suite is up once its stream appears (in its namespace).
-READY_TOPIC = 'joint_states'
 DEFAULT_WAIT_S = 10.0
 # How often the graph is searched for topics that appeared since (s).
 DISCOVERY_PERIOD_S = 0.5
@@ -317,7 +316,8 @@ def _subscribe(client, recorder, names, wait_s):
             endpoint = client.find(name, [Kind.TOPIC], wait_s)
             recorder.add(endpoint.name, endpoint.type_name)
         return
-    client.find(READY_TOPIC, [Kind.TOPIC], wait_s)
+    # The suite is up once its stream appears (in its namespace).
+    client.find(JOINT_STATES_TOPIC, [Kind.TOPIC], wait_s)
     recorder.discover(lambda name: default_topic(name, client.namespace))
 
 

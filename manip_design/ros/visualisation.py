@@ -24,7 +24,6 @@ last valid description stays published.
 from dataclasses import dataclass, replace
 import threading
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -32,20 +31,14 @@ from visualization_msgs.msg import MarkerArray
 from manip_design.srv import PlanTrajectory
 from . import conversions
 from .codes import answer, RequestError, ResultCode
-from .names import SERVICE_QOS
+from .names import (
+    DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC, PLAN_SERVICE, SERVICE_QOS, TRAJECTORY_TOPIC)
 from ..criteria.criterion import evaluate_design
 from ..errors import ManipDesignError
 from ..model.urdf import load_actuator_limits, robot_description
 from ..motion.planning import checked_trajectory
 from ..report.scene import arm_scene
 
-DESCRIPTION_TOPIC = 'robot_description'
-MARKER_TOPIC = 'markers'
-TRAJECTORY_TOPIC = 'joint_trajectory'
-PLAN_SERVICE = 'plan_trajectory'
-# The latest message stays with the topic for subscribers that come later (RViz, a bag).
-LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         reliability=ReliabilityPolicy.RELIABLE)
 # The markers' low rate: the moving arm is robot_state_publisher's job.
 MARKER_PERIOD_S = 1.0
 
