@@ -6,7 +6,7 @@ from pathlib import Path
 import manip_design
 
 PACKAGE_DIR = Path(manip_design.__file__).parent
-# The ROS layer is typed where it converts (ros/conversions.py); the core is typed whole.
+# The ROS layer is typed where it converts (ros/conversions/); the core is typed whole.
 UNCHECKED = ('ros',)
 
 

@@ -1,0 +1,57 @@
+"""Every conversion between ROS messages and the core's types.
+
+Requests become core inputs (raising RequestError with the code to answer), core results
+fill responses. Every array field's length and every string field's size is checked before
+its values are converted, and every number against the physical domain
+(parameters.DOMAIN), so that nothing a client sends can make the core overflow or the node
+copy a huge input. Nothing here needs rclpy.init(): the functions only build and read
+messages, so they are tested without a ROS context.
+
+A package by message family: designs (the fields every request shares), services (the model
+node's), optimisation (the action), stream (the joint states), visualisation (the robot
+description, the joint trajectory, the markers and PlanTrajectory). Everything is importable
+from here, as `manip_design.ros.conversions.NAME`.
+"""
+
+from .designs import (
+    ACTIVE_JOINT_NAMES, BASE_FRAME_ID, choice_text, DEFAULT_MAX_GOAL_DESIGNS, design_from_msg,
+    design_to_msg, JOINT_NAMES, joint_vector, MAX_CHOICE_CHARS, MAX_GOAL_DESIGNS_LIMIT,
+    NANOSECONDS_PER_SECOND, Number, Pair, requested_design, requested_mass,
+    require_finite_point)
+from .optimisation import (
+    busy, fill_optimise_result, goal_name, latch_rank, optimisation_outcome, optimise_feedback,
+    optimise_request, OptimiserDefaults, OptimiseRequest, ranked_design_msg,
+    require_grid_in_domain, require_grid_size)
+from .services import (
+    criterion_point, dgm_request, end_effector_force, evaluate_request, fill_dgm_response,
+    fill_evaluate_response, fill_idm_response, fill_igm_response, idm_request, IdmRequest,
+    igm_request, IgmRequest, requested_criterion, unreachable)
+from .stream import (
+    end_effector_point, joint_state, RESPONSE_TYPES, stamp_of, stream_frames, StreamFrames)
+from .visualisation import (
+    ARM_RGBA, duration_msg, fill_plan_response, GRID_POINT_FRACTION, joint_trajectory,
+    joint_trajectory_arrays, JointTrajectoryArrays, LABEL_HEIGHT_M, LABEL_OFFSET_M, LABEL_RGBA,
+    marker_array, MARKER_FRAME_ID, MAX_PLAN_POINTS, MAX_PLAN_SAMPLES, OUTLINE_RGBA,
+    PARALLEL_RGBA, PATH_RGBA, PATH_WIDTH_FRACTION, plan_error, plan_request, PlanRequest,
+    PLATE_RGBA, robot_description_msg, STOP_SIZE_FRACTION)
+from ..codes import fail, RequestError, ResultCode
+
+__all__ = [
+    'ACTIVE_JOINT_NAMES', 'ARM_RGBA', 'BASE_FRAME_ID', 'busy', 'choice_text',
+    'criterion_point', 'DEFAULT_MAX_GOAL_DESIGNS', 'design_from_msg', 'design_to_msg',
+    'dgm_request', 'duration_msg', 'end_effector_force', 'end_effector_point',
+    'evaluate_request', 'fail', 'fill_dgm_response', 'fill_evaluate_response',
+    'fill_idm_response', 'fill_igm_response', 'fill_optimise_result', 'fill_plan_response',
+    'goal_name', 'GRID_POINT_FRACTION', 'idm_request', 'IdmRequest', 'igm_request',
+    'IgmRequest', 'JOINT_NAMES', 'joint_state', 'joint_trajectory', 'joint_trajectory_arrays',
+    'joint_vector', 'JointTrajectoryArrays', 'LABEL_HEIGHT_M', 'LABEL_OFFSET_M', 'LABEL_RGBA',
+    'latch_rank', 'marker_array', 'MARKER_FRAME_ID', 'MAX_CHOICE_CHARS',
+    'MAX_GOAL_DESIGNS_LIMIT', 'MAX_PLAN_POINTS', 'MAX_PLAN_SAMPLES', 'NANOSECONDS_PER_SECOND',
+    'Number', 'optimisation_outcome', 'optimise_feedback', 'optimise_request',
+    'OptimiserDefaults', 'OptimiseRequest', 'OUTLINE_RGBA', 'Pair', 'PARALLEL_RGBA',
+    'PATH_RGBA', 'PATH_WIDTH_FRACTION', 'plan_error', 'plan_request', 'PlanRequest',
+    'PLATE_RGBA', 'ranked_design_msg', 'requested_criterion', 'requested_design',
+    'requested_mass', 'RequestError', 'require_finite_point', 'require_grid_in_domain',
+    'require_grid_size', 'RESPONSE_TYPES', 'ResultCode', 'robot_description_msg', 'stamp_of',
+    'STOP_SIZE_FRACTION', 'stream_frames', 'StreamFrames', 'unreachable'
+]
