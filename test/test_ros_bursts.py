@@ -42,7 +42,7 @@ from rclpy.action import ActionClient
 from manip_design.action import OptimiseDesign
 rclpy.init()
 node = rclpy.create_node('doomed_client')
-client = ActionClient(node, OptimiseDesign, '/manip_design/optimise_design')
+client = ActionClient(node, OptimiseDesign, '/doomed/optimise_design')
 client.wait_for_server()
 future = client.send_goal_async(OptimiseDesign.Goal(**{DOOMED_GOAL!r}))
 rclpy.spin_until_future_complete(node, future)
@@ -88,9 +88,25 @@ def wait_for_line(path, text, deadline_s):
     return text in path.read_text()
 
 
-# First of the module: no other client of the action may exist in the graph meanwhile (the
-# node sees a client's loss as the loss of the action's last client).
-def test_a_killed_clients_goal_ends_and_frees_the_optimiser(ros, bringup):
+# A suite of its own, in a namespace of its own: no other client of its action may exist in
+# the graph meanwhile (the node sees a client's loss as the loss of the action's last client,
+# and this process may hold clients of /manip_design's from other tests).
+DOOMED_NAMESPACE = '/doomed'
+
+
+def test_a_killed_clients_goal_ends_and_frees_the_optimiser(ros, tmp_path):
+    log_path = tmp_path / 'doomed_bringup.log'
+    with open(log_path, 'wb') as log:
+        suite = subprocess.Popen(CLI + ['bringup', '--namespace', DOOMED_NAMESPACE],
+                                 env=node_environment(), stdout=log, stderr=subprocess.STDOUT)
+    try:
+        ros.find(f'{DOOMED_NAMESPACE}/optimise_design', [Kind.ACTION], START_DEADLINE_S)
+        kill_a_client_mid_goal(ros, log_path)
+    finally:
+        stop_processes([suite], STOP_DEADLINE_S)
+
+
+def kill_a_client_mid_goal(ros, log_path):
     doomed = subprocess.Popen([sys.executable, '-c', GOAL_CLIENT], env=node_environment(),
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
@@ -98,9 +114,10 @@ def test_a_killed_clients_goal_ends_and_frees_the_optimiser(ros, bringup):
     finally:
         doomed.kill()
         doomed.wait()
-    assert wait_for_line(bringup[1], "the goal's client is gone", CLIENT_LOSS_DEADLINE_S), (
-        bringup[1].read_text())
-    handle = ros.send_goal(OptimiseDesign, 'optimise_design', OptimiseDesign.Goal(**SHORT_GOAL))
+    assert wait_for_line(log_path, "the goal's client is gone", CLIENT_LOSS_DEADLINE_S), (
+        log_path.read_text())
+    handle = ros.send_goal(OptimiseDesign, f'{DOOMED_NAMESPACE}/optimise_design',
+                           OptimiseDesign.Goal(**SHORT_GOAL))
     assert handle.accepted, 'the goal of the killed client still holds the optimiser'
     assert ros.goal_result(handle, ANSWER_DEADLINE_S).result.code == ResultCode.SUCCESS
 
