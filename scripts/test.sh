@@ -26,7 +26,8 @@ echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type informatio
 # A cache of its own: with the core's options in the same cache, each run of one would
 # invalidate the other's and check everything again (20 s or more).
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
-  --cache-dir .mypy_cache/ros manip_design/ros/{codes,conversions,health,names,parameters}.py
+  --cache-dir .mypy_cache/ros manip_design/ros/{codes,health,names,parameters}.py \
+  manip_design/ros/conversions/*.py
 echo "[test] pytest"
 # pytest's exit code 5 is "no test selected" (a file filter without any): not a failure.
 run_pytest() {

@@ -33,6 +33,7 @@ QUICK_DUPLICATE_WAIT_S = 0.2
 # Domain IDs 1 to 101 stay clear of the default domain 0 and of the ports of Linux's
 # ephemeral range.
 PRIVATE_DOMAINS = range(1, 102)
+TEST_DOMAIN_VARIABLE = 'MANIP_DESIGN_TEST_DOMAIN_ID'
 # The ROS wheels' start-up re-executes Python with the library path set, marking that in
 # this variable; a child that inherits it skips the set-up and cannot load librcl.
 BOOTSTRAP_MARKER = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
@@ -46,12 +47,19 @@ def private_domain_id():
     Nodes started in it cannot be answered by other nodes of the machine, which stay in
     their domains. From the pid; in a pytest-xdist worker, from the run's id and the
     worker's number, so that the workers of one run (gw0, gw1, ...) never share a domain.
+    The environment variable MANIP_DESIGN_TEST_DOMAIN_ID chooses the first domain instead
+    (a machine whose users each have a domain of their own); workers count on from it.
     """
     worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+    offset = int(worker[2:]) if worker.startswith('gw') and worker[2:].isdigit() else 0
+    chosen = os.environ.get(TEST_DOMAIN_VARIABLE)
+    if chosen:
+        return PRIVATE_DOMAINS[(int(chosen) - PRIVATE_DOMAINS.start + offset)
+                               % len(PRIVATE_DOMAINS)]
     run = os.environ.get('PYTEST_XDIST_TESTRUNUID', '')
-    if worker.startswith('gw') and worker[2:].isdigit() and run:
+    if worker and run:
         first = int.from_bytes(run.encode(), 'big') % len(PRIVATE_DOMAINS)
-        return PRIVATE_DOMAINS[(first + int(worker[2:])) % len(PRIVATE_DOMAINS)]
+        return PRIVATE_DOMAINS[(first + offset) % len(PRIVATE_DOMAINS)]
     return PRIVATE_DOMAINS[os.getpid() % len(PRIVATE_DOMAINS)]
 
 

@@ -121,14 +121,15 @@ def test_nsga2_is_the_cores_under_its_seed_beside_the_grid_front(ros, core):
 THREE = ('tau_max', 'moving_mass', 'min_margin')
 
 
-def test_cancel_returns_the_front_so_far_and_busy_refuses_a_second_goal(ros, core):
+def test_cancel_returns_the_front_so_far_and_a_second_goal_is_rejected(ros, core):
     params, _, _ = core
     feedback = []
     handle = send(ros, feedback, **LONG_GOAL)
     ros.spin_until(lambda: len(feedback) >= 2)
-    status, busy = result_of(ros, send(ros))
-    assert (status, busy.code) == (GoalStatus.STATUS_ABORTED, ResultCode.BUSY)
-    assert 'busy' in busy.message and not busy.front.members
+    # Refused at goal time, as the optimiser's own action refuses a second goal.
+    second = ros.action.send_goal_async(OptimisePareto.Goal())
+    ros.spin_until(second.done)
+    assert not second.result().accepted
     cancel = handle.cancel_goal_async()
     ros.spin_until(cancel.done)
     status, result = result_of(ros, handle)

@@ -7,13 +7,14 @@ import sys
 import time
 
 from conftest import run_cli as run
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 from ros_processes import node_environment, start_node, stop_processes
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
-from std_srvs.srv import Trigger
 import yaml
 
 from manip_design.errors import InputError, ParameterError
@@ -23,10 +24,10 @@ from manip_design.motion.trajectory import load_trajectory_config, sample_trajec
 from manip_design.ros import conversions
 from manip_design.ros.client import ClientTimeout, RosClient
 from manip_design.ros.message_definitions import message_definition, own_text, used_types
+from manip_design.ros.names import LATCHED_QOS
 from manip_design.ros.record import (
     bag_summary, BagWriter, check_duration, check_output, default_topic, qos_profiles_yaml,
     record)
-from manip_design.ros.visualisation import LATCHED_QOS
 
 # A 0.01 m hop at the far top of the workspace: a 0.2 s cycle, 51 samples at 250 Hz.
 SHORT_PATH = {'points': [[-0.85, 0.60], [-0.84, 0.60]], 'rate': 250.0}
@@ -80,7 +81,8 @@ def test_definitions_hold_every_type_they_use_once():
 def test_inner_messages_of_services_and_actions():
     response = own_text('manip_design/srv/PlanTrajectory_Response')
     assert 'uint8 OUTSIDE_LIMITS=7' in response and 'geometry_msgs/Point[]' not in response
-    assert 'geometry_msgs/Point[] points' in own_text('manip_design/srv/PlanTrajectory_Request')
+    request = own_text('manip_design/srv/PlanTrajectory_Request')
+    assert 'geometry_msgs/Point[<=1024] points' in request
     result = message_definition('manip_design/action/OptimiseDesign_Result')
     assert 'MSG: manip_design/Design' in result
     with pytest.raises(InputError, match='no definition'):
@@ -191,6 +193,31 @@ def test_bag_info_of_what_is_not_a_finished_bag(capsys, tmp_path):
         bag_summary(tmp_path / 'missing.mcap')
 
 
+def test_bag_info_of_an_empty_file_says_why(capsys, tmp_path):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    code, _, error = run(capsys, 'bag-info', empty)
+    # It ended at a colon: the reader's error had no text.
+    assert code == 2 and error.strip().endswith('is not a readable MCAP file: EndOfFile')
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures('private_ros_domain')
+def test_a_recorder_killed_by_sigkill_leaves_no_file(tmp_path):
+    out = tmp_path / 'killed.mcap'
+    # It waits for a suite that does not run: killed while its file is open.
+    recorder = subprocess.Popen(CLI + ['record', '--out', str(out), '--wait', '30'],
+                                env=node_environment(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+    try:
+        time.sleep(3.0)
+        assert recorder.poll() is None, recorder.communicate()
+    finally:
+        recorder.kill()
+        recorder.wait()
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_default_topics_are_those_of_the_namespace():
     assert default_topic('/manip_design/joint_states')
     assert default_topic('/cell1/joint_states', '/cell1')
@@ -228,8 +255,10 @@ def test_record_a_cycle_of_the_running_node(tmp_path):
                 time.sleep(0.05)
             # Every default topic is subscribed once the stream's is.
             time.sleep(0.5)
-            assert client.call(Trigger, 'restart_trajectory', Trigger.Request(),
-                               START_DEADLINE_S).success
+            # The stream starts from its first sample when the node is activated.
+            for label in ('configure', 'activate'):
+                assert client.call(ChangeState, 'trajectory/change_state', ChangeState.Request(
+                    transition=Transition(label=label)), START_DEADLINE_S).success
             printed, errors = recorder.communicate(timeout=RECORD_S + START_DEADLINE_S)
         assert recorder.returncode == 0, errors
     finally:

@@ -20,14 +20,14 @@ import threading
 import time
 from typing import Any, Callable, Optional, Sequence
 
-from rclpy.action import ActionServer, CancelResponse
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from manip_design.action import OptimiseDesign, OptimisePareto
 from manip_design.msg import ParetoFront as ParetoFrontMsg, ParetoMember
 from . import conversions
-from .codes import answer, fail, guard, RequestError, ResultCode
+from .codes import answer, guard, RequestError, ResultCode
 from .conversions import design_to_msg, OptimiserDefaults
-from .names import RESULT_QOS
+from .names import PARETO_ACTION, PARETO_TOPIC, RESULT_QOS, SERVICE_QOS
 from .parameters import ros_design_name
 from ..model.params import ModelParams
 from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
@@ -36,8 +36,6 @@ from ..optimise.pareto import FrontMethod, FrontProgress, grid_front, ParetoFron
 from ..optimise.settings import OptimiseConfig
 from ..validation import parse_choice
 
-PARETO_ACTION = 'optimise_pareto'
-PARETO_TOPIC = 'pareto_front'
 # How long destroy() waits for a running goal to see the shutdown (s).
 GOAL_STOP_WAIT_S = 10.0
 # The goal fields that mean what they mean in an OptimiseDesign goal.
@@ -70,12 +68,16 @@ class ParetoServer:
         self._stopping = stopping
         self._lock = threading.Lock()
         self._running: Optional[tuple] = None
+        # Set from a goal's acceptance to its end: the next goal is rejected meanwhile.
+        self._reserved = False
         self._idle = threading.Event()
         self._idle.set()
         self._publisher = node.create_publisher(ParetoFrontMsg, PARETO_TOPIC, RESULT_QOS)
-        self._server = ActionServer(node, OptimisePareto, PARETO_ACTION, self._execute,
-                                    callback_group=callback_group,
-                                    cancel_callback=lambda request: CancelResponse.ACCEPT)
+        self._server = ActionServer(
+            node, OptimisePareto, PARETO_ACTION, self._execute, callback_group=callback_group,
+            goal_callback=self._on_goal, cancel_callback=lambda request: CancelResponse.ACCEPT,
+            goal_service_qos_profile=SERVICE_QOS, result_service_qos_profile=SERVICE_QOS,
+            cancel_service_qos_profile=SERVICE_QOS)
 
     def idle(self) -> bool:
         """Return True while no trade-off goal runs."""
@@ -87,18 +89,31 @@ class ParetoServer:
             self._node.get_logger().warning('a trade-off goal did not stop in time')
         self._server.destroy()
 
+    def _on_goal(self, goal_request: Any) -> GoalResponse:
+        """Accept a goal if no trade-off goal is accepted or running and the node is active."""
+        with self._lock:
+            running, reserved = self._running, self._reserved
+            if not reserved and not self._stopping() and self._node.is_active:
+                self._reserved = True
+                self._idle.clear()
+                return GoalResponse.ACCEPT
+        if running is not None:
+            error = conversions.busy(running[0], time.monotonic() - running[1])
+        elif reserved:
+            error = RequestError(ResultCode.BUSY, 'another trade-off goal was just accepted')
+        elif not self._node.is_active:
+            error = RequestError(ResultCode.NOT_ACTIVE,
+                                 f'the node is {self._node.lifecycle_state}')
+        else:
+            error = RequestError(ResultCode.BUSY, 'stopping')
+        self._node.get_logger().warning(f'rejected a trade-off goal: {error}')
+        return GoalResponse.REJECT
+
     def _execute(self, goal_handle: Any) -> OptimisePareto.Result:
         name = conversions.goal_name(goal_handle.goal_id)
         started = time.monotonic()
         with self._lock:
-            running = self._running
-            if running is None:
-                self._running = (name, started)
-                self._idle.clear()
-        if running is not None:
-            error = conversions.busy(running[0], started - running[1])
-            goal_handle.abort()
-            return fail(OptimisePareto.Result(), error)
+            self._running = (name, started)
         try:
             result = answer(OptimisePareto.Result(),
                             lambda: self._search(goal_handle, started),
@@ -107,6 +122,7 @@ class ParetoServer:
         finally:
             with self._lock:
                 self._running = None
+                self._reserved = False
             self._idle.set()
 
     def _finish(self, goal_handle: Any, name: str,

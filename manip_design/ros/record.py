@@ -25,6 +25,7 @@ import yaml
 
 from .client import interface_type, Kind, resolve_name, RosClient
 from .message_definitions import message_definition
+from .names import JOINT_STATES_TOPIC
 from ..errors import InputError, ParameterError
 
 PROFILE = 'ros2'
@@ -34,8 +35,6 @@ QOS_METADATA_KEY = 'offered_qos_profiles'
 NAMESPACE = '/manip_design'
 # Recorded by default beside the suite's namespace, when published.
 EXTRA_TOPICS = ('/diagnostics',)
-# The suite is up once its stream appears (in its namespace).
-READY_TOPIC = 'joint_states'
 DEFAULT_WAIT_S = 10.0
 # How often the graph is searched for topics that appeared since (s).
 DISCOVERY_PERIOD_S = 0.5
@@ -252,12 +251,7 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
     duration_s = check_duration(duration_s)
     path = check_output(out)
     names = [resolve_name(name, namespace) for name in topics]
-    # A hidden name of this process's own beside the output: renamed at the end, atomically.
-    temporary = path.with_name(f'.{path.name}.{os.getpid()}.part')
-    try:
-        stream = open(temporary, 'xb')
-    except OSError as error:
-        raise InputError(f'cannot write {path}: {error.strerror}') from None
+    stream, temporary = _open_unnamed(path)
     try:
         with stream, RosClient(namespace=namespace) as client:
             writer = BagWriter(stream, library)
@@ -266,11 +260,54 @@ def record(out, duration_s=None, topics=(), wait_s=DEFAULT_WAIT_S, should_stop=N
             _spin(client, recorder, duration_s, should_stop, wanted=(
                 None if names else lambda name: default_topic(name, namespace)))
             writer.finish()
-        os.replace(temporary, path)
+            stream.flush()
+            _publish(stream, temporary, path)
     except BaseException:
-        temporary.unlink(missing_ok=True)
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
         raise
     return bag_summary(path)
+
+
+def _open_unnamed(path):
+    """Open the file the recording is written to before it gets its name.
+
+    On Linux an unnamed file in the output's folder (O_TMPFILE): a recorder killed by
+    SIGKILL leaves nothing behind (a named temporary file stayed, 0 bytes, hidden). Where
+    the file system cannot, a hidden name of this process's own beside the output.
+
+    Returns
+    -------
+    (binary file, Path or None)
+        The stream, and the temporary name (None for an unnamed file).
+    """
+    unnamed = getattr(os, 'O_TMPFILE', None)
+    if unnamed is not None:
+        try:
+            descriptor = os.open(path.parent, unnamed | os.O_WRONLY, 0o644)
+            return os.fdopen(descriptor, 'wb'), None
+        except OSError:
+            pass  # a file system without unnamed files: a named temporary file
+    temporary = path.with_name(f'.{path.name}.{os.getpid()}.part')
+    try:
+        return open(temporary, 'xb'), temporary
+    except OSError as error:
+        raise InputError(f'cannot write {path}: {error.strerror}') from None
+
+
+def _publish(stream, temporary, path):
+    """Give the finished recording its name, atomically; never replace an existing file."""
+    if temporary is None:
+        # linkat(AT_SYMLINK_FOLLOW) of the descriptor's /proc entry: Python calls it only
+        # with a directory descriptor (else link(), which links the /proc entry itself).
+        root = os.open('/', os.O_RDONLY)
+        try:
+            os.link(f'/proc/self/fd/{stream.fileno()}', path, src_dir_fd=root,
+                    follow_symlinks=True)
+        finally:
+            os.close(root)
+    else:
+        os.replace(temporary, path)
 
 
 def _subscribe(client, recorder, names, wait_s):
@@ -279,7 +316,8 @@ def _subscribe(client, recorder, names, wait_s):
             endpoint = client.find(name, [Kind.TOPIC], wait_s)
             recorder.add(endpoint.name, endpoint.type_name)
         return
-    client.find(READY_TOPIC, [Kind.TOPIC], wait_s)
+    # The suite is up once its stream appears (in its namespace).
+    client.find(JOINT_STATES_TOPIC, [Kind.TOPIC], wait_s)
     recorder.discover(lambda name: default_topic(name, client.namespace))
 
 
@@ -316,7 +354,9 @@ def bag_summary(path):
     except OSError as error:
         raise InputError(f'cannot read {path}: {error.strerror}') from None
     except Exception as error:  # noqa: B902 (the mcap reader's errors have no common base)
-        raise InputError(f'{path} is not a readable MCAP file: {error}') from None
+        # Some of the reader's errors have no text (an empty file: an EndOfFile()).
+        reason = str(error) or type(error).__name__
+        raise InputError(f'{path} is not a readable MCAP file: {reason}') from None
     if summary is None or summary.statistics is None:
         raise InputError(f'{path} has no summary section: it was not finished')
     counts = summary.statistics.channel_message_counts

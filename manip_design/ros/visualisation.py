@@ -24,7 +24,6 @@ last valid description stays published.
 from dataclasses import dataclass, replace
 import threading
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -32,19 +31,14 @@ from visualization_msgs.msg import MarkerArray
 from manip_design.srv import PlanTrajectory
 from . import conversions
 from .codes import answer, RequestError, ResultCode
+from .names import (
+    DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC, PLAN_SERVICE, SERVICE_QOS, TRAJECTORY_TOPIC)
 from ..criteria.criterion import evaluate_design
 from ..errors import ManipDesignError
 from ..model.urdf import load_actuator_limits, robot_description
 from ..motion.planning import checked_trajectory
 from ..report.scene import arm_scene
 
-DESCRIPTION_TOPIC = 'robot_description'
-MARKER_TOPIC = 'markers'
-TRAJECTORY_TOPIC = 'joint_trajectory'
-PLAN_SERVICE = 'plan_trajectory'
-# The latest message stays with the topic for subscribers that come later (RViz, a bag).
-LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         reliability=ReliabilityPolicy.RELIABLE)
 # The markers' low rate: the moving arm is robot_state_publisher's job.
 MARKER_PERIOD_S = 1.0
 
@@ -87,7 +81,7 @@ class ArmVisualisation:
         self._markers = node.create_publisher(MarkerArray, MARKER_TOPIC, LATCHED_QOS)
         self._trajectory = node.create_publisher(JointTrajectory, TRAJECTORY_TOPIC,
                                                  LATCHED_QOS)
-        node.create_service(PlanTrajectory, PLAN_SERVICE, self._plan)
+        node.create_service(PlanTrajectory, PLAN_SERVICE, self._plan, qos_profile=SERVICE_QOS)
         node.create_timer(MARKER_PERIOD_S, self._publish_markers)
 
     def show(self, params, samples):
@@ -135,7 +129,8 @@ class ArmVisualisation:
     def _publish_markers(self):
         with self._lock:
             shown = self._shown
-        if shown is None:
+        # A managed node that is not active publishes nothing (lifecycle.py).
+        if shown is None or not self._node.is_active:
             return
         index = min(self._pose_index(), len(shown.samples.t_s) - 1)
         scene = arm_scene(shown.params, shown.samples, index, shown.evaluation,
@@ -144,6 +139,8 @@ class ArmVisualisation:
         self._markers.publish(conversions.marker_array(scene, stamp))
 
     def _plan(self, request, response):
+        if not self._node.is_active:
+            return self._node.not_active(response)
         return answer(response, lambda: self._planned(request, response),
                       self._node.get_logger(), PLAN_SERVICE)
 

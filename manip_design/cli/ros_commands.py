@@ -18,10 +18,11 @@ modules only inside the handlers: the core's commands run without ROS.
 import argparse
 import json
 import sys
+from typing import Any
 
 import yaml
 
-from ..cli.common import jsonable
+from .common import jsonable
 from ..errors import InputError
 
 DEFAULT_NAMESPACE = 'manip_design'
@@ -41,7 +42,7 @@ EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 YAML_WIDTH = 1 << 16
 
 
-def register(subparsers):
+def register(subparsers: Any) -> None:
     """Add bringup, call and echo to the manip-design parser."""
     description = ('run the model, optimiser and trajectory nodes in this process (one '
                    'MultiThreadedExecutor) until Ctrl-C or SIGTERM')
@@ -49,6 +50,10 @@ def register(subparsers):
     parser.add_argument('--params-file', metavar='FILE.yaml',
                         help='ROS parameter file for the nodes (example: config/nodes.yaml)')
     _add_namespace(parser, "the nodes' namespace")
+    parser.add_argument('--autostart', choices=('true', 'false'), default='true',
+                        help='true: the nodes configure and activate themselves; false: they '
+                        'wait unconfigured for ros2 lifecycle set NODE configure, then '
+                        'activate (default: true)')
     parser.add_argument('--ros-args', nargs=argparse.REMAINDER, default=[], metavar='ARG',
                         help='ROS arguments for the nodes (-p name:=value, -r ..., etc.)')
     parser.set_defaults(handler=_run_bringup)
@@ -93,7 +98,7 @@ def _add_namespace(parser, what):
                         help=f'{what}, absolute or relative to / (default {DEFAULT_NAMESPACE})')
 
 
-def seconds(text):
+def seconds(text: str) -> float:
     """Parse a deadline (argparse type): a positive, finite number of s, at most a week."""
     try:
         value = float(text)
@@ -105,7 +110,7 @@ def seconds(text):
     return value
 
 
-def retry_count(text):
+def retry_count(text: str) -> int:
     """Parse a number of retries (argparse type): an integer from 0 to MAX_RETRIES."""
     try:
         value = int(text)
@@ -123,7 +128,7 @@ def _prefix(text):
     return f'{text[:QUOTED_REQUEST]!r}... ({len(text)} characters)'
 
 
-def namespace_path(namespace):
+def namespace_path(namespace: str) -> str:
     """Return the absolute form of a --namespace value ('cell1' -> '/cell1').
 
     Raises
@@ -145,14 +150,15 @@ def namespace_path(namespace):
 
 
 def _run_bringup(args):
-    from . import bringup
-    return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace))
+    from ..ros import bringup
+    return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace),
+                       autostart=args.autostart == 'true')
 
 
 # --- call ---------------------------------------------------------------------------------
 
 
-def parse_fields(text):
+def parse_fields(text: str) -> dict:
     """Return the mapping of a YAML request text ('' or null: {}).
 
     Raises
@@ -174,7 +180,7 @@ def parse_fields(text):
 
 
 def _run_call(args):
-    from .client import Kind, RosClient, set_fields
+    from ..ros.client import Kind, RosClient, set_fields
     fields = parse_fields(args.request)
 
     def on_retry(attempt, attempts, waited_s):
@@ -199,7 +205,8 @@ def _run_goal(args, client, action_type, name, goal):
                    ) if args.feedback else None
     handle = client.send_goal(action_type, name, goal, on_feedback, args.wait)
     if not handle.accepted:
-        print(f'goal rejected by {name}', file=sys.stderr)
+        print(f'goal rejected by {name}: it runs another goal, or is not active (its '
+              '/diagnostics says which)', file=sys.stderr)
         return EXIT_REFUSED
     _print_line(args, {'goal': 'accepted'}, f'goal accepted by {name}')
     try:
@@ -228,7 +235,7 @@ def _exit_code(response):
 
 
 def _run_echo(args):
-    from .client import RosClient
+    from ..ros.client import RosClient
     if args.count is not None and args.count < 1:
         raise InputError(f'--count must be at least 1, got {args.count}')
 
@@ -249,12 +256,12 @@ def _run_echo(args):
 # --- output -------------------------------------------------------------------------------
 
 
-def message_text(message, flow=False):
+def message_text(message: Any, flow: bool = False) -> str:
     """Return a message as YAML text: a field a line, its lists and small messages inline.
 
     flow=True puts the whole message on one line.
     """
-    from .client import message_to_dict
+    from ..ros.client import message_to_dict
     fields = message_to_dict(message)
     if flow:
         return _yaml(fields, flow_style=True)
@@ -270,7 +277,7 @@ def _yaml(value, flow_style):
 
 
 def _print_message(args, message, label=None, flow=False):
-    from .client import message_to_dict
+    from ..ros.client import message_to_dict
     if args.json:
         payload = message_to_dict(message)
         _print_line(args, {label: payload} if label else payload, None)
