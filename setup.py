@@ -25,7 +25,8 @@ setup(
     ],
     install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib'],
     # Brute force on a Dask cluster: pip install 'manip_design[distributed]'.
-    extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0']},
+    extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0'],
+                    'view': ['viser==1.1.1']},
     zip_safe=True,
     maintainer='manip_design maintainers',
     maintainer_email='maintainers@manip-design.org',

@@ -25,6 +25,7 @@ COMMAND_MODULES = {
     'trajectory': 'trajectory_commands', 'report': 'trajectory_commands',
     'optimise': 'optimise_commands', 'table': 'optimise_commands',
     'urdf': 'urdf_commands',
+    'view': 'view_commands',
     # The ROS commands import rclpy inside their handlers only.
     'bringup': '..ros.cli_commands', 'call': '..ros.cli_commands',
     'echo': '..ros.cli_commands',

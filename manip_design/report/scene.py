@@ -17,7 +17,7 @@ import numpy.typing as npt
 from ..criteria.criterion import DesignEvaluation
 from ..model.chains import chain_coordinates, loop_geometry
 from ..model.kinematics import passive_joints
-from ..model.params import Design, ModelParams
+from ..model.params import Design, ModelParams, Workspace
 from ..motion.trajectory import TrajectorySamples
 from ..validation import as_vectors
 
@@ -170,6 +170,12 @@ def criterion_colours(evaluation: DesignEvaluation) -> np.ndarray:
     return colours
 
 
+def workspace_rectangle(workspace: Workspace) -> np.ndarray:
+    """Return the corners of the workspace rectangle, closed, shape (5, 2) (m, F0)."""
+    lower, upper = workspace.lower_left, workspace.upper_right
+    return np.array([lower, (upper[0], lower[1]), upper, (lower[0], upper[1]), lower])
+
+
 def arm_scene(params: ModelParams, samples: TrajectorySamples, index: int,
               evaluation: DesignEvaluation, stops: npt.ArrayLike) -> ArmScene:
     """Return the ArmScene of a design at sample `index` of its trajectory.
@@ -188,8 +194,6 @@ def arm_scene(params: ModelParams, samples: TrajectorySamples, index: int,
         The path's points (m).
     """
     workspace = params.criterion.workspace
-    lower, upper = workspace.lower_left, workspace.upper_right
-    rectangle = np.array([lower, (upper[0], lower[1]), upper, (lower[0], upper[1]), lower])
     tau_max = evaluation.tau_max
     label = (f'[L1 L2 L3 l alpha] = [{" ".join(f"{v:.4g}" for v in params.design.xi)}], '
              f'worst-case torque bound {tau_max:.1f} N m')
@@ -197,5 +201,5 @@ def arm_scene(params: ModelParams, samples: TrajectorySamples, index: int,
         pose=arm_pose(samples.q_active[index], params.design),
         rod_radius_m=params.mass.r1, parallel_radius_m=params.mass.r2,
         grid_points=evaluation.points, grid_rgba=criterion_colours(evaluation),
-        grid_step_m=workspace.step, rectangle=rectangle, path_points=samples.x_ee,
+        grid_step_m=workspace.step, rectangle=workspace_rectangle(workspace), path_points=samples.x_ee,
         stops=as_vectors('stops', stops, 2), label=label)
