@@ -21,6 +21,6 @@ echo "[test] mypy (the core; settings in setup.cfg)"
 .venv/bin/python -m mypy
 echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type information)"
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
-  manip_design/ros/{codes,conversions,health,names,parameters}.py
+  manip_design/ros/{codes,conversions,health,names,parameters}.py manip_design/view/follow.py
 echo "[test] pytest"
 .venv/bin/python -m pytest -q "${PYTEST_ARGS[@]}" "$@"

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 import pytest
-
-from manip_design.model.params import ModelParams
-from manip_design.motion.trajectory import load_trajectory_config
-from manip_design.optimise.settings import load_optimise_config
 from view_browser import (
     Browser, centroid, CHROMIUM, free_port, magenta, off_background, project, screenshot,
-    settled, ViewerThread, wait_for)
+    ViewerThread, wait_for)
+
+from manip_design.model.params import Design, ModelParams
+from manip_design.motion.trajectory import load_trajectory_config
+from manip_design.optimise.settings import load_optimise_config
 
 pytest.importorskip('playwright.sync_api')
 pytestmark = [pytest.mark.slow,
@@ -206,3 +206,112 @@ def test_an_infeasible_design_is_shown_as_such(demo_page, demo):
              'the infeasible design is not flagged')
     assert 'angle limits' in demo_page.inner_text('body')
     assert not demo.viewer.view.feasible
+
+
+# --- --follow: the view of a running suite -----------------------------------------------
+
+START_DEADLINE_S = 30.0
+CALL_DEADLINE_S = 10.0
+STOP_DEADLINE_S = 10.0
+# Longer than one cycle of the demo path (4.75 s) with the start of the stream.
+CYCLE_DEADLINE_S = 12.0
+
+
+@pytest.fixture(scope='module')
+def suite(private_ros_domain, tmp_path_factory):
+    """The trajectory node as a process, streaming one cycle per restart; a client of it."""
+    import subprocess
+
+    from manip_design.ros.client import Kind, RosClient
+    from ros_processes import start_node, stop_processes
+    log_path = tmp_path_factory.mktemp('view_follow') / 'trajectory.log'
+    with open(log_path, 'wb') as log:
+        process = start_node('trajectory', {'autostart': False, 'loop': False}, stdout=log,
+                             stderr=subprocess.STDOUT)
+    client = None
+    try:
+        client = RosClient()
+        client.find('restart_trajectory', [Kind.SERVICE], START_DEADLINE_S)
+        yield client
+    finally:
+        if client is not None:
+            client.close()
+        assert stop_processes([process], STOP_DEADLINE_S) == [0], log_path.read_text()
+
+
+@pytest.fixture()
+def follow(suite, browser):
+    """A viewer following the suite in this process, and its page."""
+    from manip_design.view.follow import SuiteFollower
+    from manip_design.view.server import ArmViewer
+    follower = SuiteFollower('manip_design')
+    viewer = ArmViewer(ModelParams(), load_trajectory_config(), load_optimise_config(),
+                       host='127.0.0.1', port=free_port(), source=follower)
+    running = ViewerThread(viewer)
+    shown = None
+    try:
+        shown = browser.open(running.url)
+        wait_for(lambda: len(viewer.server.get_clients()) > 0, RENDER_DEADLINE_S, 'no client')
+        yield viewer, shown
+    finally:
+        if shown is not None:
+            shown.close()
+        running.close()
+        follower.close()
+
+
+def stream_one_cycle(client):
+    """Restart the trajectory; return the end-effector points streamed (m, F0)."""
+    from std_srvs.srv import Trigger
+    points = []
+    assert client.call(Trigger, 'restart_trajectory', Trigger.Request(), CALL_DEADLINE_S).success
+    client.echo('end_effector', lambda msg: points.append((msg.point.x, msg.point.y)),
+                timeout_s=CYCLE_DEADLINE_S)
+    assert points, 'nothing streamed on end_effector'
+    return np.array(points)
+
+
+def showing_point(page, viewer, point_f0):
+    """Return a screenshot whose dot is on the projection of point_f0; fail after a deadline."""
+    expected = expected_dot(viewer, point_f0)
+
+    def caught_up():
+        found = centroid(magenta(screenshot(page)))
+        return found if found is not None and np.linalg.norm(found - expected) \
+            < DOT_TOLERANCE_PX else None
+
+    return wait_for(caught_up, RENDER_DEADLINE_S,
+                    f'the drawn end effector never reached the streamed {point_f0}')
+
+
+def test_follow_draws_the_streamed_pose_and_the_design_switch(suite, follow):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    viewer, page = follow
+    wait_for(lambda: 'waiting for its joint states' in page.inner_text('body'),
+             UPDATE_DEADLINE_S, 'the page does not say it waits for the suite')
+    assert not magenta(screenshot(page)).any()
+
+    streamed = stream_one_cycle(suite)
+    # The stream ends at rest on the path's last point, far from where it started.
+    stops = load_trajectory_config().points
+    np.testing.assert_allclose(streamed[-1], stops[-1], atol=1e-9)
+    showing_point(page, viewer, streamed[-1])
+    assert viewer.view.params.design == ModelParams().design
+    assert 'following the suite' in page.inner_text('body')
+    assert '749.05' in page.inner_text('body')
+
+    # A design switch: the suite streams the grid optimum from its next cycle, and says
+    # so on robot_description.
+    optimum = Design(0.62, 0.46, 0.28, 0.15, -0.1)
+    request = SetParameters.Request(parameters=[
+        Parameter(f'design.{name}', value=value).to_parameter_msg()
+        for name, value in (('l1', 0.62), ('l2', 0.46), ('l3', 0.28), ('alpha', -0.1))])
+    results = suite.call(SetParameters, 'trajectory/set_parameters', request,
+                         CALL_DEADLINE_S).results
+    assert all(result.successful for result in results), results
+    streamed = stream_one_cycle(suite)
+    wait_for(lambda: '676.73' in page.inner_text('body'), UPDATE_DEADLINE_S,
+             'the page did not switch to the new design')
+    np.testing.assert_allclose(viewer.view.params.design.xi, optimum.xi, atol=1e-12)
+    showing_point(page, viewer, streamed[-1])

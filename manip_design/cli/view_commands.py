@@ -33,7 +33,7 @@ def register(subparsers: Any) -> None:
                         help=f'address to bind (default {DEFAULT_HOST}, this machine only; '
                              '0.0.0.0: every network interface)')
     parser.add_argument('--follow', action='store_true',
-                        help="render a running suite: its joint_states, robot_description "
+                        help='render a running suite: its joint_states, robot_description '
                              'and design switches (ROS 2)')
     parser.add_argument('--namespace', default=DEFAULT_NAMESPACE, metavar='NS',
                         help=f"the suite's namespace with --follow (default "

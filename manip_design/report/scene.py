@@ -201,5 +201,5 @@ def arm_scene(params: ModelParams, samples: TrajectorySamples, index: int,
         pose=arm_pose(samples.q_active[index], params.design),
         rod_radius_m=params.mass.r1, parallel_radius_m=params.mass.r2,
         grid_points=evaluation.points, grid_rgba=criterion_colours(evaluation),
-        grid_step_m=workspace.step, rectangle=workspace_rectangle(workspace), path_points=samples.x_ee,
-        stops=as_vectors('stops', stops, 2), label=label)
+        grid_step_m=workspace.step, rectangle=workspace_rectangle(workspace),
+        path_points=samples.x_ee, stops=as_vectors('stops', stops, 2), label=label)

@@ -26,6 +26,7 @@ from std_msgs.msg import String
 from .server import FollowedState
 from .state import design_from_description
 from ..errors import ManipDesignError
+from ..model.params import Design
 from ..model.urdf import ACTIVE_JOINTS
 from ..ros.names import JOINT_STATES_TOPIC, STREAM_QUEUE_DEPTH
 from ..ros.visualisation import DESCRIPTION_TOPIC, LATCHED_QOS
@@ -47,8 +48,8 @@ class SuiteFollower:
         self._context = rclpy.Context()
         self._context.init()
         self._lock = threading.Lock()
-        self._design = None
-        self._state = None
+        self._design: Design | None = None
+        self._state: tuple[np.ndarray, np.ndarray, float] | None = None
         self.refused = ''
         self._node = Node(NODE_NAME, namespace='/' + namespace.strip('/'),
                           context=self._context)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import math
 import threading
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import viser
@@ -87,15 +87,17 @@ class FollowedState:
     stamp_s: float
 
 
-def _rgb(rgba) -> tuple[int, int, int]:
-    return tuple(int(round(255 * channel)) for channel in rgba[:3])  # type: ignore[return-value]
+def _rgb(rgba: Sequence[float]) -> tuple[int, int, int]:
+    red, green, blue = (int(round(255 * channel)) for channel in rgba[:3])
+    return red, green, blue
 
 
 def _quaternion_z(angle: float) -> tuple[float, float, float, float]:
     return (math.cos(0.5 * angle), 0.0, 0.0, math.sin(0.5 * angle))
 
 
-def _along(start, end) -> tuple[tuple[float, float, float], tuple[float, ...], float]:
+def _along(start: np.ndarray, end: np.ndarray
+           ) -> tuple[tuple[float, float, float], tuple[float, ...], float]:
     """Return the centre, orientation (wxyz) and length of a cylinder from start to end.
 
     A viser cylinder's axis is its local z: turn it by pi/2 about y onto x, then about z
@@ -128,10 +130,10 @@ class ArmDrawing:
         None: opaque.
     """
 
-    def __init__(self, scene, name: str, view: DesignView, opacity: float | None = None):
-        self._frames = {}
-        self._anchors = {}
-        self._drawn = None
+    def __init__(self, scene: Any, name: str, view: DesignView, opacity: float | None = None):
+        self._frames: dict[str, Any] = {}
+        self._anchors: dict[str, float] = {}
+        self._drawn: np.ndarray | None = None
         first = int(np.flatnonzero(view.drawable)[0]) if np.any(view.drawable) else None
         radii = {'r1': view.params.mass.r1, 'r2': view.params.mass.r2}
         self._root = scene.add_frame(name, show_axes=False)
@@ -162,12 +164,13 @@ class ArmDrawing:
         delta = corners[body.corners[1]] - origin
         return origin, math.atan2(delta[1], delta[0])
 
-    def show_geometry(self, geometry, index: int, visible: bool = True) -> None:
+    def show_geometry(self, geometry: ArmGeometry, index: int, visible: bool = True) -> None:
         """Move every body to sample `index` of an ArmGeometry (hidden where NaN)."""
         drawn = visible and bool(np.all(np.isfinite(geometry.O3[index])))
         self._root.visible = drawn and bool(self._anchors)
-        pose = np.array([getattr(geometry, name)[index] for name in ArmGeometry.__dataclass_fields__])
-        if not drawn or np.array_equal(pose, self._drawn):
+        pose = np.array([getattr(geometry, name)[index]
+                         for name in ArmGeometry.__dataclass_fields__])
+        if not drawn or (self._drawn is not None and np.array_equal(pose, self._drawn)):
             # Nothing new to send: a paused or stopped arm costs the browser nothing.
             return
         self._drawn = pose
@@ -263,25 +266,27 @@ class ArmViewer:
     def _build_gui(self):
         gui = self.server.gui
         follow = self._source is not None
-        self._status = gui.add_markdown('')
+        # viser's handles, typed Any: its generic property setters confuse mypy.
+        self._status: Any = gui.add_markdown('')
         with gui.add_folder('Playback'):
-            self._play = gui.add_checkbox('Play', initial_value=True)
-            self._speed = gui.add_slider('Speed', 0.1, 3.0, 0.1, 1.0, disabled=follow)
+            self._play: Any = gui.add_checkbox('Play', initial_value=True)
+            self._speed: Any = gui.add_slider('Speed', 0.1, 3.0, 0.1, 1.0, disabled=follow)
         with gui.add_folder('Numbers'):
             self._numbers = gui.add_markdown('')
         with gui.add_folder('Torques (N m)'):
             self._torque_text = gui.add_markdown('')
-            self._bars = [gui.add_progress_bar(0.0, color=colour) for colour in ('blue', 'teal')]
+            self._bars: list[Any] = [gui.add_progress_bar(0.0, color=colour)
+                                     for colour in ('blue', 'teal')]
             self._plot = gui.add_uplot(
                 data=(np.zeros(1), np.zeros(1), np.zeros(1)),
                 series=({'label': 't (s)'}, {'label': 'tau1', 'stroke': 'blue', 'width': 2},
                         {'label': 'tau2', 'stroke': 'teal', 'width': 2}),
                 scales={'x': {'time': False}}, aspect=2.0)
         with gui.add_folder('Design', visible=not follow):
-            self._preset = gui.add_dropdown('Design', (OPTIMUM, NOMINAL, CUSTOM),
-                                            initial_value=OPTIMUM)
+            self._preset: Any = gui.add_dropdown('Design', (OPTIMUM, NOMINAL, CUSTOM),
+                                                 initial_value=OPTIMUM)
             optimum = self.references.get(OPTIMUM, self.references[NOMINAL]).params.design
-            self._sliders = {}
+            self._sliders: dict[str, Any] = {}
             for name in DESIGN_NAMES:
                 low, high, step = SLIDERS[name]
                 self._sliders[name] = gui.add_slider(
@@ -444,9 +449,11 @@ class ArmViewer:
         self._draw_state(geometry, 0, state.tau_nm, state.stamp_s - self._first_stamp_s, now_s,
                          True)
 
-    def _draw_state(self, geometry, index, tau_nm, t_s, now_s, ok) -> None:
+    def _draw_state(self, geometry: ArmGeometry, index: int, tau_nm: np.ndarray, t_s: float,
+                    now_s: float, ok: bool) -> None:
         point = end_effector(geometry, index)
-        if np.array_equal(point, self.drawn_end_effector, equal_nan=True) and t_s == self._drawn_t_s:
+        if (np.array_equal(point, self.drawn_end_effector, equal_nan=True)
+                and t_s == self._drawn_t_s):
             return
         self.drawn_end_effector, self._drawn_t_s = point, t_s
         if np.all(np.isfinite(point)):
@@ -466,7 +473,7 @@ class ArmViewer:
             self._last_plot_s = now_s
             self._redraw_plots(tau_nm, t_s)
 
-    def _redraw_plots(self, tau_nm, t_s) -> None:
+    def _redraw_plots(self, tau_nm: np.ndarray, t_s: float) -> None:
         while self._plot_history and (self._plot_history[0][0] > t_s
                                       or self._plot_history[0][0] < t_s - PLOT_WINDOW_S):
             self._plot_history.popleft()
