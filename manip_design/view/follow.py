@@ -44,7 +44,7 @@ class SuiteFollower:
         The suite's namespace ('manip_design' or '/manip_design').
     """
 
-    def __init__(self, namespace: str):
+    def __init__(self, namespace: str) -> None:
         self._context = rclpy.Context()
         self._context.init()
         self._lock = threading.Lock()

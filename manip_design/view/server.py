@@ -39,7 +39,6 @@ FRAME_PERIOD_S = 1.0 / 20.0
 # sends the whole series.
 PLOT_PERIOD_S = 0.25
 PLOT_WINDOW_S = 6.0
-TRACE_SAMPLES = 600
 END_EFFECTOR_RGB = (255, 0, 255)
 END_EFFECTOR_SIZE_M = 0.03
 GHOST_OPACITY = 0.3
@@ -57,10 +56,10 @@ SLIDERS = {'L1': (0.3, 0.9, 0.005), 'L2': (0.25, 0.8, 0.005), 'L3': (0.05, 0.5, 
 NOMINAL = 'nominal'
 OPTIMUM = 'grid optimum'
 CUSTOM = 'custom'
-# Looking at the arm's plane from +z, the arm left of the centre (the GUI panel is on the
-# right).
-CAMERA_POSITION = (-0.1, 0.35, 1.2)
-CAMERA_LOOK_AT = (-0.1, 0.35, 0.0)
+# Looking at the arm's plane from +z, the arm (x from -0.97 to 0.1 m) left of the centre:
+# the GUI panel is on the right.
+CAMERA_POSITION = (0.05, 0.3, 1.6)
+CAMERA_LOOK_AT = (0.05, 0.3, 0.0)
 # The end-effector dot sits this far in front of the thickest rod, so that none hides it.
 END_EFFECTOR_CLEARANCE_M = 0.02
 
@@ -130,7 +129,8 @@ class ArmDrawing:
         None: opaque.
     """
 
-    def __init__(self, scene: Any, name: str, view: DesignView, opacity: float | None = None):
+    def __init__(self, scene: Any, name: str, view: DesignView,
+                 opacity: float | None = None) -> None:
         self._frames: dict[str, Any] = {}
         self._anchors: dict[str, float] = {}
         self._drawn: np.ndarray | None = None
@@ -211,7 +211,7 @@ class ArmViewer:
 
     def __init__(self, params: ModelParams, config: TrajectoryConfig,
                  optimise_config: OptimiseConfig, host: str = '127.0.0.1', port: int = 8080,
-                 source: Callable[[], FollowedState | None] | None = None):
+                 source: Callable[[], FollowedState | None] | None = None) -> None:
         self._params = params
         self._config = config
         self._source = source
@@ -230,8 +230,8 @@ class ArmViewer:
         self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.initial_camera.position = CAMERA_POSITION
         self.server.initial_camera.look_at = CAMERA_LOOK_AT
-        self._history: deque = deque(maxlen=TRACE_SAMPLES)
-        self._plot_history: deque = deque()
+        # Follow mode: (t, x, y, tau1, tau2) of the states drawn, the last PLOT_WINDOW_S.
+        self._history: deque = deque()
         self._last_plot_s = -math.inf
         self._build_gui()
         first = self.references[OPTIMUM if source is None else NOMINAL]
@@ -428,10 +428,16 @@ class ArmViewer:
         assert self.arm is not None
         self.arm.show(index)
         if self.ghost is not None:
-            self.ghost.show(min(self.ghost.view.index_at(t_s), len(self.ghost.view.t_s) - 1),
-                            visible=bool(self._beside.value))
+            self.ghost.show(self.ghost.view.index_at(t_s), visible=bool(self._beside.value))
+
+        def cycle_so_far():
+            # The design's own samples up to now: the trace and the torques exactly.
+            trace = view.geometry.O3[:index + 1]
+            return (trace[np.all(np.isfinite(trace), axis=1)],
+                    np.column_stack([view.t_s[:index + 1], view.tau_nm[:index + 1]]))
+
         self._draw_state(view.geometry, index, view.tau_nm[index], t_s, now_s,
-                         view.drawable[index] and view.within_limits[index])
+                         bool(view.drawable[index] and view.within_limits[index]), cycle_so_far)
 
     def _step_follow(self, now_s: float) -> None:
         state = self._source() if self._source is not None else None
@@ -446,11 +452,21 @@ class ArmViewer:
         if self._first_stamp_s is None:
             self._first_stamp_s = state.stamp_s
             self._status.content = self._status_text(self.view)
-        self._draw_state(geometry, 0, state.tau_nm, state.stamp_s - self._first_stamp_s, now_s,
-                         True)
+        t_s = state.stamp_s - self._first_stamp_s
+        if not self._history or self._history[-1][0] != t_s:
+            self._history.append((t_s, *geometry.O3[0], *state.tau_nm))
+        while self._history and self._history[0][0] < t_s - PLOT_WINDOW_S:
+            self._history.popleft()
+
+        def received():
+            past = np.array(self._history)
+            return past[:, 1:3], past[:, [0, 3, 4]]
+
+        self._draw_state(geometry, 0, state.tau_nm, t_s, now_s, True, received)
 
     def _draw_state(self, geometry: ArmGeometry, index: int, tau_nm: np.ndarray, t_s: float,
-                    now_s: float, ok: bool) -> None:
+                    now_s: float, ok: bool,
+                    past: Callable[[], tuple[np.ndarray, np.ndarray]]) -> None:
         point = end_effector(geometry, index)
         if (np.array_equal(point, self.drawn_end_effector, equal_nan=True)
                 and t_s == self._drawn_t_s):
@@ -463,25 +479,18 @@ class ArmViewer:
                 self._end_effector.colors = np.array([END_EFFECTOR_RGB if ok else INFEASIBLE_RGB],
                                                      dtype=np.uint8)
             self._end_effector.visible = True
-            if self._history and t_s < self._history[-1][0]:
-                self._history.clear()
-            self._history.append((t_s, point[0], point[1]))
         else:
             self._end_effector.visible = False
-        self._plot_history.append((t_s, float(tau_nm[0]), float(tau_nm[1])))
         if now_s - self._last_plot_s >= PLOT_PERIOD_S:
             self._last_plot_s = now_s
-            self._redraw_plots(tau_nm, t_s)
+            self._redraw_plots(tau_nm, t_s, *past())
 
-    def _redraw_plots(self, tau_nm: np.ndarray, t_s: float) -> None:
-        while self._plot_history and (self._plot_history[0][0] > t_s
-                                      or self._plot_history[0][0] < t_s - PLOT_WINDOW_S):
-            self._plot_history.popleft()
-        if len(self._history) > 1:
-            trace = np.array([(x, y, 0.0) for _, x, y in self._history])
-            self._trace.points = np.stack([trace[:-1], trace[1:]], 1)
-            self._trace.visible = True
-        series = np.array(self._plot_history) if self._plot_history else np.zeros((1, 3))
+    def _redraw_plots(self, tau_nm: np.ndarray, t_s: float, trace: np.ndarray,
+                      series: np.ndarray) -> None:
+        if len(trace) > 1:
+            points = np.column_stack([trace, np.zeros(len(trace))])
+            self._trace.points = np.stack([points[:-1], points[1:]], 1)
+        self._trace.visible = len(trace) > 1
         self._plot.data = (series[:, 0], series[:, 1], series[:, 2])
         finite = np.isfinite(tau_nm)
         self._torque_text.content = (

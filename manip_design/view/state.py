@@ -272,7 +272,7 @@ class Playback:
         The wall time of the start (s, any monotonic clock).
     """
 
-    def __init__(self, duration_s: float, now_s: float):
+    def __init__(self, duration_s: float, now_s: float) -> None:
         self.duration_s = duration_s
         self.speed = 1.0
         self.playing = True
