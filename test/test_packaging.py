@@ -14,6 +14,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                'geometry_msgs', 'action_msgs', 'launch', 'ament_index_python')
 ROS_SUBPACKAGES = ('ros', 'msg', 'srv', 'action')
+# Modules of the ROS layer outside ros/: the view's follow mode (its command imports it in
+# --follow only).
+ROS_LAYER_MODULES = (Path('view', 'follow.py'),)
 # The one module of the ROS layer that the core's command line imports: it imports rclpy
 # inside its command handlers only, which the import test below checks.
 ROS_FREE_MODULE = 'manip_design.ros.cli_commands'
@@ -22,7 +25,7 @@ ROS_FREE_MODULE = 'manip_design.ros.cli_commands'
 def core_modules():
     for path in sorted(PACKAGE_DIR.rglob('*.py')):
         relative = path.relative_to(PACKAGE_DIR)
-        if relative.parts[0] not in ROS_SUBPACKAGES:
+        if relative.parts[0] not in ROS_SUBPACKAGES and relative not in ROS_LAYER_MODULES:
             yield path
 
 
