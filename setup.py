@@ -24,7 +24,8 @@ setup(
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml') + glob.glob('config/*.rviz')),
     ],
     install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib'],
-    # Brute force on a Dask cluster: pip install 'manip_design[distributed]'.
+    # Brute force on a Dask cluster: pip install 'manip_design[distributed]'; the browser
+    # view (manip-design view): 'manip_design[view]'.
     extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0'],
                     'view': ['viser==1.1.1']},
     zip_safe=True,

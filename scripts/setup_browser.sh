@@ -13,7 +13,7 @@ if [ "$(id -u)" -ne 0 ] || ! command -v apt-get > /dev/null 2>&1; then
 fi
 echo "[setup-browser] installing chromium (apt-get)"
 log="$(mktemp)"
-if ! { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium; } > "${log}" 2>&1; then
+if ! { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; } > "${log}" 2>&1; then
   cat "${log}" >&2
   rm -f "${log}"
   echo "[setup-browser] failed: apt-get install chromium" >&2
