@@ -414,6 +414,10 @@ class ArmViewer:
             self._step_follow(now_s)
 
     def _switch(self, design: Design) -> None:
+        known = [view for view in self.references.values() if view.params.design == design]
+        if known:
+            self._show_design(known[0])
+            return
         try:
             view = design_view(self._params.with_design(design), self._config)
         except ManipDesignError as error:
