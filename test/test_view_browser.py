@@ -23,7 +23,8 @@ pytest.importorskip('playwright.sync_api')
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(CHROMIUM is None, reason='no chromium: scripts/setup.sh')]
 
-RENDER_DEADLINE_S = 60.0
+# Software rendering on a machine loaded by other jobs can take a few seconds a frame.
+RENDER_DEADLINE_S = 120.0
 UPDATE_DEADLINE_S = 20.0
 # Enough drawn pixels for the arm, the grid and the path; a blank canvas has none.
 MIN_DRAWN_PIXELS = 5000

@@ -21,7 +21,7 @@ CHROMIUM_ARGS = [
     # leave the machine.
     '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1, EXCLUDE localhost',
 ]
-VIEWPORT = {'width': 1400, 'height': 900}
+VIEWPORT = {'width': 1000, 'height': 700}
 LAUNCH_TIMEOUT_MS = 60_000
 ACTION_TIMEOUT_MS = 60_000
 LOOPBACK_HOSTS = ('127.0.0.1', 'localhost')
