@@ -61,6 +61,14 @@ def test_a_bad_port_is_one_line_and_exit_2(arguments, capsys):
     assert error.count('\n') == 1 and '--port must be 1 to 65535' in error
 
 
+def test_an_address_not_of_this_machine_is_one_line_and_exit_2(capsys):
+    from manip_design.cli import main
+    # A documentation address (TEST-NET-3): binding it fails at once, nothing is sent.
+    assert main(['view', '--host', '203.0.113.7']) == 2
+    error = capsys.readouterr().err
+    assert error.count('\n') == 1 and 'cannot listen there' in error
+
+
 def test_the_demo_view_needs_no_ros():
     # A fresh interpreter: the view's modules and the command's handler import no rclpy.
     code = ('import sys; import manip_design.view.server, manip_design.cli.view_commands; '

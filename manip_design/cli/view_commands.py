@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import signal
+import socket
 import sys
 import threading
 from typing import Any
@@ -57,9 +58,26 @@ def _stop_on_signals() -> threading.Event:
     return stop
 
 
+def require_listenable(host: str) -> None:
+    """Raise InputError unless `host` is an address of this machine that a server can bind.
+
+    viser would otherwise try port after port on an address it can never bind.
+    """
+    try:
+        family, kind, _, _, address = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)[0]
+    except (socket.gaierror, UnicodeError) as error:
+        raise InputError(f'--host {host}: {getattr(error, "strerror", None) or error}') from None
+    with socket.socket(family, kind) as probe:
+        try:
+            probe.bind((address[0], 0))
+        except OSError as error:
+            raise InputError(f'--host {host}: cannot listen there ({error.strerror})') from None
+
+
 def _run_view(args: argparse.Namespace) -> int:
     if not 0 < args.port <= MAX_PORT:
         raise InputError(f'--port must be 1 to {MAX_PORT}, got {args.port}')
+    require_listenable(args.host)
     params = params_from_args(args)
     follower = None
     if args.follow:
@@ -67,10 +85,11 @@ def _run_view(args: argparse.Namespace) -> int:
         from ..view.follow import SuiteFollower
         follower = SuiteFollower(args.namespace)
     from ..view.server import ArmViewer
-    stop = _stop_on_signals()
     try:
         viewer = ArmViewer(params, load_trajectory_config(), load_optimise_config(),
                            host=args.host, port=args.port, source=follower)
+        # From here on a signal ends the frame loop; before, Ctrl-C interrupts the start-up.
+        stop = _stop_on_signals()
         try:
             print(f'manip-design view: http://{args.host}:{viewer.port} '
                   f'({"following /" + args.namespace.strip("/") if follower else "demo"}); '
