@@ -82,7 +82,7 @@ class FakeSuite:
 
 
 def test_follow_draws_each_state_with_the_design_of_the_description():
-    from manip_design.view.server import FollowedState
+    from manip_design.view.state import FollowedState
     suite = FakeSuite()
     shown = viewer(suite)
     try:

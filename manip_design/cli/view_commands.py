@@ -18,6 +18,8 @@ DEFAULT_PORT = 8080
 DEFAULT_HOST = '127.0.0.1'
 DEFAULT_NAMESPACE = 'manip_design'
 MAX_PORT = 65535
+# Addresses that mean every interface: no browser opens them.
+EVERY_INTERFACE = ('0.0.0.0', '::', '')
 
 
 def register(subparsers: Any) -> None:
@@ -74,6 +76,13 @@ def require_listenable(host: str) -> None:
             raise InputError(f'--host {host}: cannot listen there ({error.strerror})') from None
 
 
+def _address(host: str, port: int) -> str:
+    if host in EVERY_INTERFACE:
+        return (f'http://127.0.0.1:{port} here, http://<name or address of this machine>:'
+                f'{port} from elsewhere')
+    return f'http://{host}:{port}'
+
+
 def _run_view(args: argparse.Namespace) -> int:
     if not 0 < args.port <= MAX_PORT:
         raise InputError(f'--port must be 1 to {MAX_PORT}, got {args.port}')
@@ -91,7 +100,7 @@ def _run_view(args: argparse.Namespace) -> int:
         # From here on a signal ends the frame loop; before, Ctrl-C interrupts the start-up.
         stop = _stop_on_signals()
         try:
-            print(f'manip-design view: http://{args.host}:{viewer.port} '
+            print(f'manip-design view: {_address(args.host, viewer.port)} '
                   f'({"following /" + args.namespace.strip("/") if follower else "demo"}); '
                   'Ctrl-C stops', flush=True)
             viewer.run(stop.is_set)

@@ -23,8 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .server import FollowedState
-from .state import design_from_description
+from .state import design_from_description, FollowedState
 from ..errors import ManipDesignError
 from ..model.params import Design
 from ..model.urdf import ACTIVE_JOINTS

@@ -15,7 +15,6 @@ magenta dot (unlit, so that its colour is exact on screen).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 import math
 import threading
 import time
@@ -25,8 +24,8 @@ import numpy as np
 import viser
 
 from .state import (
-    BODIES, BODY_RGBA, design_view, DesignView, end_effector, grid_optimum, numbers_markdown,
-    Playback)
+    BODIES, BODY_RGBA, design_view, DesignView, end_effector, FollowedState, grid_optimum,
+    numbers_markdown, Playback)
 from ..errors import ManipDesignError
 from ..model.params import Design, DESIGN_NAMES, ModelParams
 from ..model.urdf import load_actuator_limits
@@ -62,28 +61,6 @@ CAMERA_POSITION = (0.05, 0.3, 1.6)
 CAMERA_LOOK_AT = (0.05, 0.3, 0.0)
 # The end-effector dot sits this far in front of the thickest rod, so that none hides it.
 END_EFFECTOR_CLEARANCE_M = 0.02
-
-
-@dataclass(frozen=True)
-class FollowedState:
-    """What a source reports of a running suite (see view.follow).
-
-    Attributes
-    ----------
-    design : Design or None
-        The design of the latest robot description; None before one arrived.
-    q_active : ndarray, shape (2,)
-        The latest joint state's [q1 q2] (rad).
-    tau_nm : ndarray, shape (2,)
-        Its efforts of q1 and q2 (N m).
-    stamp_s : float
-        Its stamp (s).
-    """
-
-    design: Design | None
-    q_active: np.ndarray
-    tau_nm: np.ndarray
-    stamp_s: float
 
 
 def _rgb(rgba: Sequence[float]) -> tuple[int, int, int]:

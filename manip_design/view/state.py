@@ -261,6 +261,28 @@ def grid_optimum(params: ModelParams, optimise_config: OptimiseConfig) -> Design
     return Design.from_xi(optimise_culling(grid, params).xi_full)
 
 
+@dataclass(frozen=True)
+class FollowedState:
+    """What a source reports of a running suite (see view.follow).
+
+    Attributes
+    ----------
+    design : Design or None
+        The design of the latest robot description; None before one arrived.
+    q_active : ndarray, shape (2,)
+        The latest joint state's [q1 q2] (rad).
+    tau_nm : ndarray, shape (2,)
+        Its efforts of q1 and q2 (N m).
+    stamp_s : float
+        Its stamp (s).
+    """
+
+    design: Design | None
+    q_active: np.ndarray
+    tau_nm: np.ndarray
+    stamp_s: float
+
+
 class Playback:
     """The demo's clock: cycle time advancing with wall time at `speed`, looping.
 
