@@ -38,6 +38,10 @@ FRAME_PERIOD_S = 1.0 / 20.0
 # sends the whole series.
 PLOT_PERIOD_S = 0.25
 PLOT_WINDOW_S = 6.0
+# Consecutive points of the trace farther apart than this are not joined (m): the jump back
+# to the path's start is 0.67 m, while at v_max = 0.25 m/s even a frame loop slowed to
+# 2 Hz moves 0.125 m between points.
+TRACE_GAP_M = 0.2
 END_EFFECTOR_RGB = (255, 0, 255)
 END_EFFECTOR_SIZE_M = 0.03
 GHOST_OPACITY = 0.3
@@ -468,10 +472,15 @@ class ArmViewer:
 
     def _redraw_plots(self, tau_nm: np.ndarray, t_s: float, trace: np.ndarray,
                       series: np.ndarray) -> None:
-        if len(trace) > 1:
-            points = np.column_stack([trace, np.zeros(len(trace))])
-            self._trace.points = np.stack([points[:-1], points[1:]], 1)
-        self._trace.visible = len(trace) > 1
+        points = np.column_stack([trace, np.zeros(len(trace))])
+        segments = np.stack([points[:-1], points[1:]], 1)
+        # A followed stream jumps back to the path's first point between cycles: no line
+        # across the jump.
+        segments = segments[np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
+                            <= TRACE_GAP_M]
+        if len(segments):
+            self._trace.points = segments
+        self._trace.visible = len(segments) > 0
         self._plot.data = (series[:, 0], series[:, 1], series[:, 2])
         finite = np.isfinite(tau_nm)
         self._torque_text.content = (
