@@ -6,10 +6,13 @@ projection of the end effector the viewer drew or the suite streamed. The server
 127.0.0.1 on a free port; the browser reaches loopback only; every wait has a deadline.
 """
 
+import os
 import re
+import tempfile
 import time
 
 import numpy as np
+from PIL import Image
 import pytest
 from view_browser import (
     Browser, centroid, CHROMIUM, free_port, magenta, off_background, project, screenshot,
@@ -33,6 +36,8 @@ MIN_BODY_PIXELS = 400
 MIN_CHANGED_PIXELS = 300
 # The dot drawn against the camera's projection of the point (px).
 DOT_TOLERANCE_PX = 4.0
+# The screenshot of a failed wait, for a person to look at.
+FAILED_SHOT = os.path.join(tempfile.gettempdir(), 'view_failed.png')
 # The viewer's frame period (s).
 FRAME_S = 0.05
 # A world box around the arm and its workspace (m, F0): the part of the page compared.
@@ -102,11 +107,28 @@ def expected_dot(viewer, point_f0):
     return project(camera(viewer), [(point_f0[0], point_f0[1], viewer.end_effector_z_m)])[0]
 
 
-def slider_thumb(page, label):
-    """Return the thumb of the GUI slider labelled `label` (keys move it by its step)."""
+def drag_slider(page, label, value):
+    """Drag the thumb of the GUI slider labelled `label` to `value` (not its value now).
+
+    Returns the value the slider took (the nearest of its steps to where the thumb landed).
+    """
     target = page.locator('label').filter(
         has_text=re.compile(f'^{re.escape(label)}$')).first.get_attribute('for')
-    return page.locator(f'[id="{target}"] [role=slider]')
+    root = page.locator(f'[id="{target}"]')
+    thumb = root.locator('[role=slider]')
+    low, high = (float(thumb.get_attribute(name)) for name in ('aria-valuemin', 'aria-valuemax'))
+    # The panel scrolls: the mouse reaches only what is in the page's view.
+    thumb.scroll_into_view_if_needed()
+    track = root.locator('.mantine-Slider-track').bounding_box()
+    start = thumb.bounding_box()
+    before = thumb.get_attribute('aria-valuenow')
+    y = track['y'] + 0.5 * track['height']
+    page.mouse.move(start['x'] + 0.5 * start['width'], start['y'] + 0.5 * start['height'])
+    page.mouse.down()
+    page.mouse.move(track['x'] + track['width'] * (value - low) / (high - low), y, steps=8)
+    page.mouse.up()
+    return float(wait_for(lambda: (lambda now: now if now != before else None)(
+        thumb.get_attribute('aria-valuenow')), UPDATE_DEADLINE_S, f'{label} did not move'))
 
 
 def showing_drawn_end_effector(page, viewer):
@@ -115,15 +137,22 @@ def showing_drawn_end_effector(page, viewer):
     Software rendering on a loaded machine may draw a frame a second: the browser shows a
     paused scene once it has caught up with what was sent before. Fails after the deadline.
     """
-    expected = expected_dot(viewer, viewer.drawn_end_effector)
+    seen = []
 
     def caught_up():
         image = screenshot(page)
-        found = centroid(magenta(image))
+        # The camera as the browser reports it now.
+        seen.append((centroid(magenta(image)), expected_dot(viewer, viewer.drawn_end_effector)))
+        found, expected = seen[-1]
         return image if found is not None and np.linalg.norm(found - expected) \
             < DOT_TOLERANCE_PX else None
 
-    return wait_for(caught_up, RENDER_DEADLINE_S, 'the dot never showed the drawn end effector')
+    try:
+        return wait_for(caught_up, RENDER_DEADLINE_S, 'the dot never showed the drawn end '
+                        f'effector {viewer.drawn_end_effector}')
+    except AssertionError as error:
+        Image.fromarray(screenshot(page)).save(FAILED_SHOT)
+        raise AssertionError(f'{error}; (seen, expected) {seen[-3:]} px ({FAILED_SHOT})') from None
 
 
 def pause(page, viewer):
@@ -178,13 +207,12 @@ def test_the_dot_is_where_the_viewer_drew_the_end_effector(demo_page, demo):
 def test_a_slider_moves_the_arm_but_not_the_end_effector(demo_page, demo):
     before = pause(demo_page, demo.viewer)
     drawn = demo.viewer.drawn_end_effector.copy()
-    thumb = slider_thumb(demo_page, 'L1 (m)')
-    thumb.focus()
-    for _ in range(20):  # 20 steps of 5 mm
-        thumb.press('ArrowRight')
-    wait_for(lambda: '0.720 0.460 0.280' in demo_page.inner_text('body'), UPDATE_DEADLINE_S,
+    # L1 0.62 -> 0.72 m (the nearest step to where the thumb lands).
+    l1 = drag_slider(demo_page, 'L1 (m)', 0.72)
+    assert l1 == pytest.approx(0.72, abs=0.011)
+    wait_for(lambda: f'{l1:.3f} 0.460 0.280' in demo_page.inner_text('body'), UPDATE_DEADLINE_S,
              'the numbers did not follow the slider')
-    assert demo.viewer.view.params.design.L1 == pytest.approx(0.72)
+    assert demo.viewer.view.params.design.L1 == pytest.approx(l1)
     rows, columns = region(demo.viewer)
 
     def arm_changed():
@@ -200,9 +228,8 @@ def test_a_slider_moves_the_arm_but_not_the_end_effector(demo_page, demo):
 
 
 def test_an_infeasible_design_is_shown_as_such(demo_page, demo):
-    thumb = slider_thumb(demo_page, 'alpha (rad)')
-    thumb.focus()
-    thumb.press('End')  # alpha = 0.6 rad: the path leaves the parallelogram angle limits
+    # alpha = 0.6 rad: the path leaves the parallelogram angle limits.
+    assert drag_slider(demo_page, 'alpha (rad)', 0.6) == pytest.approx(0.6)
     wait_for(lambda: 'INFEASIBLE' in demo_page.inner_text('body'), UPDATE_DEADLINE_S,
              'the infeasible design is not flagged')
     assert 'angle limits' in demo_page.inner_text('body')
