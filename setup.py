@@ -25,8 +25,10 @@ setup(
         ('share/' + PACKAGE + '/config/mechanisms', glob.glob('config/mechanisms/*.yaml')),
     ],
     install_requires=['numpy', 'scipy', 'pin', 'PyYAML', 'matplotlib', 'pymoo'],
-    # Brute force on a Dask cluster: pip install 'manip_design[distributed]'.
-    extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0']},
+    # Brute force on a Dask cluster: pip install 'manip_design[distributed]'; the browser
+    # view (manip-design view): 'manip_design[view]'.
+    extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0'],
+                    'view': ['viser==1.1.1']},
     zip_safe=True,
     maintainer='manip_design maintainers',
     maintainer_email='maintainers@manip-design.org',

@@ -27,7 +27,7 @@ echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type informatio
 # invalidate the other's and check everything again (20 s or more).
 .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
   --cache-dir .mypy_cache/ros manip_design/ros/{codes,health,names,parameters}.py \
-  manip_design/ros/conversions/*.py
+  manip_design/ros/conversions/*.py manip_design/view/follow.py
 echo "[test] pytest"
 # pytest's exit code 5 is "no test selected" (a file filter without any): not a failure.
 run_pytest() {

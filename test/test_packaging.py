@@ -18,12 +18,15 @@ ROS_SUBPACKAGES = ('ros', 'msg', 'srv', 'action')
 # The command modules of the ROS commands: the ROS layer (rclpy, manip_design.ros) only
 # inside their command handlers, never at their top level, which the tests below check.
 ROS_COMMAND_MODULES = ('cli/ros_commands.py', 'cli/record_commands.py')
+# Modules of the ROS layer outside ros/: the view's follow mode (its command imports it in
+# --follow only).
+ROS_LAYER_MODULES = (Path('view', 'follow.py'),)
 
 
 def core_modules():
     for path in sorted(PACKAGE_DIR.rglob('*.py')):
         relative = path.relative_to(PACKAGE_DIR)
-        if relative.parts[0] not in ROS_SUBPACKAGES:
+        if relative.parts[0] not in ROS_SUBPACKAGES and relative not in ROS_LAYER_MODULES:
             yield path
 
 

@@ -27,6 +27,7 @@ COMMAND_MODULES = {
     'pareto': 'pareto_commands',
     'urdf': 'urdf_commands',
     'structures': 'mechanism_commands',
+    'view': 'view_commands',
     # The ROS commands import rclpy and the ROS layer inside their handlers only.
     'bringup': 'ros_commands', 'call': 'ros_commands', 'echo': 'ros_commands',
     'record': 'record_commands', 'bag-info': 'record_commands',
