@@ -14,12 +14,15 @@ from typing import Any
 
 import numpy as np
 
+from . import mechanism_commands
 from .common import (
     add_criterion_options, add_design_options, emit, finite_float, format_table,
-    params_from_args)
+    params_from_args, uses_generic_path, vector_text)
 from ..errors import InputError
+from ..mechanisms.registry import Solver
+from ..motion.mechanism_trajectory import mechanism_trajectory_at
 from ..motion.trajectory import (
-    load_trajectory_config, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
+    load_trajectory_config, sample_times, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
     TrajectorySamples)
 from ..optimise.settings import load_optimise_config
 from ..report.document import write_report
@@ -93,18 +96,50 @@ def _forces(values):
 
 
 def _run_trajectory(args):
+    if uses_generic_path(args):
+        return _run_mechanism_trajectory(args)
     params = params_from_args(args)
     config = trajectory_config_from_args(args)
     plan = config.plan()
     samples = sample_trajectory(plan, params, config.rate_hz)
     if args.csv:
         write_csv(args.csv, samples)
-    payload = {
+    payload = trajectory_payload(plan, samples, config.rate_hz, params.design.xi)
+    emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
+
+
+def _run_mechanism_trajectory(args):
+    """Run the trajectory on a declared mechanism (or --solver generic): the generic path."""
+    selection = mechanism_commands.select(args)
+    config = trajectory_config_from_args(args)
+    plan = config.plan()
+    motion = mechanism_trajectory_at(selection.mechanism, selection.xi, plan,
+                                     sample_times(plan, config.rate_hz))
+    samples = motion.samples
+    if args.csv:
+        write_csv(args.csv, samples)
+    spec = selection.mechanism.spec
+    payload = {**trajectory_payload(plan, samples, config.rate_hz, selection.xi),
+               'min_margin': float(np.min(samples.angle_margin)), 'feasible': motion.feasible,
+               'margins': motion.smallest_margins(),
+               'active_names': [spec.joint_names[i] for i in spec.active],
+               'passive_names': [spec.joint_names[i] for i in spec.passive],
+               **selection.header()}
+    emit(args, payload, f'{spec.name} ({Solver.GENERIC.value} solver), xi = '
+                        f'{vector_text(selection.xi)} [{" ".join(spec.parameter_names)}]\n'
+         + trajectory_text(plan, samples, config.rate_hz, args.csv,
+                           margin_label=f'declared margin of {spec.name}'))
+
+
+def trajectory_payload(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: float,
+                       xi: np.ndarray) -> dict[str, Any]:
+    """Return the trajectory's --json keys (timing, peak torques, every sample)."""
+    return {
         'duration': plan.duration_s,
         'segment_durations': plan.segment_durations_s,
         'points': plan.points,
-        'rate': config.rate_hz,
-        'xi': params.design.xi,
+        'rate': rate_hz,
+        'xi': xi,
         'peak_tau': samples.peak_tau_nm,
         'peak_tau_norm': samples.peak_tau_norm_nm,
         'segment_forces': plan.forces_n,
@@ -115,7 +150,6 @@ def _run_trajectory(args):
                 samples.t_s, samples.x_ee, samples.q_active, samples.qd_active,
                 samples.qdd_active, samples.tau_nm, samples.f_ee_n)],
     }
-    emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
 
 
 def write_csv(path: str | os.PathLike[str], samples: TrajectorySamples) -> None:
@@ -133,8 +167,9 @@ def write_csv(path: str | os.PathLike[str], samples: TrajectorySamples) -> None:
 
 
 def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: float,
-                    csv_path: str | None = None) -> str:
-    """Return the readable summary: the segments' timing and the peak torques."""
+                    csv_path: str | None = None,
+                    margin_label: str = 'parallelogram angle margin') -> str:
+    """Return the readable summary: the segments' timing, the peak torques, the margin."""
     rows = []
     for number, (segment, force) in enumerate(zip(plan.segments, plan.forces_n), start=1):
         rows.append((
@@ -152,7 +187,7 @@ def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: f
         f'{rate_hz:g} Hz',
         f'  peak |tau1| = {samples.peak_tau_nm[0]:.2f} N m, peak |tau2| = '
         f'{samples.peak_tau_nm[1]:.2f} N m, peak |tau| = {samples.peak_tau_norm_nm:.2f} N m',
-        f'  smallest parallelogram angle margin along the path: '
+        f'  smallest {margin_label} along the path: '
         f'{np.min(samples.angle_margin):.4f} (negative: a limit is violated)',
     ]
     if csv_path:

@@ -1,0 +1,119 @@
+"""The commands above the model on any declared mechanism: trajectory, summary, simulate, urdf.
+
+The pallet loader's generic path against its closed forms; the five-bar and a 2R arm written
+here (test_mechanisms_files.TWO_LINK) through each command; bad input one line, exit 2.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from test_cli import run, run_json
+from test_mechanisms_files import TWO_LINK
+
+from manip_design.mechanisms.dynamics import pinocchio_idm
+from manip_design.mechanisms.registry import load_mechanism
+from manip_design.model.params import ModelParams
+from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
+
+
+@pytest.fixture
+def two_link(tmp_path):
+    path = tmp_path / 'two-link.yaml'
+    path.write_text(TWO_LINK, encoding='utf-8')
+    return path
+
+
+def _array(samples, key):
+    return np.array([sample[key] for sample in samples])
+
+
+def test_the_pallet_loaders_trajectory_by_the_generic_path_matches_its_closed_forms(capsys):
+    closed = run_json(capsys, 'trajectory', '--force', 0, -150)
+    generic_run = run_json(capsys, 'trajectory', '--force', 0, -150, '--solver', 'generic')
+    assert generic_run['solver'] == 'generic' and generic_run['mechanism'] == 'pallet-loader'
+    for key in ('duration', 'segment_durations', 'points', 'rate', 'xi', 'segment_forces'):
+        assert generic_run[key] == closed[key]
+    assert len(generic_run['samples']) == len(closed['samples'])
+    for key in ('q', 'qd', 'qdd', 'tau'):
+        assert np.allclose(_array(generic_run['samples'], key), _array(closed['samples'], key),
+                           rtol=1e-9, atol=1e-9), key
+    assert generic_run['peak_tau'] == pytest.approx(closed['peak_tau'], rel=1e-9)
+    assert generic_run['peak_tau_norm'] == pytest.approx(closed['peak_tau_norm'], rel=1e-9)
+    # The declared margins are the parallelogram angle limits the closed forms check.
+    config = load_trajectory_config()
+    margin = sample_trajectory(config.plan(), ModelParams(), config.rate_hz).angle_margin
+    assert generic_run['min_margin'] == pytest.approx(float(np.min(margin)), abs=1e-12)
+    assert generic_run['feasible'] and set(generic_run['margins']) == {
+        'base parallelogram (P2)', 'elbow parallelogram (P3)'}
+
+
+def test_the_five_bars_trajectory_follows_the_path_with_its_own_dynamics(capsys):
+    motion = run_json(capsys, 'trajectory', '--mechanism', 'five-bar')
+    samples = motion['samples']
+    assert motion['mechanism'] == 'five-bar' and motion['active_names'] == ['q1', 'q2']
+    assert motion['passive_names'] == ['t1', 't2']
+    assert motion['feasible'] and motion['min_margin'] > 0
+    assert motion['peak_tau_norm'] == pytest.approx(
+        max(np.hypot(*sample['tau']) for sample in samples))
+    t, q, qd, qdd = (_array(samples, key) for key in ('t', 'q', 'qd', 'qdd'))
+    # The IIK's rates are the derivatives of the IGM's positions (central differences
+    # inside the first segment's cruise, 0.25 s to 1.4 s).
+    inside = slice(30, 135)
+    dt = t[1] - t[0]
+    assert np.allclose((q[2:] - q[:-2])[inside] / (2 * dt), qd[1:-1][inside], atol=1e-4)
+    assert np.allclose((qd[2:] - qd[:-2])[inside] / (2 * dt), qdd[1:-1][inside], atol=1e-3)
+    # The torques against the report's chain cutting on Pinocchio, at a few samples.
+    mechanism = load_mechanism('five-bar')
+    xi = np.array(mechanism.spec.nominal)[None]
+    values = mechanism.values(xi)
+    for index in (10, 200, 400):
+        configuration = mechanism.solve_passive(xi, q[index][:, None])
+        tau = pinocchio_idm(mechanism, values, configuration.q, configuration.H, qd[index],
+                            qdd[index])
+        assert np.allclose(tau, samples[index]['tau'], rtol=1e-8)
+        _, x, y = mechanism.end_effector(values, configuration.frames, 1)
+        assert math.hypot(x[0] - samples[index]['x'], y[0] - samples[index]['y']) < 1e-9
+
+
+def test_a_2r_arm_written_here_takes_the_trajectory(two_link, capsys, tmp_path):
+    out = tmp_path / 'samples.csv'
+    code, text, err = run(capsys, 'trajectory', '--mechanism', two_link, '--points',
+                          -0.8, 0.3, -0.4, 0.6, '--force', 10, -20, '--csv', out)
+    assert (code, err) == (0, '') and 'declared margin of two-link' in text
+    rows = np.loadtxt(out, delimiter=',', skiprows=1)
+    columns = (0, 1, 2, 7, 8, 11, 12, 13, 14)
+    t, x, y, q1, q2, qdd1, qdd2, tau1, tau2 = (rows[:, k] for k in columns)
+    a = b = 0.6
+    assert np.allclose(-0.545 + a * np.cos(q1) + b * np.cos(q1 + q2), x, atol=1e-9)
+    assert np.allclose(-0.3 + a * np.sin(q1) + b * np.sin(q1 + q2), y, atol=1e-9)
+    # At rest at both ends: the torques are the static ones, gravity and J^T F.
+    m_a, m_b, payload, g = 10.0, 8.0, 20.0, 9.81
+    for k in (0, -1):
+        c1, c12, s1, s12 = (np.cos(q1[k]), np.cos(q1[k] + q2[k]), np.sin(q1[k]),
+                            np.sin(q1[k] + q2[k]))
+        jacobian = np.array([[-a * s1 - b * s12, -b * s12], [a * c1 + b * c12, b * c12]])
+        gravity = np.array([g * ((m_a / 2 + m_b + payload) * a * c1 + (m_b / 2 + payload) * b
+                                 * c12), g * (m_b / 2 + payload) * b * c12])
+        c2 = np.cos(q2[k])
+        b12 = m_b * (b ** 2 / 3 + a * b * c2 / 2) + payload * (b ** 2 + a * b * c2)
+        mass = np.array([[m_a * a ** 2 / 3 + m_b * (a ** 2 + b ** 2 / 3 + a * b * c2)
+                          + payload * (a ** 2 + b ** 2 + 2 * a * b * c2), b12],
+                         [b12, m_b * b ** 2 / 3 + payload * b ** 2]])
+        expected = gravity + jacobian.T @ [10, -20] + mass @ [qdd1[k], qdd2[k]]
+        assert np.allclose([tau1[k], tau2[k]], expected, rtol=1e-9)
+    assert t[-1] == pytest.approx(0.5 / 0.25 + 0.25 / 1.0)
+
+
+@pytest.mark.parametrize('argv, words', [
+    (('--points', 0.5, 0.5, 0.6, 0.6), 'point 1 of the path'),
+    (('--points', -0.9, 0.3, -1.6, 0.3), 'point 2 of the path'),
+    (('--xi', 0.5, 0.7), 'expected 5 arguments'),
+    (('--xi', 0.5, 0.7, 0.5, 0.7, 9), 'outside the intervals'),
+    (('--params', 'x.yaml'), '--params belongs'),
+    (('--points', -0.9, 0.3, -0.5), '--points needs pairs'),
+    (('--vmax', 0), 'v_max'),
+])
+def test_bad_trajectories_of_a_declared_mechanism_are_one_line(capsys, argv, words):
+    code, out, err = run(capsys, 'trajectory', '--mechanism', 'five-bar', *argv)
+    assert code == 2 and out == '' and len(err.splitlines()) == 1 and words in err
