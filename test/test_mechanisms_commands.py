@@ -117,3 +117,46 @@ def test_a_2r_arm_written_here_takes_the_trajectory(two_link, capsys, tmp_path):
 def test_bad_trajectories_of_a_declared_mechanism_are_one_line(capsys, argv, words):
     code, out, err = run(capsys, 'trajectory', '--mechanism', 'five-bar', *argv)
     assert code == 2 and out == '' and len(err.splitlines()) == 1 and words in err
+
+
+def test_the_pallet_loader_simulated_by_the_generic_ddm_matches_its_closed_forms(capsys):
+    argv = ('simulate', '--q', 2.6, 0.5, '--duration', 0.25, '--tau', 40, 60, '--force', 5, -10,
+            '--samples', 6)
+    closed = run_json(capsys, *argv)
+    generic_run = run_json(capsys, *argv, '--solver', 'generic')
+    assert generic_run['solver'] == 'generic' and generic_run['energy']['closes']
+    for key in ('q', 'qd', 'x', 'kinetic', 'work_torque', 'work_force'):
+        assert np.allclose(_array(generic_run['samples'], key), _array(closed['samples'], key),
+                           rtol=1e-9, atol=1e-9), key
+    # The potentials' zeros differ; their changes do not.
+    potential = [_array(run['samples'], 'potential') for run in (generic_run, closed)]
+    assert np.allclose(potential[0] - potential[0][0], potential[1] - potential[1][0],
+                       atol=1e-8)
+
+
+def test_the_five_bar_and_a_2r_arm_simulated_close_their_energy_balance(two_link, capsys):
+    five_bar = run_json(capsys, 'simulate', '--mechanism', 'five-bar', '--q', 2.6919, 0.4497,
+                        '--duration', 0.2, '--tau', 50, -50, '--force', 10, 20)
+    energy = five_bar['energy']
+    assert energy['closes'] and energy['scale'] > 100 and energy['relative_residual'] < 1e-9
+    assert five_bar['mechanism'] == 'five-bar' and len(five_bar['samples']) == 21
+    # It falls: the payload's height drops and the potential energy with it.
+    assert five_bar['samples'][-1]['x'][1] < five_bar['samples'][0]['x'][1] - 0.2
+    # The 2R arm from rest: the first instants follow qdd = B^-1 (tau - G).
+    arm = run_json(capsys, 'simulate', '--mechanism', two_link, '--q', 0.9, 1.3, '--duration',
+                   1e-3, '--samples', 2, '--tau', 300, 100)
+    assert arm['energy']['closes']
+    idm = run_json(capsys, 'idm', '--q', 0.9, 1.3, '--mechanism', two_link)
+    qdd = np.linalg.solve(np.array(idm['B']), np.array([300, 100]) - np.array(idm['G']))
+    assert np.allclose(arm['samples'][-1]['qd'], qdd * 1e-3, rtol=1e-3)
+
+
+@pytest.mark.parametrize('argv, words', [
+    (('--q', 2.6919, 0.4497, '--duration', 2.0), 'left the declared modes'),
+    (('--q', 0.0, 0.0, '--duration', 0.1), 'do not close'),
+    (('--q', 2.6919, 0.4497, '--duration', -1), 'duration'),
+    (('--q', 2.6919, 0.4497, '--duration', 0.1, '--mu', 0.05, 0.03, 2800, 50, 30), '--mu'),
+])
+def test_bad_simulations_of_a_declared_mechanism_are_one_line(capsys, argv, words):
+    code, out, err = run(capsys, 'simulate', '--mechanism', 'five-bar', *argv)
+    assert code == 2 and out == '' and len(err.splitlines()) == 1 and words in err, err

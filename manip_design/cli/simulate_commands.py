@@ -15,12 +15,14 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from . import mechanism_commands
 from .common import (
     add_design_options, emit, finite_float, format_table, jsonable, params_from_args,
-    vector_text)
+    uses_generic_path, vector_text)
 from ..errors import InputError, ParameterError
+from ..mechanisms.simulate import (
+    end_effector_path, energy_balance as mechanism_energy_balance, simulate_mechanism)
 from ..model.kinematics import dgm
-from ..model.params import ModelParams
 from ..model.simulate import (
     energy_balance, EnergyBalance, MAX_SAMPLES, MAX_STEPS, simulate, Trajectory)
 from ..validation import positive_number
@@ -74,21 +76,43 @@ def register(subparsers: Any) -> None:
 
 
 def _run_simulate(args: argparse.Namespace) -> None:
-    params = params_from_args(args)
     duration = positive_number('duration', args.duration)
     times = np.linspace(0.0, duration, _sample_count(args.samples))
     q0, qd0 = np.array(args.q), _or_zero(args.qd)
     tau, force = _or_zero(args.tau), _or_zero(args.force)
     # Without --tau and --force the motion is exactly the unloaded one.
-    trajectory = simulate(params.design, params.mass, q0, qd0, duration,
-                          torque=None if args.tau is None else tau,
-                          f_ee_n=None if args.force is None else force, t_eval=times,
-                          max_steps=args.max_steps)
-    balance = energy_balance(params.design, params.mass, trajectory, tau, force)
-    payload = _payload(params, q0, qd0, tau, force, duration, trajectory, balance)
+    options = {'torque': None if args.tau is None else tau,
+               'f_ee_n': None if args.force is None else force, 't_eval': times,
+               'max_steps': args.max_steps}
+    if uses_generic_path(args):
+        xi, x_ee, trajectory, balance, header = _generic_motion(args, q0, qd0, duration,
+                                                                options)
+    else:
+        params = params_from_args(args)
+        xi, header = params.design.xi, {}
+        trajectory = simulate(params.design, params.mass, q0, qd0, duration, **options)
+        balance = energy_balance(params.design, params.mass, trajectory, tau, force)
+        x_ee = dgm(trajectory.q_active, params.design)
+    payload = {**_payload(xi, x_ee, q0, qd0, tau, force, duration, trajectory, balance),
+               **header}
     if args.out:
         _write(args.out, payload)
-    emit(args, payload, _text(payload, args.out))
+    text = _text(payload, args.out)
+    if header:
+        text = (f'{header["mechanism"]} ({header["solver"]} solver), xi = {vector_text(xi)} '
+                f'[{" ".join(header["design"])}]\n' + text)
+    emit(args, payload, text)
+
+
+def _generic_motion(args, q0, qd0, duration, options):
+    """Simulate a declared mechanism (or --solver generic) by its generic DDM."""
+    selection = mechanism_commands.select(args)
+    mechanism, xi = selection.mechanism, selection.xi
+    trajectory = simulate_mechanism(mechanism, xi, q0, qd0, duration, **options)
+    balance = mechanism_energy_balance(mechanism, xi, trajectory, options['torque'],
+                                       options['f_ee_n'])
+    x_ee = end_effector_path(mechanism, xi, trajectory.q_active)
+    return xi, x_ee, trajectory, balance, selection.header()
 
 
 def _sample_count(count: int) -> int:
@@ -101,14 +125,13 @@ def _or_zero(values: list[float] | None) -> np.ndarray:
     return np.zeros(2) if values is None else np.array(values)
 
 
-def _payload(params: ModelParams, q0: np.ndarray, qd0: np.ndarray, tau: np.ndarray,
-             force: np.ndarray, duration: float, trajectory: Trajectory,
+def _payload(xi: np.ndarray, x_ee: np.ndarray, q0: np.ndarray, qd0: np.ndarray,
+             tau: np.ndarray, force: np.ndarray, duration: float, trajectory: Trajectory,
              balance: EnergyBalance) -> dict[str, Any]:
     residual = balance.residual_j
-    x_ee = dgm(trajectory.q_active, params.design)
     max_residual = float(np.max(np.abs(residual)))
     return {
-        'xi': params.design.xi, 'q0': q0, 'qd0': qd0, 'tau': tau, 'force': force,
+        'xi': xi, 'q0': q0, 'qd0': qd0, 'tau': tau, 'force': force,
         'duration': duration,
         'energy': {'scale': balance.scale_j, 'max_residual': max_residual,
                    'relative_residual': balance.relative_residual,

@@ -142,13 +142,10 @@ def simulate(design: Design, mass_model: MassModel, q0: npt.ArrayLike, qd0: npt.
     ConvergenceError
         If the integrator fails, or needs more than `max_steps` steps.
     """
-    duration = positive_number('duration', duration)
-    max_steps = _step_limit(max_steps)
-    start = np.concatenate([_vector('q0', q0, JOINT_POSITION_RAD),
-                            _vector('qd0', qd0, JOINT_RATE_RAD_S)])
-    samples = None if t_eval is None else _check_samples(t_eval, duration)
+    duration, max_steps, samples = checked_options(duration, max_steps, t_eval)
+    start = checked_start(q0, qd0)
     tau = torque_function(torque)
-    force = None if f_ee_n is None else _force(f_ee_n)
+    force = constant_force(f_ee_n)
     models = chain_dynamics.build_model(design, mass_model)
     data = chain_dynamics.create_data(models)
 
@@ -158,11 +155,50 @@ def simulate(design: Design, mass_model: MassModel, q0: npt.ArrayLike, qd0: npt.
             models, data, q_active, qd_active, tau(t, q_active, qd_active), force)
         return np.concatenate([qd_active, qdd_active])
 
+    return integrate(rate, start, duration, samples, rtol, atol, on_progress, should_stop,
+                     max_steps)
+
+
+def integrate(rate: Callable[[float, np.ndarray], np.ndarray], start: np.ndarray,
+              duration: float, samples: np.ndarray | None, rtol: float, atol: float,
+              on_progress: Callable[[float, float], Any] | None,
+              should_stop: Callable[[], bool] | None, max_steps: int) -> Trajectory:
+    """Integrate a state [q_active, qd_active] (4,) by DOP853, step by step (see simulate).
+
+    `rate(t, state)` returns [qd_active, qdd_active]; `samples` are checked sample times
+    (s) or None for the accepted steps. Any mechanism's DDM integrates through here.
+    """
     solver = DOP853(rate, 0.0, start, duration, rtol=rtol, atol=atol)
     record, cancelled = _run(solver, samples, on_progress, should_stop, max_steps)
     states = np.reshape(record.states, (-1, 2 * ACTIVE_COUNT))
     return Trajectory(t=np.asarray(record.times, dtype=float), q_active=states[:, :ACTIVE_COUNT],
                       qd_active=states[:, ACTIVE_COUNT:], cancelled=cancelled)
+
+
+def checked_start(q0: npt.ArrayLike, qd0: npt.ArrayLike) -> np.ndarray:
+    """Return the start state [q0, qd0] (4,), each within the domain of joint motion."""
+    return np.concatenate([_vector('q0', q0, JOINT_POSITION_RAD),
+                           _vector('qd0', qd0, JOINT_RATE_RAD_S)])
+
+
+def checked_options(duration: float, max_steps: int,
+                    t_eval: npt.ArrayLike | None) -> tuple[float, int, np.ndarray | None]:
+    """Return (duration, max_steps, samples) checked as `simulate` checks them."""
+    duration = positive_number('duration', duration)
+    return (duration, _step_limit(max_steps),
+            None if t_eval is None else _check_samples(t_eval, duration))
+
+
+def constant_force(f_ee_n: npt.ArrayLike | None) -> np.ndarray | None:
+    """Return a checked constant end-effector force (2,) (N, F0), or None."""
+    return None if f_ee_n is None else _force(f_ee_n)
+
+
+def constant_torque(torque: npt.ArrayLike | TorqueFunction | None) -> np.ndarray:
+    """Return the constant torques (2,) an energy balance needs (N m; None: zero)."""
+    if callable(torque):
+        raise InputError('the energy balance needs constant torques')
+    return np.zeros(ACTIVE_COUNT) if torque is None else _vector('torque', torque)
 
 
 def _vector(name, value, interval=None):
@@ -325,9 +361,7 @@ def energy_balance(design: Design, mass_model: MassModel, trajectory: Trajectory
         If the torque is not constant (the work of a varying torque is an integral along
         the motion, which the samples do not hold) or has the wrong shape.
     """
-    if callable(torque):
-        raise InputError('the energy balance needs constant torques')
-    tau = np.zeros(ACTIVE_COUNT) if torque is None else _vector('torque', torque)
+    tau = constant_torque(torque)
     force = np.zeros(ACTIVE_COUNT) if f_ee_n is None else _force(f_ee_n)
     model = dynamics.build_model(design, mass_model)
     data = dynamics.create_data(model)
