@@ -160,3 +160,39 @@ def test_the_five_bar_and_a_2r_arm_simulated_close_their_energy_balance(two_link
 def test_bad_simulations_of_a_declared_mechanism_are_one_line(capsys, argv, words):
     code, out, err = run(capsys, 'simulate', '--mechanism', 'five-bar', *argv)
     assert code == 2 and out == '' and len(err.splitlines()) == 1 and words in err, err
+
+
+def test_the_pallet_loaders_summary_by_the_generic_path_matches_its_closed_forms(capsys):
+    closed = run_json(capsys, 'summary')
+    generic_run = run_json(capsys, 'summary', '--solver', 'generic')
+    assert generic_run['design'] == closed['design'] and generic_run['solver'] == 'generic'
+    for name, link in closed['links'].items():
+        assert generic_run['links'][name]['mass'] == pytest.approx(link['mass'], rel=1e-12)
+        if name not in ('link3', 'link6'):  # they translate: their Izz never acts
+            assert generic_run['links'][name]['Izz'] == pytest.approx(link['Izz'], rel=1e-12)
+    for key in ('min_J', 'tau_max', 'min_margin'):
+        assert generic_run['criterion'][key] == pytest.approx(closed['criterion'][key],
+                                                              rel=1e-10)
+    assert generic_run['criterion']['worst_point'] == closed['criterion']['worst_point']
+    for key in ('q', 'passive', 'qdd', 'tau', 'G', 'tau_norm', 'J_obj'):
+        assert np.allclose(generic_run['sample'][key], closed['sample'][key], rtol=1e-9), key
+    assert generic_run['sample']['bounds_sample']
+
+
+def test_the_five_bars_summary(two_link, capsys):
+    summary = run_json(capsys, 'summary', '--mechanism', 'five-bar')
+    # Solid cylinders m = rho pi r^2 L, Izz = m (r^2/4 + L^2/12), and the payload.
+    proximal = 2800 * math.pi * 0.05 ** 2 * 0.5
+    assert summary['links']['proximal 1']['mass'] == pytest.approx(proximal)
+    assert summary['links']['proximal 1']['Izz'] == pytest.approx(
+        proximal * (0.05 ** 2 / 4 + 0.5 ** 2 / 12))
+    assert summary['links']['payload'] == {'mass': 50.0, 'Izz': 0.0}
+    assert round(summary['criterion']['tau_max'], 2) == 363.11
+    sample = summary['sample']
+    # At rest, lifting at a_nom: |tau| is at most the bound J_obj.
+    assert sample['reachable'] and sample['tau_norm'] <= sample['J_obj'] + 1e-9
+    assert np.allclose(sample['x'], summary['criterion']['worst_point'])
+    arm = run_json(capsys, 'summary', '--mechanism', two_link, '--xi', 0.7, 0.5)
+    assert arm['design'] == {'a': 0.7, 'b': 0.5} and arm['mechanism'] == 'two-link'
+    code, out, err = run(capsys, 'summary', '--mechanism', two_link, '--xi', 0.7, 9)
+    assert code == 2 and out == '' and len(err.splitlines()) == 1

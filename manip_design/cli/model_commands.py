@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from . import mechanism_commands
+from . import mechanism_commands, mechanism_summary
 from .common import (
     add_criterion_options, add_design_options, criterion_title, emit, finite_float,
     format_table, NO_VALUE, params_from_args, uses_generic_path, vector_text, yes_no)
@@ -359,6 +359,8 @@ def _margin_text(margin):
 
 
 def _run_summary(args):
+    if uses_generic_path(args):
+        return mechanism_summary.run_summary(args, BOUNDING_CRITERIA)
     params = params_from_args(args)
     evaluation = evaluate_design(params.design, params.mass, params.criterion)
     links = link_inertias(params.design.xi, params.mass)
