@@ -196,3 +196,52 @@ def test_the_five_bars_summary(two_link, capsys):
     assert arm['design'] == {'a': 0.7, 'b': 0.5} and arm['mechanism'] == 'two-link'
     code, out, err = run(capsys, 'summary', '--mechanism', two_link, '--xi', 0.7, 9)
     assert code == 2 and out == '' and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize('name', ['five-bar', 'pallet-loader', 'two-link'])
+def test_the_urdf_of_a_declared_mechanism_is_its_cut_tree(name, two_link, capsys, tmp_path):
+    pin = pytest.importorskip('pinocchio')
+    source = two_link if name == 'two-link' else name
+    out = tmp_path / 'robot.urdf'
+    code, text, err = run(capsys, 'urdf', '--mechanism', source, '--solver', 'generic',
+                          '--out', out)
+    assert (code, text, err) == (0, '', '')
+    model = pin.buildModelFromXML(out.read_text(encoding='utf-8'))
+    mechanism = load_mechanism(source)
+    spec = mechanism.spec
+    assert [model.names[i] for i in range(1, model.njoints)] == list(spec.joint_names)
+    # At a configuration the generic solver closes, the cut frames coincide and tool0 is
+    # the end effector.
+    xi = np.array(spec.nominal)[None]
+    values = mechanism.values(xi)
+    x_ee = mechanism.x_ref + [0.03, -0.02]
+    configuration = mechanism.solve_inverse(xi, x_ee[:, None])
+    assert configuration.ok[0]
+    q = configuration.q[:, 0]
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+
+    def position(frame):
+        return data.oMf[model.getFrameId(frame)].translation
+
+    assert np.allclose(position('tool0'), [x_ee[0], 0.0, x_ee[1]], atol=1e-9)
+    for number, cut in enumerate(spec.cuts, start=1):
+        label = cut.name or f'cut{number}'
+        assert np.allclose(position(f'{label}_first'), position(f'{label}_second'), atol=1e-9)
+    # Its inertias: RNEA on the tree, projected with H^T, is the generic IDM (gravity along
+    # base_link's -z is F0's -y).
+    qd_a, qdd_a = np.array([0.3, -0.2]), np.array([1.0, 0.5])
+    h = configuration.H
+    geometry = mechanism.geometry(values, 1)
+    qdd = h[..., 0] @ qdd_a + mechanism.velocity_bias(values, geometry, configuration.q,
+                                                      qd_a[:, None], h)[:, 0]
+    tau = h[..., 0].T @ pin.rnea(model, data, q, h[..., 0] @ qd_a, qdd)
+    generic_run = run_json(capsys, 'idm', '--q', *configuration.q[mechanism.active, 0],
+                           '--qd', *qd_a, '--qdd', *qdd_a, '--mechanism', source, '--solver',
+                           'generic')
+    assert np.allclose(tau, generic_run['tau'], rtol=1e-9)
+
+
+def test_the_pallet_loaders_urdf_stays_its_own(capsys):
+    code, text, _ = run(capsys, 'urdf')
+    assert code == 0 and 'tool0_loop' in text and 'elbow_loop' in text

@@ -5,7 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .common import add_design_options, params_from_args
+from . import mechanism_commands
+from .common import add_design_options, params_from_args, uses_generic_path
+from ..mechanisms.urdf import mechanism_description
 from ..model.urdf import load_actuator_limits, robot_description
 
 
@@ -13,7 +15,8 @@ def register(subparsers: Any) -> None:
     """Add the urdf command to the manip-design parser."""
     description = ('the URDF of the design: every link with its mass, centre of mass and '
                    'inertia, cylinders of the rod radii, the two loops cut into a tree whose '
-                   'joints are the seven joints of the joint-state stream')
+                   'joints are the seven joints of the joint-state stream; a declared '
+                   "mechanism (--mechanism): its chains as the tree, cut at its file's cuts")
     parser = subparsers.add_parser('urdf', help=description, description=description)
     parser.add_argument('--out', metavar='FILE',
                         help='write the URDF to FILE instead of printing it')
@@ -25,9 +28,15 @@ def register(subparsers: Any) -> None:
 
 
 def _run_urdf(args):
-    params = params_from_args(args)
-    text = robot_description(params.design, params.mass, params.criterion,
-                             load_actuator_limits(args.actuators))
+    if uses_generic_path(args):
+        # A declared mechanism: its chains as the tree, cut at its declared cuts.
+        selection = mechanism_commands.select(args)
+        text = mechanism_description(selection.mechanism, selection.xi,
+                                     load_actuator_limits(args.actuators))
+    else:
+        params = params_from_args(args)
+        text = robot_description(params.design, params.mass, params.criterion,
+                                 load_actuator_limits(args.actuators))
     if args.out is None:
         print(text, end='')
         return
