@@ -1,4 +1,5 @@
-"""The commands above the model on any declared mechanism: trajectory, summary, simulate, urdf.
+"""Commands above the model on any declared mechanism: trajectory, summary, simulate, urdf,
+report.
 
 The pallet loader's generic path against its closed forms; the five-bar and a 2R arm written
 here (test_mechanisms_files.TWO_LINK) through each command; bad input one line, exit 2.
@@ -11,10 +12,12 @@ import pytest
 from test_cli import run, run_json
 from test_mechanisms_files import TWO_LINK
 
+from manip_design.errors import UnreachableError
 from manip_design.mechanisms.dynamics import pinocchio_idm
 from manip_design.mechanisms.registry import load_mechanism
 from manip_design.model.params import ModelParams
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
+from manip_design.report.mechanism_report import body_outlines
 
 
 @pytest.fixture
@@ -245,3 +248,41 @@ def test_the_urdf_of_a_declared_mechanism_is_its_cut_tree(name, two_link, capsys
 def test_the_pallet_loaders_urdf_stays_its_own(capsys):
     code, text, _ = run(capsys, 'urdf')
     assert code == 0 and 'tool0_loop' in text and 'elbow_loop' in text
+
+
+def test_the_five_bars_bodies_are_drawn_closed_at_the_path_points():
+    mechanism = load_mechanism('five-bar')
+    points = np.array([[-0.85, 0.25], [-0.25, 0.6]])
+    chains, outlines = body_outlines(mechanism, mechanism.spec.nominal, points)
+    assert len(chains) == 4  # two legs per pose
+    for pose, point in enumerate(points):
+        leg1, leg2 = chains[2 * pose], chains[2 * pose + 1]
+        # Each leg from its base joint A_i through its elbow B_i to P, where both meet.
+        assert np.allclose(leg1[0], [-0.645, -0.2]) and np.allclose(leg2[0], [-0.445, -0.2])
+        assert np.allclose(leg1[-1], point, atol=1e-9) and np.allclose(leg2[-1], point,
+                                                                       atol=1e-9)
+        assert math.dist(leg1[0], leg1[1]) == pytest.approx(0.5)
+        assert math.dist(leg1[1], leg1[2]) == pytest.approx(0.7)
+    assert all(outline.shape[1] == 2 for outline in outlines)
+    with pytest.raises(UnreachableError):
+        body_outlines(mechanism, mechanism.spec.nominal, [[0.9, 0.9]])
+
+
+def test_the_report_of_a_declared_mechanism(two_link, capsys, tmp_path):
+    report = run_json(capsys, 'report', '--mechanism', two_link, '--out', tmp_path / 'out')
+    rows = {row['design']: row for row in report['rows']}
+    nominal = run_json(capsys, 'criterion', '--mechanism', two_link)
+    assert rows['nominal']['tau_max'] == pytest.approx(nominal['tau_max'], rel=1e-12)
+    optimum = run_json(capsys, 'optimise', '--mechanism', two_link, '--method', 'culling')
+    assert rows['culling optimum']['xi_full'] == pytest.approx(optimum['xi_full'])
+    assert rows['culling optimum']['tau_max'] == pytest.approx(optimum['tau_max'], rel=1e-12)
+    path = run_json(capsys, 'trajectory', '--mechanism', two_link)
+    assert rows['nominal']['peak_tau_norm'] == pytest.approx(path['peak_tau_norm'], rel=1e-12)
+    for name in ('mechanism', 'torques'):
+        assert report['figures'][name].endswith('.png')
+        with open(report['figures'][name], 'rb') as figure:
+            assert figure.read(8) == b'\x89PNG\r\n\x1a\n'
+    assert '| culling optimum |' in (tmp_path / 'out' / 'report.md').read_text(encoding='utf-8')
+    code, out, err = run(capsys, 'report', '--mechanism', two_link, '--out',
+                         tmp_path / 'missing' / 'out')
+    assert code == 2 and out == '' and len(err.splitlines()) == 1

@@ -26,6 +26,7 @@ from ..motion.trajectory import (
     TrajectorySamples)
 from ..optimise.settings import load_optimise_config
 from ..report.document import write_report
+from ..report.mechanism_report import write_mechanism_report
 
 CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
                'qdd2', 'tau1', 'tau2', 'fx', 'fy')
@@ -200,6 +201,8 @@ def _pair(values, decimals=3):
 
 
 def _run_report(args):
+    if uses_generic_path(args):
+        return _run_mechanism_report(args)
     params = params_from_args(args)
     trajectory_config = load_trajectory_config()
     if params.criterion.has_force:
@@ -221,6 +224,25 @@ def _run_report(args):
         lines.append(f'wrote {result.animation.path}')
     lines += [f'  {row.label:<20} tau_max = {row.tau_max:7.2f} N m   peak |tau| on the path = '
               f'{row.peak_tau_norm_nm:7.2f} N m' for row in result.rows]
+    emit(args, payload, '\n'.join(lines))
+
+
+def _run_mechanism_report(args):
+    """Write the report of a declared mechanism (or --solver generic): the generic path."""
+    selection = mechanism_commands.select(args)
+    trajectory_config = load_trajectory_config()
+    force = selection.criterion.force
+    if any(force):
+        trajectory_config = replace(trajectory_config, force_n=force)
+    result = write_mechanism_report(args.out, selection.mechanism, selection.xi,
+                                    selection.criterion, trajectory_config)
+    payload = {'report': str(result.markdown),
+               'figures': {name: str(path) for name, path in result.figures.items()},
+               'animation': None, 'rows': list(result.rows),
+               'criterion': selection.criterion.describe(), **selection.header()}
+    lines = [f'wrote {result.markdown}'] + [f'wrote {path}' for path in result.figures.values()]
+    lines += [f'  {row["design"]:<20} tau_max = {row["tau_max"]:7.2f} N m   peak |tau| on the '
+              f'path = {row["peak_tau_norm"]:7.2f} N m' for row in result.rows]
     emit(args, payload, '\n'.join(lines))
 
 
