@@ -9,7 +9,7 @@ along +y0), with the keys `mechanism` and `solver` beside them.
 from __future__ import annotations
 
 import argparse
-from typing import Any, Collection
+from typing import Any, Collection, Sequence
 
 import numpy as np
 
@@ -132,15 +132,20 @@ def _sample_text(selection: Selection, sample: dict[str, Any]) -> str:
     lines = [title, f'  IGM (declared modes)  {" ".join(active)} = '
                     f'{vector_text(sample["q"])} rad',
              f'  passive joints        {" ".join(passive)} = {vector_text(sample["passive"])} rad']
+    return '\n'.join(lines + sample_idm_lines(sample, active))
+
+
+def sample_idm_lines(sample: dict[str, Any], active: Sequence[str]) -> list[str]:
+    """Return the summary's lines of the sample IDM (any mechanism's, the pallet loader's)."""
     if sample['singular']:
-        return '\n'.join(lines + ['  IDM: J_man is singular here, no end-effector motion maps'])
+        return ['  IDM: J_man is singular here, no end-effector motion maps']
     rows = [(name, f'{qdd:.4f}', f'{g:.2f}', f'{tau:.2f}') for name, qdd, g, tau in zip(
         active, sample['qdd'], sample['G'], sample['tau'])]
-    lines += [f'  IDM: at rest, lifting at xdd = {vector_text(sample["xdd"], 2)} m/s^2',
-              format_table(('joint', 'qdd (rad/s^2)', 'G (N m)', 'tau (N m)'), rows,
-                           indent='    '),
-              f'  |tau| = {sample["tau_norm"]:.2f} N m']
+    lines = [f'  IDM: at rest, lifting at xdd = {vector_text(sample["xdd"], 2)} m/s^2',
+             format_table(('joint', 'qdd (rad/s^2)', 'G (N m)', 'tau (N m)'), rows,
+                          indent='    '),
+             f'  |tau| = {sample["tau_norm"]:.2f} N m']
     if sample['bounds_sample']:
         lines[-1] += (f' <= J_obj = {sample["J_obj"]:.2f} N m (the worst over every direction '
                       'of xdd)')
-    return '\n'.join(lines)
+    return lines

@@ -470,16 +470,4 @@ def _sample_text(sample):
              f'  IGM (report branch)  q = {vector_text(sample["q"])} rad',
              f'  passive joints       {" ".join(PASSIVE_JOINT_NAMES)} = '
              f'{vector_text(sample["passive"])} rad']
-    if sample['singular']:
-        return '\n'.join(lines + ['  IDM: J_man is singular here, no end-effector motion maps'])
-    rows = [(name, qdd, g, tau) for name, qdd, g, tau in zip(
-        ACTIVE_JOINT_NAMES, _numbers(sample['qdd']), _numbers(sample['G'], 2),
-        _numbers(sample['tau'], 2))]
-    lines += [f'  IDM: at rest, lifting at xdd = {vector_text(sample["xdd"], 2)} m/s^2',
-              format_table(('joint', 'qdd (rad/s^2)', 'G (N m)', 'tau (N m)'), rows,
-                           indent='    '),
-              f'  |tau| = {sample["tau_norm"]:.2f} N m']
-    if sample['bounds_sample']:
-        lines[-1] += (f' <= J_obj = {sample["J_obj"]:.2f} N m (the worst over every direction '
-                      'of xdd)')
-    return '\n'.join(lines)
+    return '\n'.join(lines + mechanism_summary.sample_idm_lines(sample, ACTIVE_JOINT_NAMES))
