@@ -16,6 +16,7 @@ from manip_design.errors import UnreachableError
 from manip_design.mechanisms.dynamics import pinocchio_idm
 from manip_design.mechanisms.registry import load_mechanism
 from manip_design.model.params import ModelParams
+from manip_design.motion import mechanism_trajectory
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.report.mechanism_report import body_outlines
 
@@ -286,3 +287,10 @@ def test_the_report_of_a_declared_mechanism(two_link, capsys, tmp_path):
     code, out, err = run(capsys, 'report', '--mechanism', two_link, '--out',
                          tmp_path / 'missing' / 'out')
     assert code == 2 and out == '' and len(err.splitlines()) == 1
+
+
+def test_the_trajectory_in_chunks_is_the_trajectory_at_once(capsys, monkeypatch):
+    whole = run_json(capsys, 'trajectory', '--mechanism', 'five-bar')
+    monkeypatch.setattr(mechanism_trajectory, 'CHUNK_SAMPLES', 50)
+    chunked = run_json(capsys, 'trajectory', '--mechanism', 'five-bar')
+    assert chunked == whole

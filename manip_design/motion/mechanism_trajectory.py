@@ -23,6 +23,9 @@ from ..errors import UnreachableError
 from ..mechanisms.dynamics import idm
 from ..mechanisms.solver import Configuration, iik, Mechanism
 
+# Samples per batch of the generic solver (a few MB of work arrays each).
+CHUNK_SAMPLES = 4096
+
 
 @dataclass(frozen=True)
 class MechanismSamples:
@@ -84,7 +87,30 @@ def mechanism_trajectory_at(mechanism: Mechanism, xi: npt.ArrayLike, plan: Traje
     _require_points(mechanism, design, plan.points)
     t_s = as_times(t_s)
     segment_index, x_ee, xd_ee, xdd_ee = path_state(plan, t_s)
-    designs = np.repeat(design[None], len(t_s), axis=0)
+    f_ee_n = plan.forces_n[segment_index]
+    # In chunks: the generic solver's work arrays grow with the batch.
+    parts = [_motion(mechanism, design, segment_index[chunk], x_ee[chunk], xd_ee[chunk],
+                     xdd_ee[chunk], f_ee_n[chunk])
+             for chunk in (slice(start, start + CHUNK_SAMPLES)
+                           for start in range(0, len(t_s), CHUNK_SAMPLES))]
+    q, qd, qdd, tau = (np.concatenate([part[k] for part in parts], axis=1) for k in range(4))
+    margins = np.concatenate([part[4] for part in parts])
+    # The IGM wraps each sample's angles into [-pi, pi); along a path they are continuous.
+    q = np.unwrap(q, axis=1)
+    samples = TrajectorySamples(
+        t_s=t_s, segment_index=segment_index, x_ee=x_ee, xd_ee=xd_ee, xdd_ee=xdd_ee,
+        q_active=q[mechanism.active].T, qd_active=qd.T, qdd_active=qdd.T,
+        q_passive=q[mechanism.passive].T, f_ee_n=f_ee_n, tau_nm=tau.T,
+        angle_margin=np.min(margins, axis=1, initial=np.inf))
+    return MechanismSamples(samples, tuple(item.name for item in mechanism.spec.margins),
+                            margins)
+
+
+def _motion(mechanism: Mechanism, design: np.ndarray, segment_index: np.ndarray,
+            x_ee: np.ndarray, xd_ee: np.ndarray, xdd_ee: np.ndarray,
+            f_ee_n: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Return q (n, K), qd, qdd, tau (2, K) and the margins (K, m) of K samples."""
+    designs = np.repeat(design[None], len(x_ee), axis=0)
     configuration = mechanism.solve_inverse(designs, x_ee.T)
     if not np.all(configuration.ok):
         first = int(np.flatnonzero(~configuration.ok)[0])
@@ -94,19 +120,9 @@ def mechanism_trajectory_at(mechanism: Mechanism, xi: npt.ArrayLike, plan: Traje
             f'{x_ee[first].tolist()} m')
     values = mechanism.values(designs)
     qd, qdd = iik(mechanism, values, configuration, xd_ee.T, xdd_ee.T)
-    f_ee_n = plan.forces_n[segment_index]
     tau, _ = idm(mechanism, values, configuration.q, configuration.H, configuration.jacobian,
                  qd, qdd, f_ee_n.T if np.any(f_ee_n) else None)
-    margins = _margins(mechanism, values, configuration)
-    # The IGM wraps each sample's angles into [-pi, pi); along a path they are continuous.
-    q = np.unwrap(configuration.q, axis=1)
-    samples = TrajectorySamples(
-        t_s=t_s, segment_index=segment_index, x_ee=x_ee, xd_ee=xd_ee, xdd_ee=xdd_ee,
-        q_active=q[mechanism.active].T, qd_active=qd.T, qdd_active=qdd.T,
-        q_passive=q[mechanism.passive].T, f_ee_n=f_ee_n, tau_nm=tau.T,
-        angle_margin=np.min(margins, axis=1, initial=np.inf))
-    return MechanismSamples(samples, tuple(item.name for item in mechanism.spec.margins),
-                            margins)
+    return configuration.q, qd, qdd, tau, _margins(mechanism, values, configuration)
 
 
 def _require_points(mechanism: Mechanism, design: np.ndarray, points: np.ndarray) -> None:
