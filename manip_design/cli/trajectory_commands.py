@@ -14,15 +14,19 @@ from typing import Any
 
 import numpy as np
 
+from . import mechanism_commands
 from .common import (
     add_criterion_options, add_design_options, emit, finite_float, format_table,
-    params_from_args)
+    params_from_args, uses_generic_path, vector_text)
 from ..errors import InputError
+from ..mechanisms.registry import Solver
+from ..motion.mechanism_trajectory import mechanism_trajectory_at
 from ..motion.trajectory import (
-    load_trajectory_config, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
+    load_trajectory_config, sample_times, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
     TrajectorySamples)
 from ..optimise.settings import load_optimise_config
 from ..report.document import write_report
+from ..report.mechanism_report import write_mechanism_report
 
 CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
                'qdd2', 'tau1', 'tau2', 'fx', 'fy')
@@ -93,18 +97,50 @@ def _forces(values):
 
 
 def _run_trajectory(args):
+    if uses_generic_path(args):
+        return _run_mechanism_trajectory(args)
     params = params_from_args(args)
     config = trajectory_config_from_args(args)
     plan = config.plan()
     samples = sample_trajectory(plan, params, config.rate_hz)
     if args.csv:
         write_csv(args.csv, samples)
-    payload = {
+    payload = trajectory_payload(plan, samples, config.rate_hz, params.design.xi)
+    emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
+
+
+def _run_mechanism_trajectory(args):
+    """Run the trajectory on a declared mechanism (or --solver generic): the generic path."""
+    selection = mechanism_commands.select(args)
+    config = trajectory_config_from_args(args)
+    plan = config.plan()
+    motion = mechanism_trajectory_at(selection.mechanism, selection.xi, plan,
+                                     sample_times(plan, config.rate_hz))
+    samples = motion.samples
+    if args.csv:
+        write_csv(args.csv, samples)
+    spec = selection.mechanism.spec
+    payload = {**trajectory_payload(plan, samples, config.rate_hz, selection.xi),
+               'min_margin': float(np.min(samples.angle_margin)), 'feasible': motion.feasible,
+               'margins': motion.smallest_margins(),
+               'active_names': [spec.joint_names[i] for i in spec.active],
+               'passive_names': [spec.joint_names[i] for i in spec.passive],
+               **selection.header()}
+    emit(args, payload, f'{spec.name} ({Solver.GENERIC.value} solver), xi = '
+                        f'{vector_text(selection.xi)} [{" ".join(spec.parameter_names)}]\n'
+         + trajectory_text(plan, samples, config.rate_hz, args.csv,
+                           margin_label=f'declared margin of {spec.name}'))
+
+
+def trajectory_payload(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: float,
+                       xi: np.ndarray) -> dict[str, Any]:
+    """Return the trajectory's --json keys (timing, peak torques, every sample)."""
+    return {
         'duration': plan.duration_s,
         'segment_durations': plan.segment_durations_s,
         'points': plan.points,
-        'rate': config.rate_hz,
-        'xi': params.design.xi,
+        'rate': rate_hz,
+        'xi': xi,
         'peak_tau': samples.peak_tau_nm,
         'peak_tau_norm': samples.peak_tau_norm_nm,
         'segment_forces': plan.forces_n,
@@ -115,7 +151,6 @@ def _run_trajectory(args):
                 samples.t_s, samples.x_ee, samples.q_active, samples.qd_active,
                 samples.qdd_active, samples.tau_nm, samples.f_ee_n)],
     }
-    emit(args, payload, trajectory_text(plan, samples, config.rate_hz, args.csv))
 
 
 def write_csv(path: str | os.PathLike[str], samples: TrajectorySamples) -> None:
@@ -133,8 +168,9 @@ def write_csv(path: str | os.PathLike[str], samples: TrajectorySamples) -> None:
 
 
 def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: float,
-                    csv_path: str | None = None) -> str:
-    """Return the readable summary: the segments' timing and the peak torques."""
+                    csv_path: str | None = None,
+                    margin_label: str = 'parallelogram angle margin') -> str:
+    """Return the readable summary: the segments' timing, the peak torques, the margin."""
     rows = []
     for number, (segment, force) in enumerate(zip(plan.segments, plan.forces_n), start=1):
         rows.append((
@@ -152,7 +188,7 @@ def trajectory_text(plan: TrajectoryPlan, samples: TrajectorySamples, rate_hz: f
         f'{rate_hz:g} Hz',
         f'  peak |tau1| = {samples.peak_tau_nm[0]:.2f} N m, peak |tau2| = '
         f'{samples.peak_tau_nm[1]:.2f} N m, peak |tau| = {samples.peak_tau_norm_nm:.2f} N m',
-        f'  smallest parallelogram angle margin along the path: '
+        f'  smallest {margin_label} along the path: '
         f'{np.min(samples.angle_margin):.4f} (negative: a limit is violated)',
     ]
     if csv_path:
@@ -165,6 +201,8 @@ def _pair(values, decimals=3):
 
 
 def _run_report(args):
+    if uses_generic_path(args):
+        return _run_mechanism_report(args)
     params = params_from_args(args)
     trajectory_config = load_trajectory_config()
     if params.criterion.has_force:
@@ -186,6 +224,25 @@ def _run_report(args):
         lines.append(f'wrote {result.animation.path}')
     lines += [f'  {row.label:<20} tau_max = {row.tau_max:7.2f} N m   peak |tau| on the path = '
               f'{row.peak_tau_norm_nm:7.2f} N m' for row in result.rows]
+    emit(args, payload, '\n'.join(lines))
+
+
+def _run_mechanism_report(args):
+    """Write the report of a declared mechanism (or --solver generic): the generic path."""
+    selection = mechanism_commands.select(args)
+    trajectory_config = load_trajectory_config()
+    force = selection.criterion.force
+    if any(force):
+        trajectory_config = replace(trajectory_config, force_n=force)
+    result = write_mechanism_report(args.out, selection.mechanism, selection.xi,
+                                    selection.criterion, trajectory_config)
+    payload = {'report': str(result.markdown),
+               'figures': {name: str(path) for name, path in result.figures.items()},
+               'animation': None, 'rows': list(result.rows),
+               'criterion': selection.criterion.describe(), **selection.header()}
+    lines = [f'wrote {result.markdown}'] + [f'wrote {path}' for path in result.figures.values()]
+    lines += [f'  {row["design"]:<20} tau_max = {row["tau_max"]:7.2f} N m   peak |tau| on the '
+              f'path = {row["peak_tau_norm"]:7.2f} N m' for row in result.rows]
     emit(args, payload, '\n'.join(lines))
 
 
