@@ -26,7 +26,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .dynamics import bodies, dynamics_terms, repeat_bodies
-from .solver import Mechanism, repeat_values, singular
+from .solver import BlockStore, Mechanism, repeat_values, singular
 from ..criteria.costs import largest_singular_value
 from ..criteria.criterion import DesignSummary, PointValues, summary_of
 from ..criteria.worst_case import worst_case_norm, worst_case_norm_sq
@@ -41,6 +41,9 @@ GENERIC_CRITERIA = (CriterionName.TORQUE_BOUND, CriterionName.WORST_CASE,
                     CriterionName.STATIC, CriterionName.EFFORT)
 # (design, point) pairs solved together: the solver's arrays stay a few MB.
 CHUNK_EVALUATIONS = 65536
+# A grid search solves, once for its whole grid, the IGM blocks that have at most its size
+# over this many distinct values (the five-bar's legs: 121 of 14641 designs).
+SHARED_BLOCK_FRACTION = 8
 
 
 @dataclass(frozen=True)
@@ -89,8 +92,8 @@ class MechanismCriterion:
                 'joint_range': None}
 
 
-def point_values(mechanism: Mechanism, xi: Any, points: Any,
-                 criterion: MechanismCriterion) -> PointValues:
+def point_values(mechanism: Mechanism, xi: Any, points: Any, criterion: MechanismCriterion,
+                 store: BlockStore | None = None) -> PointValues:
     """Evaluate the criterion at every (design, point) pair.
 
     Parameters
@@ -101,6 +104,8 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any,
     points : array-like, shape (P, 2)
         End-effector points X (m, F0).
     criterion : MechanismCriterion
+    store : BlockStore, optional
+        IGM blocks' solutions kept between the calls of a grid search.
 
     Returns
     -------
@@ -111,7 +116,8 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any,
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     designs, count = len(xi), len(points)
     step = max(1, CHUNK_EVALUATIONS // count)
-    parts = [_pairs(mechanism, xi[start:start + step], points, criterion)
+    store = BlockStore() if store is None else store
+    parts = [_pairs(mechanism, xi[start:start + step], points, criterion, store)
              for start in range(0, designs, step)]
     merged = {key: np.concatenate([part[key] for part in parts]).reshape(
         (designs, count) + parts[0][key].shape[1:]) for key in parts[0]}
@@ -119,8 +125,8 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any,
 
 
 def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
-           criterion: MechanismCriterion) -> dict[str, np.ndarray]:
-    configuration = mechanism.solve_inverse_grid(designs, points)
+           criterion: MechanismCriterion, store: BlockStore) -> dict[str, np.ndarray]:
+    configuration = mechanism.solve_inverse_grid(designs, points, store)
     count = len(points)
     batch = len(designs) * count
     reachable = configuration.ok & np.repeat(mechanism.in_domain(designs), count)
@@ -306,15 +312,18 @@ class MechanismMatrix:
     """J(X_j, xi_i) of a mechanism's grid and workspace: the matrix the grid searches read.
 
     Has the interface of optimise.matrix.JMatrix (values, design_values, design, shape).
+    Its calls share the IGM blocks they have solved (`store`).
     """
 
     mechanism: Mechanism
     grid: MechanismGrid
     criterion: MechanismCriterion = field(default_factory=MechanismCriterion)
     points: np.ndarray = field(init=False, repr=False)
+    store: BlockStore = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'points', self.mechanism.spec.workspace.points())
+        object.__setattr__(self, 'store', BlockStore())
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -329,12 +338,21 @@ class MechanismMatrix:
     def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         """Return J at every pair of the given designs and points, shape (K, P)."""
         return point_values(self.mechanism, self.grid.designs(design_index),
-                            self.points[point_index], self.criterion).J
+                            self.points[point_index], self.criterion, self._shared()).J
 
     def design_values(self, design_index: np.ndarray) -> np.ndarray:
         """Return the criterion J(xi) of the given designs, shape (K,)."""
         return point_values(self.mechanism, self.grid.designs(design_index), self.points,
-                            self.criterion).design_values()
+                            self.criterion, self._shared()).design_values()
+
+    def _shared(self) -> BlockStore:
+        """Return the store, with the grid's shared blocks solved at the first call."""
+        if not self.store.shared:
+            self.mechanism.share_blocks(self.grid.designs(np.arange(self.grid.size)),
+                                        self.points, self.store,
+                                        self.grid.size // SHARED_BLOCK_FRACTION)
+            self.store.shared = True
+        return self.store
 
     def design(self, design_index: int) -> tuple[float, ...]:
         """Return the optimised parameters of a design."""

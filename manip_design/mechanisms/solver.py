@@ -44,6 +44,8 @@ MAX_JOINT_STAGE_RAD = 0.05
 SLOW_ITERATIONS = 40
 SLOW_FRACTION = 1e-2
 SLOW_NEAR = 1e-3
+# Bound of the IGM blocks' kept solutions (BlockStore), bytes.
+STORE_BYTES = 32 * 2 ** 20
 
 
 def wrap(angle: Any) -> Any:
@@ -97,6 +99,34 @@ class Configuration:
     jacobian: np.ndarray
     frames: Frames
     names: Mapping[str, Any] | None = None
+
+
+class BlockStore:
+    """IGM blocks' solutions already computed, for the calls of one grid search to share.
+
+    A grid search asks for its designs a slice at a time, and the slices share their blocks
+    (the five-bar's legs). Keys are (block index, the block's parameter values, the points)
+    as bytes; values the block's unknowns at those points, shape (u, P). A kept solution is
+    the one a new solve would give (every column is solved on its own); the store only
+    spares the work. Past STORE_BYTES it keeps no more. `shared`: whether a grid's shared
+    blocks were put in (Mechanism.share_blocks).
+    """
+
+    def __init__(self) -> None:
+        self._solved: dict[tuple[int, bytes, bytes], np.ndarray] = {}
+        self._bytes = 0
+        self.shared = False
+
+    def get(self, key: tuple[int, bytes, bytes]) -> np.ndarray | None:
+        """Return a kept solution (u, P), or None."""
+        return self._solved.get(key)
+
+    def add(self, new: Mapping[tuple[int, bytes, bytes], np.ndarray]) -> None:
+        """Keep new solutions, within the bound."""
+        size = sum(value.nbytes for value in new.values())
+        if self._bytes + size <= STORE_BYTES:
+            self._solved.update(new)
+            self._bytes += size
 
 
 class Mechanism:
@@ -358,38 +388,81 @@ class Mechanism:
         return self._inverse(xi, x_ee, lambda block: _distinct(
             np.column_stack([xi[:, list(block.parameters)], x_ee.T])))
 
-    def solve_inverse_grid(self, xi: np.ndarray, points: np.ndarray) -> Configuration:
+    def solve_inverse_grid(self, xi: np.ndarray, points: np.ndarray,
+                           store: BlockStore | None = None) -> Configuration:
         """IGM at every (design, point) pair of designs xi (K, p) and points (P, 2).
 
         The batch is design-major (pair k P + j); each block is solved once per distinct
         value of its parameters and per point, as the pallet loader's grid kernel shares
-        its IGM between designs of the same lengths.
+        its IGM between designs of the same lengths; `store` keeps the solutions for the
+        next calls of a grid search (default: none kept).
         """
         count = len(points)
-
-        def pairs(block):
-            first, inverse = _distinct(xi[:, list(block.parameters)])
-            spread = np.arange(count)
-            return ((first[:, None] * count + spread).reshape(-1),
-                    (inverse[:, None] * count + spread).reshape(-1))
-
+        store = BlockStore() if store is None else store
+        q = self.solve_blocks(xi, points, store, self.blocks)
         values = repeat_values(self.values(xi), len(xi), count)
         geometry = repeat_values(self.geometry(self.values(xi), len(xi)), len(xi), count)
-        return self._inverse(np.repeat(xi, count, axis=0), np.tile(points, (len(xi), 1)).T,
-                             pairs, values, geometry)
+        return self._checked(values, geometry, q, np.tile(points, (len(xi), 1)).T)
 
-    def _inverse(self, xi, x_ee, distinct, values=None, geometry=None):
+    def solve_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
+                     blocks: tuple[Block, ...]) -> np.ndarray:
+        """Return the joints (n, K P) the given blocks solve at every (design, point) pair.
+
+        Each block is solved once per distinct value of its parameters, only where `store`
+        has no solution yet; the new solutions go into `store`. Joints of other blocks
+        keep the reference configuration.
+        """
+        count = len(points)
+        batch = len(xi) * count
+        x_ee = np.tile(points, (len(xi), 1)).T
+        q = np.repeat(self.q_ref[:, None], batch, axis=1)
+        at_points = np.ascontiguousarray(points, dtype=float).tobytes()
+        spread = np.arange(count)
+        for block in blocks:
+            index = self.blocks.index(block)
+            rows = list(block.unknowns)
+            first, inverse = _distinct(xi[:, list(block.parameters)])
+            keys = [(index, row.tobytes(), at_points) for row in xi[first][:, list(block.parameters)]]
+            found = {key: store.get(key) for key in keys}
+            missing = [position for position, key in enumerate(keys) if found[key] is None]
+            if missing:
+                columns = (first[missing][:, None] * count + spread).reshape(-1)
+                solved = self._solve_block(block, np.repeat(xi[first[missing]], count, axis=0),
+                                           x_ee[:, columns], q[:, columns])[rows]
+                for position, at in enumerate(missing):
+                    found[keys[at]] = solved[:, position * count:(position + 1) * count].copy()
+                store.add({keys[at]: found[keys[at]] for at in missing})
+            table = np.stack([found[key] for key in keys], axis=1)
+            q[rows] = table[:, inverse].reshape(len(rows), batch)
+        return q
+
+    def share_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
+                     limit: int) -> None:
+        """Solve into `store`, once for all designs xi (K, p), the first blocks that have at
+        most `limit` distinct values of their parameters over xi (the five-bar's legs over
+        its grid): the grid search's slices then find them solved.
+        """
+        for position, block in enumerate(self.blocks):
+            first, _ = _distinct(xi[:, list(block.parameters)])
+            if len(first) > limit:
+                return
+            self.solve_blocks(xi[first], points, store, self.blocks[:position + 1])
+
+    def _inverse(self, xi, x_ee, distinct):
         q = np.repeat(self.q_ref[:, None], len(xi), axis=1)
         for block in self.blocks:
             first, inverse = distinct(block)
             solved = self._solve_block(block, xi[first], x_ee[:, first], q[:, first])
             rows = list(block.unknowns)
             q[rows] = solved[rows][:, inverse]
-        if values is None or geometry is None:
-            values = self.values(xi)
-            geometry = self.geometry(values, len(xi))
-        configuration = self._configuration(values, geometry, q, len(xi))
-        _, x, y = self.end_effector(values, configuration.frames, len(xi))
+        values = self.values(xi)
+        return self._checked(values, self.geometry(values, len(xi)), q, x_ee)
+
+    def _checked(self, values, geometry, q, x_ee):
+        """Return the configuration of the blocks' solutions q, checked whole (on target)."""
+        batch = q.shape[-1]
+        configuration = self._configuration(values, geometry, q, batch)
+        _, x, y = self.end_effector(values, configuration.frames, batch)
         on_target = np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
         return self._masked(configuration, configuration.ok & on_target)
 
