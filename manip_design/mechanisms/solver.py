@@ -222,10 +222,12 @@ class Mechanism:
     def _along_chains(self, values: np.ndarray) -> np.ndarray:
         # Running sums along each chain (S @ values, without a matrix product: BLAS is
         # slow on these short, wide arrays).
+        # np.cumsum along the short first axis is strided and slower than the adds.
         out = np.empty_like(values)
         for chain in self.spec.chains:
-            rows = slice(chain.joints[0], chain.joints[-1] + 1)
-            np.cumsum(values[rows], axis=0, out=out[rows])
+            out[chain.joints[0]] = values[chain.joints[0]]
+            for previous, joint in zip(chain.joints, chain.joints[1:]):
+                np.add(out[previous], values[joint], out=out[joint])
         return out
 
     @staticmethod
@@ -422,25 +424,30 @@ class Mechanism:
             index = self.blocks.index(block)
             rows = list(block.unknowns)
             first, inverse = _distinct(xi[:, list(block.parameters)])
-            keys = [(index, row.tobytes(), at_points) for row in xi[first][:, list(block.parameters)]]
-            found = {key: store.get(key) for key in keys}
-            missing = [position for position, key in enumerate(keys) if found[key] is None]
+            keys = [(index, row.tobytes(), at_points)
+                    for row in xi[first][:, list(block.parameters)]]
+            kept = {key: store.get(key) for key in keys}
+            found = {key: value for key, value in kept.items() if value is not None}
+            missing = [position for position, key in enumerate(keys) if key not in found]
             if missing:
                 columns = (first[missing][:, None] * count + spread).reshape(-1)
                 solved = self._solve_block(block, np.repeat(xi[first[missing]], count, axis=0),
                                            x_ee[:, columns], q[:, columns])[rows]
-                for position, at in enumerate(missing):
-                    found[keys[at]] = solved[:, position * count:(position + 1) * count].copy()
-                store.add({keys[at]: found[keys[at]] for at in missing})
+                new = {keys[at]: solved[:, position * count:(position + 1) * count].copy()
+                       for position, at in enumerate(missing)}
+                store.add(new)
+                found.update(new)
             table = np.stack([found[key] for key in keys], axis=1)
             q[rows] = table[:, inverse].reshape(len(rows), batch)
         return q
 
     def share_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
                      limit: int) -> None:
-        """Solve into `store`, once for all designs xi (K, p), the first blocks that have at
-        most `limit` distinct values of their parameters over xi (the five-bar's legs over
-        its grid): the grid search's slices then find them solved.
+        """Solve the blocks a grid shares into `store`, once for all its designs xi (K, p).
+
+        Those are the first blocks with at most `limit` distinct values of their parameters
+        over xi (the five-bar's legs over its grid): the grid search's slices then find
+        them solved.
         """
         for position, block in enumerate(self.blocks):
             first, _ = _distinct(xi[:, list(block.parameters)])
