@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 from scipy.optimize import minimize
 
-from .dynamics import bodies, dynamics_terms, links_of, repeat_links
+from .dynamics import bodies, dynamics_terms, repeat_bodies
 from .solver import BlockStore, Mechanism, repeat_values, singular
 from ..criteria.costs import largest_singular_value
 from ..criteria.criterion import DesignSummary, PointValues, summary_of
@@ -133,12 +133,12 @@ def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
     # What depends on the design only is computed once per design.
     per_design = mechanism.values(designs)
     values = repeat_values(per_design, len(designs), count)
-    links = repeat_links(links_of(bodies(mechanism, per_design, len(designs))), count)
+    elements = repeat_bodies(bodies(mechanism, per_design, len(designs)), count)
     q = configuration.q
     frames = configuration.frames
     with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
         terms = dynamics_terms(mechanism, values, q, configuration.H, frames=frames,
-                               links=links)
+                               elements=elements)
         j_obj = point_cost(configuration.jacobian, terms.B, terms.G, criterion,
                            mechanism.spec.a_nom)
         names = configuration.names or mechanism.motion_names(values, None, q, batch, frames)

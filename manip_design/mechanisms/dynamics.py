@@ -69,57 +69,13 @@ def bodies(mechanism: Mechanism, values: Mapping[str, Any], batch: int) -> Bodie
     return Bodies(tuple(joints), tuple(masses), tuple(us), tuple(vs), tuple(izzs))
 
 
-@dataclass(frozen=True)
-class Links:
-    """The mass elements of each link merged into one rigid body, arrays of shape (N,) each.
-
-    Attributes
-    ----------
-    joint : tuple of int
-        The joint whose link it is (those carrying mass elements).
-    mass : tuple of ndarray
-        The link's mass (kg).
-    u, v : tuple of ndarray
-        Its centre of mass in the joint's frame (m).
-    izz : tuple of ndarray
-        Its inertia about its centre of mass (kg m^2), by the parallel-axis theorem.
-    """
-
-    joint: tuple[int, ...]
-    mass: tuple[np.ndarray, ...]
-    u: tuple[np.ndarray, ...]
-    v: tuple[np.ndarray, ...]
-    izz: tuple[np.ndarray, ...]
-
-
-def links_of(elements: Bodies) -> Links:
-    """Merge the mass elements of each link (the dynamics then work per link, not per body)."""
-    joints = sorted(set(elements.joint))
-    masses, us, vs, izzs = [], [], [], []
-    for joint in joints:
-        on = [i for i, body in enumerate(elements.joint) if body == joint]
-        mass = sum(elements.mass[i] for i in on)
-        with np.errstate(invalid='ignore', divide='ignore'):
-            u = np.where(mass > 0.0, sum(elements.mass[i] * elements.u[i] for i in on) / mass,
-                         0.0)
-            v = np.where(mass > 0.0, sum(elements.mass[i] * elements.v[i] for i in on) / mass,
-                         0.0)
-        izz = sum(elements.izz[i] + elements.mass[i] * ((elements.u[i] - u) ** 2
-                                                        + (elements.v[i] - v) ** 2) for i in on)
-        masses.append(np.asarray(mass, dtype=float))
-        us.append(u)
-        vs.append(v)
-        izzs.append(np.asarray(izz, dtype=float))
-    return Links(tuple(joints), tuple(masses), tuple(us), tuple(vs), tuple(izzs))
-
-
-def repeat_links(links: Links, count: int) -> Links:
-    """Return per-design links (arrays (K,)) spread over `count` points each."""
+def repeat_bodies(elements: Bodies, count: int) -> Bodies:
+    """Return per-design mass elements (arrays (K,)) spread over `count` points each."""
     def spread(arrays):
         return tuple(np.repeat(array, count) for array in arrays)
 
-    return Links(links.joint, spread(links.mass), spread(links.u), spread(links.v),
-                 spread(links.izz))
+    return Bodies(elements.joint, spread(elements.mass), spread(elements.u),
+                  spread(elements.v), spread(elements.izz))
 
 
 @dataclass(frozen=True)
@@ -143,12 +99,9 @@ class DynamicsTerms:
 
 def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarray,
                    h: np.ndarray, qd_active: np.ndarray | None = None,
-                   frames: Frames | None = None, elements: Bodies | None = None,
-                   links: Links | None = None) -> DynamicsTerms:
+                   frames: Frames | None = None,
+                   elements: Bodies | None = None) -> DynamicsTerms:
     """Return B, G and C qd at configurations q (n, N) with velocity maps H (n, 2, N).
-
-    B and G are the chains' mass matrix and gravity torques over q_tree, projected:
-    B = H^T M_tree H, G = H^T G_tree, M_tree and G_tree built link by link.
 
     Parameters
     ----------
@@ -163,81 +116,55 @@ def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarra
         Those of q, if known.
     elements : Bodies, optional
         The mass elements of the batch, if known.
-    links : Links, optional
-        The same merged per link, if known.
     """
     batch = q.shape[-1]
     geometry = mechanism.geometry(values, batch) if frames is None or qd_active is not None \
         else {}
     frames = mechanism.frames(geometry, q) if frames is None else frames
-    if elements is None and (links is None or qd_active is not None):
-        elements = bodies(mechanism, values, batch)
-    if links is None:
-        assert elements is not None
-        links = links_of(elements)
-    inertia, weight = _projected(mechanism, frames, h, links)
-    velocity = np.zeros((2, batch))
-    if qd_active is not None:
-        assert elements is not None
-        velocity = _velocity_torques(mechanism, values, geometry, frames, q, h, qd_active,
-                                     elements)
-    return DynamicsTerms(B=inertia, G=weight, C_qd=velocity)
-
-
-def _projected(mechanism: Mechanism, frames: Frames, h: np.ndarray,
-               links: Links) -> tuple[np.ndarray, np.ndarray]:
-    """Return B (2, 2, N) and G (2, N) from the links' M_tree and G_tree, projected by H."""
+    elements = bodies(mechanism, values, batch) if elements is None else elements
     gravity = mechanism.spec.gravity
-    mass_tree: dict[tuple[int, int], np.ndarray] = {}
-    weight_tree: dict[int, np.ndarray] = {}
-    for joint, mass, u, v, izz in zip(links.joint, links.mass, links.u, links.v, links.izz):
-        x, y = mechanism.point(frames, joint, u, v)
-        moving = mechanism.moving[joint].tolist()
-        # The CoM's lever arms about the pivots that move it: its velocity per tree rate
-        # qd_k is (py_k - y, x - px_k).
-        dx = {k: x - frames.px[k] for k in moving}
-        dy = {k: frames.py[k] - y for k in moving}
-        for position, k in enumerate(moving):
-            weight_tree[k] = weight_tree.get(k, 0.0) + mass * gravity * dx[k]
-            for m in moving[position:]:
-                mass_tree[k, m] = mass_tree.get((k, m), 0.0) + (
-                    mass * (dy[k] * dy[m] + dx[k] * dx[m]) + izz)
-    batch = h.shape[-1]
     inertia = np.zeros((2, 2, batch))
     weight = np.zeros((2, batch))
-    for k in sorted({k for pair in mass_tree for k in pair}):
-        row = sum(value * h[m if k == first else first] for (first, m), value
-                  in mass_tree.items() if k in (first, m))
-        inertia += h[k][:, None] * row[None, :]
-    for k, value in weight_tree.items():
-        weight += value * h[k]
-    return inertia, weight
-
-
-def _velocity_torques(mechanism: Mechanism, values: Mapping[str, Any],
-                      geometry: Mapping[str, np.ndarray], frames: Frames, q: np.ndarray,
-                      h: np.ndarray, qd_active: np.ndarray, elements: Bodies) -> np.ndarray:
-    """Return C qd (2, N): the bodies' accelerations at qdd_active = 0, projected."""
-    qd = np.einsum('kaN,aN->kN', h, qd_active)
-    qdd_bias = mechanism.velocity_bias(values, geometry, q, qd_active, h)
-    pivots = mechanism.pivot_velocities(frames, qd)
-    velocity = np.zeros((2, q.shape[-1]))
+    velocity = np.zeros((2, batch))
+    if qd_active is not None:
+        qd = np.einsum('kaN,aN->kN', h, qd_active)
+        qdd_bias = mechanism.velocity_bias(values, geometry, q, qd_active, h)
+        pivots = mechanism.pivot_velocities(frames, qd)
+    turning: dict[int, np.ndarray] = {}
     for joint, mass, u, v, izz in zip(elements.joint, elements.mass, elements.u, elements.v,
                                       elements.izz):
         x, y = mechanism.point(frames, joint, u, v)
-        moving = mechanism.moving[joint]
-        h_moving = h[moving]
-        # The CoM's Jacobian over the active joints and the link's angular rate per active
-        # rate.
-        jv_a = np.stack([((frames.py[moving] - y)[:, None] * h_moving).sum(axis=0),
-                         ((x - frames.px[moving])[:, None] * h_moving).sum(axis=0)])
-        jw_a = h_moving.sum(axis=0)
-        jv = mechanism.point_jacobian(frames, joint, x, y)
-        acc = (np.einsum('ikN,kN->iN', jv, qdd_bias)
-               + mechanism.point_bias(frames, joint, x, y, qd, pivots))
-        alpha = mechanism.S[joint] @ qdd_bias
-        velocity += mass * np.einsum('iaN,iN->aN', jv_a, acc) + izz * alpha * jw_a
-    return velocity
+        moving = mechanism.moving[joint].tolist()
+        if joint not in turning:
+            turning[joint] = _sum_rows([h[k] for k in moving])
+        # The CoM's Jacobian over the active joints, row by row (only the joints that move
+        # it), and the link's angular rate per active rate. Sums and products in a fixed
+        # order, without (moving, 2, N) temporaries: the grid searches' ties between mirror
+        # designs stay broken as before.
+        jv_x = _sum_rows([(frames.py[k] - y) * h[k] for k in moving])
+        jv_y = _sum_rows([(x - frames.px[k]) * h[k] for k in moving])
+        jw_a = turning[joint]
+        for a in range(2):
+            for b in range(2):
+                inertia[a, b] += (mass * (jv_x[a] * jv_x[b] + jv_y[a] * jv_y[b])
+                                  + izz * jw_a[a] * jw_a[b])
+        weight += mass * gravity * jv_y
+        if qd_active is not None:
+            jv = mechanism.point_jacobian(frames, joint, x, y)
+            acc = (np.einsum('ikN,kN->iN', jv, qdd_bias)
+                   + mechanism.point_bias(frames, joint, x, y, qd, pivots))
+            alpha = mechanism.S[joint] @ qdd_bias
+            velocity += (mass * np.einsum('iaN,iN->aN', np.stack([jv_x, jv_y]), acc)
+                         + izz * alpha * jw_a)
+    return DynamicsTerms(B=inertia, G=weight, C_qd=velocity)
+
+
+def _sum_rows(rows: list[np.ndarray]) -> np.ndarray:
+    """Return rows[0] + rows[1] + ... in that order (an axis-0 sum's order)."""
+    total = rows[0]
+    for row in rows[1:]:
+        total = total + row
+    return total
 
 
 def force_torques(jacobian: np.ndarray, f_ee_n: np.ndarray) -> np.ndarray:
