@@ -39,8 +39,13 @@ from ..validation import finite_number, positive_number
 # The criteria the generic path computes (the path criteria need the task path's IIK).
 GENERIC_CRITERIA = (CriterionName.TORQUE_BOUND, CriterionName.WORST_CASE,
                     CriterionName.STATIC, CriterionName.EFFORT)
-# (design, point) pairs solved together: the solver's arrays stay a few MB.
+# (design, point) pairs a grid search asks for at a time (its progress reports).
 CHUNK_EVALUATIONS = 65536
+# (design, point) pairs solved together. The solver makes a few hundred temporary arrays
+# per pass; at 65536 pairs each is a fresh block of MBs from the system, whose first
+# touch (page faults) cost more than the arithmetic on it; at 16384 they are reused from
+# the heap: the five-bar's brute force in 0.6 of the time.
+PAIRS_PER_PASS = 16384
 # A grid search solves, once for its whole grid, the IGM blocks that have at most its size
 # over this many distinct values (the five-bar's legs: 121 of 14641 designs).
 SHARED_BLOCK_FRACTION = 8
@@ -115,7 +120,7 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any, criterion: Mechanis
     xi = mechanism.design_batch(xi)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     designs, count = len(xi), len(points)
-    step = max(1, CHUNK_EVALUATIONS // count)
+    step = max(1, PAIRS_PER_PASS // count)
     store = BlockStore() if store is None else store
     parts = [_pairs(mechanism, xi[start:start + step], points, criterion, store)
              for start in range(0, designs, step)]

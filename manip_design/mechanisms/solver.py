@@ -49,8 +49,17 @@ STORE_BYTES = 32 * 2 ** 20
 
 
 def wrap(angle: Any) -> Any:
-    """Return angles wrapped into [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+    """Return angles wrapped into [-pi, pi): (angle + pi) mod 2 pi - pi."""
+    shifted = np.asarray(angle) + np.pi
+    period = 2.0 * np.pi
+    if np.ndim(shifted) == 0:
+        return shifted % period - np.pi
+    # The remainder costs tens of additions; where shifted lies in [0, 2 pi) already
+    # (nearly everywhere) it is shifted itself, bit for bit.
+    outside = ~((shifted >= 0.0) & (shifted < period))
+    if np.any(outside):
+        shifted[outside] %= period
+    return shifted - np.pi
 
 
 @dataclass(frozen=True)
