@@ -325,3 +325,30 @@ def test_base_drive_geometry_dynamics_and_published_figures():
     assert round(row['tau_nominal'], 2) == 599.07
     assert np.round(row['xi'], 2).tolist() == [0.62, 0.48, 0.14, 0.1]
     assert round(row['tau_max'], 2) == 527.70 and row['evaluations'] == 32174
+
+
+def test_grid_search_kept_blocks_equal_a_fresh_solve(five_bar):
+    """A grid search's kept IGM blocks (its legs solved once for the grid) change no bit."""
+    grid = generic.default_grid(five_bar)
+    criterion = generic.MechanismCriterion(force=(10.0, -200.0))
+    matrix = generic.MechanismMatrix(five_bar, grid, criterion)
+    index = np.arange(0, grid.size, 97)
+    kept = matrix.design_values(index)
+    assert matrix.store.shared and matrix.store.get(
+        (0, np.array(grid.designs(0))[[0, 1, 4]].tobytes(), matrix.points.tobytes())) is not None
+    fresh = generic.point_values(five_bar, grid.designs(index), matrix.points, criterion)
+    assert np.array_equal(kept, fresh.design_values())
+    points = np.array([3, 17, 44])
+    assert np.array_equal(matrix.values(index[:20], points), fresh.J[:20][:, points])
+    # Not a comparison of zeros: most pairs reachable, tens of designs reach every point.
+    assert fresh.reachable.mean() > 0.5 and np.count_nonzero(kept) > 30
+
+
+def test_wrap_is_the_remainder_bit_for_bit():
+    """The wrap's shortcut inside [-pi, pi) gives the remainder's bits, NaN and scalars too."""
+    angles = np.concatenate([np.random.default_rng(4).uniform(-20.0, 20.0, 2000),
+                             [np.pi, -np.pi, 0.0, -0.0, np.nan, 1e300, np.nextafter(np.pi, 0)]])
+    expected = (angles + np.pi) % (2.0 * np.pi) - np.pi
+    assert np.array_equal(wrap(angles), expected, equal_nan=True)
+    assert np.array_equal(wrap(angles.reshape(-1, 3)[:4]), expected.reshape(-1, 3)[:4])
+    assert wrap(3.5) == (3.5 + np.pi) % (2.0 * np.pi) - np.pi
