@@ -343,7 +343,7 @@ class MechanismMatrix:
     def values(self, design_index: np.ndarray, point_index: np.ndarray) -> np.ndarray:
         """Return J at every pair of the given designs and points, shape (K, P)."""
         return point_values(self.mechanism, self.grid.designs(design_index),
-                            self.points[point_index], self.criterion, self._shared()).J
+                            self.points[point_index], self.criterion, self.store).J
 
     def design_values(self, design_index: np.ndarray) -> np.ndarray:
         """Return the criterion J(xi) of the given designs, shape (K,)."""
@@ -351,7 +351,11 @@ class MechanismMatrix:
                             self.criterion, self._shared()).design_values()
 
     def _shared(self) -> BlockStore:
-        """Return the store, with the grid's shared blocks solved at the first call."""
+        """Return the store, with the grid's shared blocks solved at the first call.
+
+        For whole designs only (brute force): culling asks for a few points at a time, and
+        the store keeps solutions per point set.
+        """
         if not self.store.shared:
             self.mechanism.share_blocks(self.grid.designs(np.arange(self.grid.size)),
                                         self.points, self.store,
