@@ -130,29 +130,41 @@ def dynamics_terms(mechanism: Mechanism, values: Mapping[str, Any], q: np.ndarra
         qd = np.einsum('kaN,aN->kN', h, qd_active)
         qdd_bias = mechanism.velocity_bias(values, geometry, q, qd_active, h)
         pivots = mechanism.pivot_velocities(frames, qd)
-    columns: dict[int, np.ndarray] = {}
+    turning: dict[int, np.ndarray] = {}
     for joint, mass, u, v, izz in zip(elements.joint, elements.mass, elements.u, elements.v,
                                       elements.izz):
         x, y = mechanism.point(frames, joint, u, v)
-        moving = mechanism.moving[joint]
-        if joint not in columns:
-            columns[joint] = h[moving]
-        h_moving = columns[joint]
+        moving = mechanism.moving[joint].tolist()
+        if joint not in turning:
+            turning[joint] = _sum_rows([h[k] for k in moving])
         # The CoM's Jacobian over the active joints, row by row (only the joints that move
-        # it), and the link's angular rate per active rate.
-        jv_a = np.stack([((frames.py[moving] - y)[:, None] * h_moving).sum(axis=0),
-                         ((x - frames.px[moving])[:, None] * h_moving).sum(axis=0)])
-        jw_a = h_moving.sum(axis=0)
-        inertia += (mass * (jv_a[0][:, None] * jv_a[0][None] + jv_a[1][:, None] * jv_a[1][None])
-                    + izz * jw_a[:, None] * jw_a[None, :])
-        weight += mass * gravity * jv_a[1]
+        # it), and the link's angular rate per active rate. Sums and products in a fixed
+        # order, without (moving, 2, N) temporaries: the grid searches' ties between mirror
+        # designs stay broken as before.
+        jv_x = _sum_rows([(frames.py[k] - y) * h[k] for k in moving])
+        jv_y = _sum_rows([(x - frames.px[k]) * h[k] for k in moving])
+        jw_a = turning[joint]
+        for a in range(2):
+            for b in range(2):
+                inertia[a, b] += (mass * (jv_x[a] * jv_x[b] + jv_y[a] * jv_y[b])
+                                  + izz * jw_a[a] * jw_a[b])
+        weight += mass * gravity * jv_y
         if qd_active is not None:
             jv = mechanism.point_jacobian(frames, joint, x, y)
             acc = (np.einsum('ikN,kN->iN', jv, qdd_bias)
                    + mechanism.point_bias(frames, joint, x, y, qd, pivots))
             alpha = mechanism.S[joint] @ qdd_bias
-            velocity += mass * np.einsum('iaN,iN->aN', jv_a, acc) + izz * alpha * jw_a
+            velocity += (mass * np.einsum('iaN,iN->aN', np.stack([jv_x, jv_y]), acc)
+                         + izz * alpha * jw_a)
     return DynamicsTerms(B=inertia, G=weight, C_qd=velocity)
+
+
+def _sum_rows(rows: list[np.ndarray]) -> np.ndarray:
+    """Return rows[0] + rows[1] + ... in that order (an axis-0 sum's order)."""
+    total = rows[0]
+    for row in rows[1:]:
+        total = total + row
+    return total
 
 
 def force_torques(jacobian: np.ndarray, f_ee_n: np.ndarray) -> np.ndarray:
