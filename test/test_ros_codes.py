@@ -14,6 +14,7 @@ from manip_design.ros.codes import RequestError, ResultCode
 from manip_design.srv import EvaluateDesign, SolveIDM
 
 # Checked by mypy in scripts/test.sh too.
+# conversions is a package, one module per message family.
 TYPED_MODULES = ('codes', 'conversions', 'health', 'names', 'parameters')
 
 
@@ -89,9 +90,13 @@ def test_answer_logs_and_reports_each_failure():
 def test_the_typed_modules_of_the_ros_layer_are_annotated():
     offenders = []
     for name in TYPED_MODULES:
-        path = PACKAGE_DIR / 'ros' / f'{name}.py'
-        for function, node in public_functions(ast.parse(path.read_text(encoding='utf-8'))):
-            missing = missing_annotations(node)
-            if missing and not function.startswith('_'):
-                offenders.append(f'ros/{name}.py:{node.lineno} {function}: {", ".join(missing)}')
+        package = PACKAGE_DIR / 'ros' / name
+        paths = sorted(package.glob('*.py')) if package.is_dir() else [package.with_suffix('.py')]
+        assert paths, name
+        for path in paths:
+            where = path.relative_to(PACKAGE_DIR).as_posix()
+            for function, node in public_functions(ast.parse(path.read_text(encoding='utf-8'))):
+                missing = missing_annotations(node)
+                if missing and not function.startswith('_'):
+                    offenders.append(f'{where}:{node.lineno} {function}: {", ".join(missing)}')
     assert not offenders, '\n'.join(offenders)

@@ -247,7 +247,10 @@ CYCLE_DEADLINE_S = 12.0
 
 @pytest.fixture(scope='module')
 def suite(private_ros_domain, tmp_path_factory):
-    """The trajectory node as a process, streaming one cycle per restart; a client of it."""
+    """The trajectory node as a process, unconfigured until `activate`; a client of it.
+
+    Once active it streams one cycle, then one per restart.
+    """
     import subprocess
 
     from manip_design.ros.client import Kind, RosClient
@@ -288,6 +291,16 @@ def follow(suite, browser):
         follower.close()
 
 
+def activate(client):
+    """Configure and activate the suite's managed trajectory node."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        request = ChangeState.Request(transition=Transition(id=transition))
+        assert client.call(ChangeState, 'trajectory/change_state', request,
+                           CALL_DEADLINE_S).success, transition
+
+
 def stream_one_cycle(client):
     """Restart the trajectory; return the end-effector points streamed (m, F0)."""
     from std_srvs.srv import Trigger
@@ -320,6 +333,7 @@ def test_follow_draws_the_streamed_pose_and_the_design_switch(suite, follow):
              UPDATE_DEADLINE_S, 'the page does not say it waits for the suite')
     assert not magenta(screenshot(page)).any()
 
+    activate(suite)
     streamed = stream_one_cycle(suite)
     # The stream ends at rest on the path's last point, far from where it started.
     stops = load_trajectory_config().points
