@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -72,15 +72,19 @@ class Nsga2Settings:
 class _Archive:
     """The non-dominated set of every feasible design evaluated, and their count."""
 
-    def __init__(self, objectives: Sequence[Objective]) -> None:
+    def __init__(self, objectives: Sequence[Objective], width: int) -> None:
         self.objectives = objectives
-        self.front = FrontSet.empty()
+        self.front = FrontSet.empty(width)
         self.designs = 0
 
     def add(self, xi: np.ndarray, table: Any) -> None:
         index = np.arange(self.designs, self.designs + len(xi))
         self.front = self.front.merged(FrontSet(index, xi, table), self.objectives)
         self.designs += len(xi)
+
+
+# The objectives and the constraint violation of full designs, shape (K, p).
+BoxEvaluator = Callable[[np.ndarray], tuple[Any, np.ndarray]]
 
 
 def nsga2_front(grid: DesignGrid, params: ModelParams,
@@ -108,6 +112,24 @@ def nsga2_front(grid: DesignGrid, params: ModelParams,
     ParetoFront
         Unmeasured (no hypervolume): measure it from the reference point of the comparison.
     """
+    def evaluate(xi: np.ndarray) -> tuple[Any, np.ndarray]:
+        return evaluate_with_violation(xi, params)
+
+    return box_front(grid, evaluate, len(criterion_sites(params.criterion)), objectives,
+                     settings, on_progress, should_stop)
+
+
+def box_front(grid: Any, evaluate: BoxEvaluator, n_points: int,
+              objectives: Sequence[Any] | None = None,
+              settings: Nsga2Settings | None = None,
+              on_progress: FrontProgressCallback | None = None,
+              should_stop: StopRequest | None = None) -> ParetoFront:
+    """Run NSGA-II over the box of any grid with `evaluate`'s objectives (see nsga2_front).
+
+    `grid` (DesignGrid or a mechanism's MechanismGrid) gives names, lower, upper and
+    full_xi; `evaluate` the ObjectiveTable and violation of full designs; `n_points` the
+    points per design, for the evaluation count.
+    """
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.problem import Problem
 
@@ -115,8 +137,7 @@ def nsga2_front(grid: DesignGrid, params: ModelParams,
     settings = settings or Nsga2Settings()
     on_progress = on_progress or ignore_progress
     should_stop = should_stop or never_stop
-    n_points = len(criterion_sites(params.criterion))
-    archive = _Archive(chosen)
+    archive = _Archive(chosen, len(grid.base_xi))
 
     class BoxProblem(Problem):
         """The grid's box; every design evaluated joins the archive."""
@@ -124,7 +145,7 @@ def nsga2_front(grid: DesignGrid, params: ModelParams,
         def _evaluate(self, x: np.ndarray, out: dict[str, Any], *args: Any,
                       **kwargs: Any) -> None:
             xi = grid.full_xi(x)
-            table, violation = evaluate_with_violation(xi, params)
+            table, violation = evaluate(xi)
             costs = table.minimised(chosen)
             out['F'] = np.where(np.isfinite(costs), costs, INFEASIBLE_COST)
             out['G'] = violation[:, None]
@@ -170,14 +191,25 @@ def measured_beside_grid(front: ParetoFront, grid: DesignGrid, params: ModelPara
     that was stopped, or a grid front stopped or empty, is measured from its own reference
     point; an empty front is returned as it is.
     """
+    def exact_front() -> ParetoFront:
+        return grid_front(grid, params, front.objectives, chunk_evaluations,
+                          should_stop=should_stop)
+
+    return measured_beside(front, exact_front, reference)
+
+
+def measured_beside(front: ParetoFront, exact_front: Callable[[], ParetoFront],
+                    reference: Sequence[float] | None = None) -> ParetoFront:
+    """Return NSGA-II's `front` measured beside the exact grid front `exact_front()` gives.
+
+    As measured_beside_grid says, for any grid: `exact_front` is called only when the
+    comparison is made (no `reference`, a front neither empty nor stopped).
+    """
     if reference is not None:
         return front.measured(reference)
     if not front.members:
         return front
-    exact = None
-    if not front.cancelled:
-        exact = grid_front(grid, params, front.objectives, chunk_evaluations,
-                           should_stop=should_stop)
+    exact = None if front.cancelled else exact_front()
     if exact is None or exact.cancelled or not exact.members:
         return front.measured()
     measured = front.measured(exact.reference_point)

@@ -176,24 +176,37 @@ def evaluate_with_violation(xi: Any, params: ModelParams) -> tuple[ObjectiveTabl
         tau_max = np.where(criterion > 0.0, 1.0 / criterion, np.inf)
     feasible = domain.feasible(values.reachable, values.J_pen, values.J_obj)
     table = ObjectiveTable(tau_max=tau_max, moving_mass=moving_mass(xi, params.mass),
-                           min_margin=_design_margins(values), feasible=feasible)
+                           min_margin=design_margins(values), feasible=feasible)
     return table, _violation(values, feasible, params)
 
 
-def _design_margins(values: PointValues) -> np.ndarray:
-    # As summary_of: the smallest margin if every point is reachable, else NaN.
+def design_margins(values: PointValues) -> np.ndarray:
+    """Return each design's smallest margin, shape (K,), as summary_of: NaN if a point fails.
+
+    `values` holds arrays of shape (K, P).
+    """
     margins = np.min(np.where(values.reachable, values.margin, np.inf), axis=-1)
     return np.where(np.all(values.reachable, axis=-1), margins, np.nan)
 
 
 def _violation(values: PointValues, feasible: np.ndarray, params: ModelParams) -> np.ndarray:
     settings = params.criterion
-    with np.errstate(invalid='ignore'):
-        usable = values.reachable & np.isfinite(values.J_obj)
     weights = [settings.K2, settings.K3]
     if settings.joint_range is not None:
         weights.append(settings.joint_range.K_q)
-    scale = max(weights) or 1.0
+    return violation(values, feasible, max(weights))
+
+
+def violation(values: PointValues, feasible: np.ndarray, largest_weight: float) -> np.ndarray:
+    """Return the constraint violation of K designs, shape (K,), for NSGA-II's constraint.
+
+    0 exactly for the feasible designs; else the number of points out of reach or singular
+    plus J_pen summed over the others over `largest_weight` (the largest penalty weight).
+    `values` holds arrays of shape (K, P).
+    """
+    with np.errstate(invalid='ignore'):
+        usable = values.reachable & np.isfinite(values.J_obj)
+    scale = largest_weight or 1.0
     measure = (np.sum(~usable, axis=-1)
                + np.sum(np.where(usable, values.J_pen, 0.0), axis=-1) / scale)
     # A design infeasible by a margin too small to register still counts as violating.

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 import enum
 import math
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -131,8 +131,9 @@ class FrontSet:
     ----------
     index : ndarray of int, shape (F,)
         Grid flat indices; for designs off a grid, their order of evaluation.
-    xi : ndarray, shape (F, 5)
-        The full designs [L1 L2 L3 l alpha] (m, rad).
+    xi : ndarray, shape (F, p)
+        The full designs: [L1 L2 L3 l alpha] (m, rad), or a declared mechanism's
+        parameters in its file's order.
     table : ObjectiveTable
         Their objectives, shape (F,).
     """
@@ -142,10 +143,10 @@ class FrontSet:
     table: ObjectiveTable
 
     @classmethod
-    def empty(cls) -> FrontSet:
-        """Return the set of no design."""
+    def empty(cls, width: int = 5) -> FrontSet:
+        """Return the set of no design, of designs of `width` parameters."""
         nothing = np.zeros(0)
-        return cls(np.zeros(0, dtype=np.int64), np.zeros((0, 5)),
+        return cls(np.zeros(0, dtype=np.int64), np.zeros((0, width)),
                    ObjectiveTable(nothing, nothing, nothing, np.zeros(0, dtype=bool)))
 
     def __len__(self) -> int:
@@ -365,6 +366,23 @@ def knee_index(costs: np.ndarray) -> int:
     return int(np.argmin(np.linalg.norm((costs - low) / scale, axis=1)))
 
 
+class DesignEvaluator(Protocol):
+    """What the chunked front asks of an evaluator of a grid's designs.
+
+    GridObjectives (the pallet loader: the grid kernel, or point_values) and
+    mechanism_front.MechanismObjectives (a declared mechanism, the generic path) have it.
+    """
+
+    n_points: int
+
+    def evaluate(self, design_index: Any, xi: Any = None,
+                 margins: bool = True) -> ObjectiveTable:
+        """Return the objectives of designs `design_index` (xi: their designs, shape (K, p))."""
+
+    def complete(self, xi: np.ndarray, table: ObjectiveTable) -> ObjectiveTable:
+        """Return `table` of designs xi with any margins `evaluate` left out filled in."""
+
+
 def range_front(grid: DesignGrid, params: ModelParams, objectives: Sequence[Objective],
                 start: int, stop: int,
                 chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
@@ -372,9 +390,27 @@ def range_front(grid: DesignGrid, params: ModelParams, objectives: Sequence[Obje
                 should_stop: StopRequest | None = None) -> tuple[FrontSet, int, bool]:
     """Return the front of designs start .. stop - 1 of `grid` (one Dask task, or all).
 
+    The pallet loader's GridObjectives through `chunked_front`, which documents the
+    parameters and the result.
+    """
+    return chunked_front(GridObjectives(grid, params), grid, objectives, start, stop,
+                         chunk_evaluations, on_chunk, should_stop)
+
+
+def chunked_front(evaluator: DesignEvaluator, grid: Any, objectives: Sequence[Objective],
+                  start: int, stop: int,
+                  chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+                  on_chunk: Callable[[FrontSet, int], Any] | None = None,
+                  should_stop: StopRequest | None = None) -> tuple[FrontSet, int, bool]:
+    """Return the front of designs start .. stop - 1 of `grid`, chunk by chunk.
+
     Parameters
     ----------
-    grid, params, objectives
+    evaluator : DesignEvaluator
+        The objectives of the grid's designs.
+    grid : DesignGrid or MechanismGrid
+        Gives the designs of flat indices (`designs`, shape (K, p)).
+    objectives : sequence of Objective
     start, stop : int
         The range of flat indices.
     chunk_evaluations : int
@@ -392,10 +428,9 @@ def range_front(grid: DesignGrid, params: ModelParams, objectives: Sequence[Obje
     cancelled : bool
     """
     should_stop = should_stop or never_stop
-    evaluator = GridObjectives(grid, params)
     per_chunk = max(1, int(chunk_evaluations) // evaluator.n_points)
     margins = Objective.MIN_MARGIN in objectives
-    front, done, cancelled = FrontSet.empty(), 0, False
+    front, done, cancelled = FrontSet.empty(len(grid.designs(0))), 0, False
     for first in range(start, stop, per_chunk):
         if should_stop():
             cancelled = True
@@ -441,23 +476,44 @@ def grid_front(grid: DesignGrid, params: ModelParams,
         order, however the grid is split.
     """
     objectives = parse_objectives(objectives)
+    if cluster is None:
+        return evaluator_front(GridObjectives(grid, params), grid, objectives,
+                               chunk_evaluations, on_progress, should_stop)
     on_progress = on_progress or ignore_progress
     should_stop = should_stop or never_stop
     started = time.perf_counter()
     n_points = len(criterion_sites(params.criterion))
-    if cluster is None:
-        # range_front's chunks: all full but the last.
-        per_chunk = max(1, int(chunk_evaluations) // n_points)
+    front, designs, cancelled = cluster_front(cluster, grid, params, objectives,
+                                              chunk_evaluations, on_progress, should_stop)
+    return _grid_result(grid, objectives, front, designs, n_points, started, cancelled)
 
-        def on_chunk(front: FrontSet, done: int) -> None:
-            on_progress(FrontProgress(FrontMethod.GRID, done * n_points, done, grid.size,
-                                      len(front), -(-done // per_chunk)))
 
-        front, designs, cancelled = range_front(grid, params, objectives, 0, grid.size,
-                                                chunk_evaluations, on_chunk, should_stop)
-    else:
-        front, designs, cancelled = cluster_front(cluster, grid, params, objectives,
-                                                  chunk_evaluations, on_progress, should_stop)
+def evaluator_front(evaluator: DesignEvaluator, grid: Any, objectives: Sequence[Objective],
+                    chunk_evaluations: int = DEFAULT_CHUNK_EVALUATIONS,
+                    on_progress: FrontProgressCallback | None = None,
+                    should_stop: StopRequest | None = None) -> ParetoFront:
+    """Return the exact front of every design of `grid` in this process (see `grid_front`).
+
+    `evaluator` gives the objectives (DesignEvaluator), `grid` the designs: the pallet
+    loader's GridObjectives and DesignGrid, or a declared mechanism's.
+    """
+    on_progress = on_progress or ignore_progress
+    started = time.perf_counter()
+    n_points = evaluator.n_points
+    # chunked_front's chunks: all full but the last.
+    per_chunk = max(1, int(chunk_evaluations) // n_points)
+
+    def on_chunk(front: FrontSet, done: int) -> None:
+        on_progress(FrontProgress(FrontMethod.GRID, done * n_points, done, grid.size,
+                                  len(front), -(-done // per_chunk)))
+
+    front, designs, cancelled = chunked_front(evaluator, grid, objectives, 0, grid.size,
+                                              chunk_evaluations, on_chunk, should_stop)
+    return _grid_result(grid, objectives, front, designs, n_points, started, cancelled)
+
+
+def _grid_result(grid: Any, objectives: Sequence[Objective], front: FrontSet, designs: int,
+                 n_points: int, started: float, cancelled: bool) -> ParetoFront:
     seconds = time.perf_counter() - started
     message = (f'stopped: the front of the first {designs} designs' if cancelled
                else f'exact front of the feasible designs of a grid of {grid.size}')
@@ -485,7 +541,7 @@ def cluster_front(cluster: Any, grid: DesignGrid, params: ModelParams,
     return front, designs, done < len(ranges)
 
 
-def front_result(method: FrontMethod, grid: DesignGrid, objectives: Sequence[Objective],
+def front_result(method: FrontMethod, grid: Any, objectives: Sequence[Objective],
                  front: FrontSet, evaluations: int, designs: int, seconds: float,
                  cancelled: bool, message: str,
                  extra: dict[str, Any] | None = None) -> ParetoFront:
@@ -496,7 +552,7 @@ def front_result(method: FrontMethod, grid: DesignGrid, objectives: Sequence[Obj
         table = front.table
         members.append(FrontMember(
             index=int(front.index[position]) if method is FrontMethod.GRID else -1,
-            xi=tuple(grid.optimised_part(xi_full).tolist()), xi_full=tuple(xi_full.tolist()),
+            xi=tuple(xi_full[list(grid.indices)].tolist()), xi_full=tuple(xi_full.tolist()),
             tau_max=float(table.tau_max[position]),
             moving_mass=float(table.moving_mass[position]),
             min_margin=float(table.min_margin[position]),
