@@ -12,14 +12,19 @@ import argparse
 import sys
 from typing import Any
 
-from .common import criterion_title, emit, finite_float, format_table, vector_text, yes_no
+from . import mechanism_commands
+from .common import (criterion_title, emit, finite_float, format_table, uses_generic_path,
+                     vector_text, yes_no)
 from .optimise_commands import (_add_common_options, _grid_payload, _interrupt_requests,
                                 _setup, _worker_count, INTERRUPTED_EXIT_CODE)
 from ..errors import ParameterError
+from ..optimise import mechanism_front
 from ..optimise.distributed import ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, SweepCluster
 from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
 from ..optimise.objectives import parse_objectives
 from ..optimise.pareto import FrontMethod, grid_front, named_members, ParetoFront
+from ..optimise.settings import load_optimise_config
+from ..model.params import DESIGN_NAMES
 
 # The longest front the text output lists in full; longer ones are shown evenly thinned.
 TEXT_ROWS = 24
@@ -43,7 +48,11 @@ def register(subparsers: Any) -> None:
                '(a member); knee_rank; named {least_tau_max, lightest, knee}; evaluations '
                '((design, point) pairs); designs; seconds; cancelled; message; grid; '
                'criterion; for nsga2 also nsga2 {population, generations, seed}, '
-               'grid_hypervolume, hypervolume_ratio')
+               'grid_hypervolume, hypervolume_ratio. --mechanism NAME|FILE: a declared '
+               "mechanism on the generic path, over its file's default grid (--step, "
+               "--count, --center) and workspace: tau_max its criterion, moving_mass its "
+               "mass elements without the payload M, min_margin its file's smallest margin; "
+               'xi_full in its parameter order; also the keys mechanism, solver, design')
     parser.add_argument('--objectives', nargs='+', metavar='NAME',
                         help='two or more of tau_max moving_mass min_margin '
                              '(default: tau_max moving_mass)')
@@ -82,11 +91,11 @@ def register(subparsers: Any) -> None:
 
 def _run_pareto(args: argparse.Namespace) -> int:
     objectives = parse_objectives(args.objectives)
+    if uses_generic_path(args):
+        _require_reference(args, objectives)
+        return _run_mechanism_pareto(args, objectives)
     params, config, grid = _setup(args)
-    if args.reference is not None and len(args.reference) != len(objectives):
-        raise ParameterError(f'--reference needs {len(objectives)} values, one per '
-                             f'objective ({" ".join(o.value for o in objectives)}), got '
-                             f'{len(args.reference)}')
+    _require_reference(args, objectives)
     method = FrontMethod(args.method)
     settings = Nsga2Settings(args.population, args.generations, args.seed)
     on_progress = _front_progress_printer() if args.progress else None
@@ -107,7 +116,53 @@ def _run_pareto(args: argparse.Namespace) -> int:
     payload = front.as_dict()
     payload['grid'] = _grid_payload(grid)
     payload['criterion'] = params.criterion.describe()
-    emit(args, payload, _front_text(front, grid, params))
+    emit(args, payload, _front_text(front, grid, params.criterion.name.unit, DESIGN_NAMES,
+                                    _criterion_line(params.criterion)))
+    return INTERRUPTED_EXIT_CODE if front.cancelled else 0
+
+
+def _require_reference(args, objectives):
+    if args.reference is not None and len(args.reference) != len(objectives):
+        raise ParameterError(f'--reference needs {len(objectives)} values, one per '
+                             f'objective ({" ".join(o.value for o in objectives)}), got '
+                             f'{len(args.reference)}')
+
+
+def _criterion_line(criterion):
+    return None if criterion.is_report_criterion else criterion_title(criterion)
+
+
+def _run_mechanism_pareto(args, objectives):
+    """Run pareto for a declared mechanism (the generic path) over its grid and box."""
+    for option, given in (('--workers', args.workers is not None),
+                          ('--scheduler', bool(args.scheduler)), ('--plot', bool(args.plot))):
+        if given:
+            raise ParameterError(f"{option} is the pallet loader's; a declared mechanism's "
+                                 'front runs in this process and prints its table')
+    selection = mechanism_commands.select(args)
+    grid = mechanism_commands.mechanism_grid(args, selection)
+    chunk = load_optimise_config(args.config).search.chunk_evaluations
+    on_progress = _front_progress_printer() if args.progress else None
+    runs = (selection.mechanism, grid, selection.criterion, objectives)
+    with _interrupt_requests() as interrupted:
+        if FrontMethod(args.method) is FrontMethod.GRID:
+            front = mechanism_front.mechanism_grid_front(*runs, chunk, on_progress,
+                                                         interrupted.is_set)
+            if args.reference is not None:
+                front = front.measured(args.reference)
+        else:
+            settings = Nsga2Settings(args.population, args.generations, args.seed)
+            front = mechanism_front.mechanism_nsga2_front(*runs, settings, on_progress,
+                                                          interrupted.is_set)
+            front = mechanism_front.mechanism_measured_beside_grid(
+                front, *runs[:3], chunk, args.reference, interrupted.is_set)
+    payload = {**front.as_dict(), **selection.header(),
+               'grid': {'names': grid.names, 'center': grid.center, 'step': grid.step,
+                        'count': grid.count, 'shape': grid.shape, 'size': grid.size},
+               'criterion': selection.criterion.describe()}
+    spec = selection.mechanism.spec
+    emit(args, payload, f'{spec.name} (generic path)\n' + _front_text(
+        front, grid, selection.criterion.name.unit, spec.parameter_names, None))
     return INTERRUPTED_EXIT_CODE if front.cancelled else 0
 
 
@@ -134,8 +189,8 @@ def _plot(path, front, params):
     front_figure(front, params, path)
 
 
-def _front_text(front: ParetoFront, grid: Any, params: Any) -> str:
-    unit = params.criterion.name.unit
+def _front_text(front: ParetoFront, grid: Any, unit: str, parameter_names: Any,
+                criterion_line: str | None) -> str:
     objectives = ' '.join(o.value for o in front.objectives)
     header = ('', f'xi [{" ".join(grid.names)}]', f'tau_max ({unit})', 'moving_mass (kg)',
               'min_margin', 'grid index')
@@ -150,8 +205,8 @@ def _front_text(front: ParetoFront, grid: Any, params: Any) -> str:
              f'{front.evaluations} evaluations in {front.seconds:.3f} s'
              + (' (cancelled)' if front.cancelled else ''),
              f'  {front.message}']
-    if not params.criterion.is_report_criterion:
-        lines.append(f'  {criterion_title(params.criterion)}')
+    if criterion_line is not None:
+        lines.append(f'  {criterion_line}')
     if rows:
         if step > 1:
             lines.append(f'  every {step}th member, in front order')
@@ -163,7 +218,8 @@ def _front_text(front: ParetoFront, grid: Any, params: Any) -> str:
                      f"({front.extra['grid_front_size']} designs); ratio "
                      f"{front.extra['hypervolume_ratio']:.4f}")
     for name, member in named_members(front).items():
-        lines.append(f'{name}: xi = {vector_text(member.xi_full)} [L1 L2 L3 l alpha], '
+        lines.append(f'{name}: xi = {vector_text(member.xi_full)} '
+                     f'[{" ".join(parameter_names)}], '
                      f'tau_max {member.tau_max:.2f} {unit}, moving_mass '
                      f'{member.moving_mass:.3f} kg, min_margin {member.min_margin:.4f}, '
                      f'feasible: {yes_no(member.feasible)}')
