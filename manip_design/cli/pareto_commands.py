@@ -18,13 +18,13 @@ from .common import (criterion_title, emit, finite_float, format_table, uses_gen
 from .optimise_commands import (_add_common_options, _grid_payload, _interrupt_requests,
                                 _setup, _worker_count, INTERRUPTED_EXIT_CODE)
 from ..errors import ParameterError
+from ..model.params import DESIGN_NAMES
 from ..optimise import mechanism_front
 from ..optimise.distributed import ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, SweepCluster
 from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
 from ..optimise.objectives import parse_objectives
 from ..optimise.pareto import FrontMethod, grid_front, named_members, ParetoFront
 from ..optimise.settings import load_optimise_config
-from ..model.params import DESIGN_NAMES
 
 # The longest front the text output lists in full; longer ones are shown evenly thinned.
 TEXT_ROWS = 24
@@ -50,7 +50,7 @@ def register(subparsers: Any) -> None:
                'criterion; for nsga2 also nsga2 {population, generations, seed}, '
                'grid_hypervolume, hypervolume_ratio. --mechanism NAME|FILE: a declared '
                "mechanism on the generic path, over its file's default grid (--step, "
-               "--count, --center) and workspace: tau_max its criterion, moving_mass its "
+               '--count, --center) and workspace: tau_max its criterion, moving_mass its '
                "mass elements without the payload M, min_margin its file's smallest margin; "
                'xi_full in its parameter order; also the keys mechanism, solver, design')
     parser.add_argument('--objectives', nargs='+', metavar='NAME',
