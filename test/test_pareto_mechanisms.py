@@ -211,3 +211,19 @@ def test_a_broken_mechanism_file_is_one_line_and_exit_2(capsys, tmp_path):
     assert main(['pareto', '--mechanism', str(path)]) == 2
     captured = capsys.readouterr()
     assert captured.out == '' and captured.err.count('\n') == 1
+
+
+def test_the_pallet_loader_file_on_the_generic_path_agrees_with_its_closed_forms(capsys):
+    argv = ['pareto', '--count', '3', '--json']
+    assert main([*argv, '--mechanism', 'pallet-loader', '--solver', 'generic']) == 0
+    declared = json.loads(capsys.readouterr().out)
+    assert main(argv) == 0
+    closed = json.loads(capsys.readouterr().out)
+    assert declared['solver'] == 'generic' and 'solver' not in closed
+    # The torque end: the same design, torque and mass (links 1-6 and Mmot, no payload).
+    first, second = declared['named']['least_tau_max'], closed['named']['least_tau_max']
+    assert first['xi_full'] == pytest.approx(second['xi_full'], abs=1e-12)
+    assert first['tau_max'] == pytest.approx(second['tau_max'], rel=1e-9)
+    assert first['moving_mass'] == pytest.approx(second['moving_mass'], rel=1e-12)
+    assert declared['named']['lightest']['moving_mass'] == pytest.approx(
+        closed['named']['lightest']['moving_mass'], rel=1e-12)
