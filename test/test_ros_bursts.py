@@ -31,9 +31,11 @@ GOALS = 20
 SHORT_GOAL = {'method': 'brute', 'n_min': [1], 'n_max': [1]}
 # A brute force of 41^4 designs: runs far longer than any test.
 LONG_GOAL = {'method': 'brute', 'n_min': [20], 'n_max': [20], 'step': [0.001]}
-# The same with the exact worst-case criterion: slower per point, it runs far longer than
-# the graph takes to see a killed client gone (the lease of its participant, about 20 s).
-DOOMED_GOAL = dict(LONG_GOAL, criterion='worst-case')
+# The same with a path criterion, 476 samples a design (1.3e9 evaluations, minutes with the
+# grid kernel): it runs far longer than the graph takes to see a killed client gone (the
+# lease of its participant, about 20 s). Its suite allows that many evaluations.
+DOOMED_GOAL = dict(LONG_GOAL, criterion='path-peak')
+DOOMED_PARAMETERS = '/**/optimiser:\n  ros__parameters:\n    max_goal_evaluations: 1000000000000\n'
 # A client that sends that goal, says so, then sleeps until it is killed.
 GOAL_CLIENT = f'''
 import sys, time
@@ -96,8 +98,11 @@ DOOMED_NAMESPACE = '/doomed'
 
 def test_a_killed_clients_goal_ends_and_frees_the_optimiser(ros, tmp_path):
     log_path = tmp_path / 'doomed_bringup.log'
+    parameters = tmp_path / 'doomed.yaml'
+    parameters.write_text(DOOMED_PARAMETERS)
     with open(log_path, 'wb') as log:
-        suite = subprocess.Popen(CLI + ['bringup', '--namespace', DOOMED_NAMESPACE],
+        suite = subprocess.Popen(CLI + ['bringup', '--namespace', DOOMED_NAMESPACE,
+                                        '--params-file', str(parameters)],
                                  env=node_environment(), stdout=log, stderr=subprocess.STDOUT)
     try:
         ros.find(f'{DOOMED_NAMESPACE}/optimise_design', [Kind.ACTION], START_DEADLINE_S)
