@@ -25,6 +25,7 @@ from manip_design.criteria.criterion import min_criterion, point_values
 from manip_design.model import chain_dynamics, dynamics
 from manip_design.model.kinematics import Branch, igm
 from manip_design.model.params import load_params
+from manip_design.model.simulate import simulate
 from manip_design.optimise.settings import load_optimise_config
 
 # Section 5.2 of the report: Matlab, 5 ms per criterion evaluation; brute force over the
@@ -145,6 +146,28 @@ def idm_measurements(params, rng):
     ]
 
 
+def simulate_measurements(params):
+    """Time the forward simulation: one integrator step of the README's 2 s fall, its DDM."""
+    design, mass = params.design, params.mass
+    times = np.linspace(0.0, 2.0, 21)
+    steps = len(simulate(design, mass, [0.3, 1.5], [0.0, 0.0], 2.0).t) - 1
+    models = chain_dynamics.build_model(design, mass)
+    data = chain_dynamics.create_data(models)
+    q, qd, tau = np.array([0.3, 1.5]), np.array([0.2, -0.1]), np.zeros(2)
+    return [
+        Measurement('DDM Pinocchio (chain cutting), 1 configuration, checked',
+                    median_seconds(lambda: chain_dynamics.forward_dynamics(
+                        models, data, q, qd, tau)), 1),
+        Measurement("DDM Pinocchio, 1 configuration, the integrator's path",
+                    median_seconds(lambda: chain_dynamics.forward_dynamics_checked(
+                        models, data, q, qd, tau)), 1),
+        # Per evaluation: per accepted DOP853 step (the CLI's default 21 samples).
+        Measurement(f'simulate, 2 s fall from [0.3 1.5], per step ({steps} steps)',
+                    median_seconds(lambda: simulate(design, mass, [0.3, 1.5], [0.0, 0.0], 2.0,
+                                                    t_eval=times), repeats=3), steps),
+    ]
+
+
 def table(measurements):
     """Return the measurements as aligned text."""
     header = ('operation', 'per call', 'per evaluation', 'report 5 ms / this')
@@ -173,7 +196,8 @@ def main():
     """Run every measurement, print the table and write the results file."""
     params = load_params()
     rng = np.random.default_rng(20151217)
-    measurements = criterion_measurements(params) + idm_measurements(params, rng)
+    measurements = (criterion_measurements(params) + idm_measurements(params, rng)
+                    + simulate_measurements(params))
     brute_force = next(m for m in measurements if m.evaluations_per_call > 1000)
     print(table(measurements))
     print(f'brute force over the design grid: {brute_force.seconds_per_call:.3f} s '

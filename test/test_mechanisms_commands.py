@@ -159,6 +159,7 @@ def test_the_five_bar_and_a_2r_arm_simulated_close_their_energy_balance(two_link
     (('--q', 2.6919, 0.4497, '--duration', 2.0), 'left the declared modes'),
     (('--q', 0.0, 0.0, '--duration', 0.1), 'do not close'),
     (('--q', 2.6919, 0.4497, '--duration', -1), 'duration'),
+    (('--q', 2.6919, 0.4497, '--duration', 1e6), 'at most 10000 s'),
     (('--q', 2.6919, 0.4497, '--duration', 0.1, '--mu', 0.05, 0.03, 2800, 50, 30), '--mu'),
 ])
 def test_bad_simulations_of_a_declared_mechanism_are_one_line(capsys, argv, words):

@@ -10,12 +10,12 @@ import pinocchio as pin
 import pytest
 
 from manip_design.errors import ConvergenceError, InputError, ParameterError
-from manip_design.model import dynamics
+from manip_design.model import chain_dynamics, dynamics
 from manip_design.model.kinematics import CHAIN_JACOBIAN, dgm, jacobian, passive_joints
 from manip_design.model.mass_properties import link_inertias
 from manip_design.model.params import Design, InertiaReading, MassModel
 from manip_design.model.simulate import (
-    energy_balance, MAX_SAMPLES, MAX_STEPS, simulate, total_energy)
+    energy_balance, MAX_SAMPLES, MAX_STEP_S, MAX_STEPS, simulate, total_energy)
 
 FALL_DURATION = 2.0  # s, about two swings of the unactuated arm
 # With rtol = 1e-11 per step over a few hundred steps the integrator's energy error is
@@ -168,8 +168,9 @@ def test_simulate_refuses_bad_states_torques_and_samples():
 
 def test_simulate_bounds_its_work_and_refuses_bad_forces():
     design, mass_model = Design(), MassModel()
-    with pytest.raises(ConvergenceError, match='more than 5 steps'):
-        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], FALL_DURATION, max_steps=5)
+    # 2 s fit in 20 steps of at most 0.1 s; the fall needs about 145.
+    with pytest.raises(ConvergenceError, match='more than 20 steps'):
+        simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], FALL_DURATION, max_steps=20)
     for steps in (0, MAX_STEPS + 1, 2.5, 'many'):
         with pytest.raises(ParameterError, match='max_steps'):
             simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, max_steps=steps)
@@ -179,6 +180,59 @@ def test_simulate_bounds_its_work_and_refuses_bad_forces():
     for force in ([np.nan, 0.0], [0.0, 1e13], [1.0], [[1.0, 2.0]] * 2):
         with pytest.raises(InputError, match='f_ee_n'):
             simulate(design, mass_model, [0.3, 1.5], [0.0, 0.0], 1.0, f_ee_n=force)
+
+
+# The 2 s fall from [0.3 1.5] rad at rest, as the integrator ran it before its hot path
+# skipped the per-evaluation checks and called LAPACK's gesv directly: the same arithmetic,
+# so the same state to rounding.
+FALL_END_STATE = [-1.398838109791141, -6.575600521725997, -2.1120921621584676,
+                  17.710910254343027]
+
+
+def test_the_fast_ddm_path_keeps_the_fall_where_it_was(report_params):
+    fall = simulate(report_params.design, report_params.mass, [0.3, 1.5], [0.0, 0.0],
+                    FALL_DURATION, t_eval=np.linspace(0.0, FALL_DURATION, 21))
+    end = np.concatenate([fall.q_active[-1], fall.qd_active[-1]])
+    np.testing.assert_allclose(end, FALL_END_STATE, rtol=1e-12, atol=1e-12)
+
+
+def test_the_integrators_ddm_is_the_checked_ddm(rng, report_params):
+    models = chain_dynamics.build_model(report_params.design, report_params.mass)
+    data = chain_dynamics.create_data(models)
+    for _ in range(20):
+        q, qd, tau = rng.uniform(-3.0, 3.0, (3, 2)) * [[1.0], [1.0], [300.0]]
+        force = rng.uniform(-500.0, 500.0, 2)
+        reference = np.linalg.solve(
+            chain_dynamics.mass_matrix(models, data, q),
+            tau - chain_dynamics.inverse_dynamics(models, data, q, qd, np.zeros(2), force))
+        fast = chain_dynamics.forward_dynamics_checked(models, data, q, qd, tau, force)
+        np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(fast, chain_dynamics.forward_dynamics(models, data, q, qd, tau,
+                                                                    force))
+
+
+def test_a_duration_beyond_the_step_bound_is_refused_before_any_evaluation():
+    calls = []
+
+    def torque(t, q_active, qd_active):
+        calls.append(t)
+        return np.zeros(2)
+
+    longest = MAX_STEPS * MAX_STEP_S
+    with pytest.raises(ParameterError, match=f'at most {longest:g} s'):
+        simulate(Design(), MassModel(), [0.3, 1.5], [0.0, 0.0], 1e6, torque)
+    with pytest.raises(ParameterError, match='more than max_steps = 100'):
+        simulate(Design(), MassModel(), [0.3, 1.5], [0.0, 0.0], 10.5, torque, max_steps=100)
+    assert calls == []
+
+
+def test_no_step_is_longer_than_the_bound(report_params):
+    # At rest under gravity compensation the integrator would cross 1 s in one step.
+    design, mass_model = report_params.design, report_params.mass
+    q0 = np.array([1.0, 1.2])
+    hold = dynamics.gravity_torques(*arm(design, mass_model), q0)
+    held = simulate(design, mass_model, q0, [0.0, 0.0], 1.0, hold)
+    assert np.max(np.diff(held.t)) <= MAX_STEP_S * (1.0 + 1e-12) and len(held.t) >= 11
 
 
 def test_a_motion_that_blows_up_raises():
@@ -353,7 +407,9 @@ def test_simulate_command_without_torques_or_force_is_the_fall(capsys, report_pa
     (['--duration', 1.0, '--samples', '1e9'], 'invalid int value'),
     (['--duration', 1.0, '--max-steps', 0], 'max_steps must be at least 1'),
     (['--duration', 1.0, '--max-steps', 10 ** 7], 'max_steps must be at most'),
-    (['--duration', 1.0, '--max-steps', 3], 'more than 3 steps'),
+    (['--duration', 1.0, '--max-steps', 10], 'more than 10 steps'),
+    (['--duration', 1.0, '--max-steps', 3], r'more than max_steps = 3: at most 0\.3 s'),
+    (['--duration', 1e6], r'needs at least 1e\+07 integrator steps .* at most 10000 s'),
     (['--duration', 1.0, '--force', 'nan', 0.0], 'not a finite number'),
     (['--duration', 1.0, '--force', 1e13, 0.0], 'f_ee_n must lie in'),
     (['--duration', 1.0, '--tau', 'inf', 0.0], 'not a finite number'),

@@ -27,8 +27,9 @@ import pinocchio as pin
 from .chains import ACTIVE_COUNT, CHAIN1_JOINTS, chain_1, chain_2, dh_transform
 from .domain import (
     bounded_vectors, Interval, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
-    JOINT_TORQUE_NM, solve_regular)
-from .kinematics import CHAIN_JACOBIAN, end_effector_forces, passive_joints
+    JOINT_TORQUE_NM, solve_regular_one)
+from .kinematics import (
+    CHAIN_JACOBIAN, end_effector_forces, passive_joints, passive_joints_point)
 from .mass_properties import link_inertias
 from .params import Design, MassModel
 from ..errors import InputError
@@ -40,6 +41,8 @@ CHAIN1_JOINT_NAMES = ('q1', 'q2', 'q3')
 CHAIN2_JOINT_NAMES = ('q1b', 'q2b', 'q3b', 'q4b')
 # The frame of Chain 1's model at the end point O3 of link 6: where F acts.
 END_EFFECTOR_FRAME = 'O3'
+# The chains' accelerations of the bias torques C qd + G (+ J^T F): none.
+_AT_REST = np.zeros(len(CHAIN_JACOBIAN))
 
 
 @dataclass(frozen=True)
@@ -156,11 +159,15 @@ def chain_motion(models: ChainModels, q_active: npt.ArrayLike, qd_active: npt.Ar
     q_chains, qd_chains, qdd_chains : ndarray, shape (7,)
         [q1 q2 q3 | q1b q2b q3b q4b] and their rates and accelerations.
     """
-    q_active = _one_configuration('q_active', q_active, JOINT_POSITION_RAD)
-    qd_active = _one_configuration('qd_active', qd_active, JOINT_RATE_RAD_S)
-    qdd_active = _one_configuration('qdd_active', qdd_active, JOINT_ACCELERATION_RAD_S2)
+    q_active, qd_active, qdd_active = _active_motion(q_active, qd_active, qdd_active)
     q_chains = np.concatenate([q_active, passive_joints(q_active, models.design)])
     return q_chains, CHAIN_JACOBIAN @ qd_active, CHAIN_JACOBIAN @ qdd_active
+
+
+def _active_motion(q_active, qd_active, qdd_active):
+    return (_one_configuration('q_active', q_active, JOINT_POSITION_RAD),
+            _one_configuration('qd_active', qd_active, JOINT_RATE_RAD_S),
+            _one_configuration('qdd_active', qdd_active, JOINT_ACCELERATION_RAD_S2))
 
 
 def _split_rnea(models, data, q_chains, qd_chains, qdd_chains, f_ee_n=None):
@@ -290,8 +297,35 @@ def forward_dynamics(models: ChainModels, data: ChainData, q_active: npt.ArrayLi
         The force F = [Fx Fy] the end effector exerts (N, F0). Default: none (F = 0).
     """
     tau = _one_configuration('tau', tau, JOINT_TORQUE_NM)
-    q_chains, qd_chains, rest = chain_motion(models, q_active, qd_active, np.zeros(ACTIVE_COUNT))
-    bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, qd_chains, rest,
-                                          _one_force(f_ee_n))
-    return solve_regular(_reduced_mass_matrix(models, data, q_chains), tau - bias,
-                         'the mass matrix B(q)')
+    q, qd, _ = _active_motion(q_active, qd_active, np.zeros(ACTIVE_COUNT))
+    return forward_dynamics_checked(models, data, q, qd, tau, _one_force(f_ee_n))
+
+
+def forward_dynamics_checked(models: ChainModels, data: ChainData, q_active: np.ndarray,
+                             qd_active: np.ndarray, tau: np.ndarray,
+                             f_ee_n: np.ndarray | None = None) -> np.ndarray:
+    """Return the DDM of `forward_dynamics` for inputs the caller has already checked.
+
+    The integrator's hot path (`simulate`): the same arithmetic as `forward_dynamics`,
+    without converting and checking its arguments at every evaluation.
+
+    Parameters
+    ----------
+    models : ChainModels
+    data : ChainData
+    q_active, qd_active, tau : ndarray, shape (2,)
+        Float arrays inside the domain: positions (rad), rates (rad/s), torques (N m).
+    f_ee_n : ndarray, shape (2,), optional
+        A checked force F the end effector exerts (N, F0).
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        Joint accelerations (rad/s^2).
+    """
+    q_chains = np.array((q_active[0], q_active[1],
+                         *passive_joints_point(q_active[0], q_active[1], models.design)))
+    bias = CHAIN_JACOBIAN.T @ _split_rnea(models, data, q_chains, CHAIN_JACOBIAN @ qd_active,
+                                          _AT_REST, f_ee_n)
+    return solve_regular_one(_reduced_mass_matrix(models, data, q_chains), tau - bias,
+                             'the mass matrix B(q)')

@@ -33,6 +33,7 @@ import math
 from typing import Any, Sequence
 
 import numpy as np
+from scipy.linalg import lapack
 
 from ..errors import AssemblyError, InputError, ManipDesignError, ParameterError, SingularityError
 from ..validation import as_vectors, finite_number, numeric_vectors
@@ -276,6 +277,24 @@ def solve_regular(matrix: np.ndarray, rhs: np.ndarray, name: str) -> np.ndarray:
     except np.linalg.LinAlgError:
         solution = None
     if solution is None or not np.all(np.isfinite(solution)):
+        raise SingularityError(f'{name} is singular in floating point: its entries differ by '
+                               'more orders of magnitude than a double holds')
+    return solution
+
+
+def solve_regular_one(matrix: np.ndarray, rhs: np.ndarray, name: str) -> np.ndarray:
+    """Return matrix^-1 rhs for one matrix (n, n) and rhs (n,): `solve_regular`'s hot path.
+
+    The same LAPACK routine (gesv, LU with partial pivoting) that numpy's solve runs, called
+    directly: a few microseconds instead of tens for the integrator's 2 x 2 systems.
+
+    Raises
+    ------
+    SingularityError
+        As solve_regular.
+    """
+    _, _, solution, info = lapack.dgesv(matrix, rhs)
+    if info != 0 or not np.isfinite(solution).all():
         raise SingularityError(f'{name} is singular in floating point: its entries differ by '
                                'more orders of magnitude than a double holds')
     return solution

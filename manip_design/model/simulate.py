@@ -21,7 +21,7 @@ from scipy.integrate import DOP853
 
 from . import chain_dynamics, dynamics
 from .chains import ACTIVE_COUNT
-from .domain import bounded_vectors, JOINT_POSITION_RAD, JOINT_RATE_RAD_S
+from .domain import bounded_vectors, JOINT_POSITION_RAD, JOINT_RATE_RAD_S, JOINT_TORQUE_NM
 from .kinematics import dgm, end_effector_forces
 from .params import Design, MassModel
 from ..errors import ConvergenceError, InputError, ParameterError
@@ -37,6 +37,11 @@ ABSOLUTE_TOLERANCE = 1e-12
 # motion of the arm; each costs about a millisecond) and requested samples.
 MAX_STEPS = 100_000
 MAX_SAMPLES = 100_000
+# The integrator's longest step (s). The arm's motions take steps of a few tens of ms (a
+# fall: 14 ms on average, 44 ms at most); only a motion at rest would take longer ones. The
+# cap makes the work of a duration known in advance: at least duration / MAX_STEP_S steps,
+# so a duration beyond max_steps * MAX_STEP_S is refused before any integration.
+MAX_STEP_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -75,10 +80,14 @@ def torque_function(torque: npt.ArrayLike | TorqueFunction | None) -> TorqueFunc
         torque = np.zeros(ACTIVE_COUNT)
     if callable(torque):
         def checked(t, q_active, qd_active):
-            return _vector('torque', torque(t, q_active, qd_active))
+            return _torque(torque(t, q_active, qd_active))
         return checked
-    constant = _vector('torque', torque)
+    constant = _torque(torque)
     return lambda t, q_active, qd_active: constant
+
+
+def _torque(value):
+    return JOINT_TORQUE_NM.check_array('tau', _vector('torque', value))
 
 
 def _check_samples(t_eval, duration):
@@ -150,8 +159,8 @@ def simulate(design: Design, mass_model: MassModel, q0: npt.ArrayLike, qd0: npt.
     data = chain_dynamics.create_data(models)
 
     def rate(t, state):
-        q_active, qd_active = state[:ACTIVE_COUNT], state[ACTIVE_COUNT:]
-        qdd_active = chain_dynamics.forward_dynamics(
+        q_active, qd_active = checked_state(state)
+        qdd_active = chain_dynamics.forward_dynamics_checked(
             models, data, q_active, qd_active, tau(t, q_active, qd_active), force)
         return np.concatenate([qd_active, qdd_active])
 
@@ -168,7 +177,7 @@ def integrate(rate: Callable[[float, np.ndarray], np.ndarray], start: np.ndarray
     `rate(t, state)` returns [qd_active, qdd_active]; `samples` are checked sample times
     (s) or None for the accepted steps. Any mechanism's DDM integrates through here.
     """
-    solver = DOP853(rate, 0.0, start, duration, rtol=rtol, atol=atol)
+    solver = DOP853(rate, 0.0, start, duration, rtol=rtol, atol=atol, max_step=MAX_STEP_S)
     record, cancelled = _run(solver, samples, on_progress, should_stop, max_steps)
     states = np.reshape(record.states, (-1, 2 * ACTIVE_COUNT))
     return Trajectory(t=np.asarray(record.times, dtype=float), q_active=states[:, :ACTIVE_COUNT],
@@ -181,11 +190,43 @@ def checked_start(q0: npt.ArrayLike, qd0: npt.ArrayLike) -> np.ndarray:
                            _vector('qd0', qd0, JOINT_RATE_RAD_S)])
 
 
+def checked_state(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (q_active, qd_active) of an integrator's state (4,), inside the joint domain.
+
+    A few float comparisons at every evaluation; the full check names what lies outside.
+
+    Raises
+    ------
+    InputError
+        If a position or a rate is not finite or lies outside the domain of joint motion.
+    """
+    q_active, qd_active = state[:ACTIVE_COUNT], state[ACTIVE_COUNT:]
+    # NaN fails every comparison, so it takes the full check too.
+    position, rate = JOINT_POSITION_RAD.upper, JOINT_RATE_RAD_S.upper
+    if not (abs(q_active[0]) <= position and abs(q_active[1]) <= position
+            and abs(qd_active[0]) <= rate and abs(qd_active[1]) <= rate):
+        bounded_vectors('q_active', q_active, ACTIVE_COUNT, JOINT_POSITION_RAD)
+        bounded_vectors('qd_active', qd_active, ACTIVE_COUNT, JOINT_RATE_RAD_S)
+    return q_active, qd_active
+
+
 def checked_options(duration: float, max_steps: int,
                     t_eval: npt.ArrayLike | None) -> tuple[float, int, np.ndarray | None]:
-    """Return (duration, max_steps, samples) checked as `simulate` checks them."""
+    """Return (duration, max_steps, samples) checked as `simulate` checks them.
+
+    Raises
+    ------
+    ParameterError
+        Also if the duration needs more than `max_steps` steps of at most MAX_STEP_S.
+    """
     duration = positive_number('duration', duration)
-    return (duration, _step_limit(max_steps),
+    max_steps = _step_limit(max_steps)
+    if duration > max_steps * MAX_STEP_S:
+        raise ParameterError(
+            f'duration {duration:g} s needs at least {duration / MAX_STEP_S:.4g} integrator '
+            f'steps of at most {MAX_STEP_S:g} s, more than max_steps = {max_steps}: at most '
+            f'{max_steps * MAX_STEP_S:g} s')
+    return (duration, max_steps,
             None if t_eval is None else _check_samples(t_eval, duration))
 
 
