@@ -5,7 +5,7 @@ import io
 import json
 import struct
 
-from conftest import random_configurations
+from conftest import random_configurations, run_cli
 import numpy as np
 import pytest
 
@@ -15,9 +15,11 @@ from manip_design.errors import InputError, UnreachableError
 from manip_design.model.kinematics import dgm, igm, passive_joints
 from manip_design.model.params import Design
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
+from manip_design.optimise.results import Method
 from manip_design.optimise.settings import load_optimise_config
 from manip_design.report import figures
-from manip_design.report.document import distinct_poses, ReportFigure, ReportStep, write_report
+from manip_design.report.document import (
+    Compare, compared_local_steps, distinct_poses, ReportFigure, ReportStep, write_report)
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 # Values recomputed by the same float64 code path: identical but for summation order.
@@ -29,7 +31,10 @@ EXPECTED_SIZE_IN = {
     ReportFigure.TORQUES_LOCAL: figures.TORQUE_FIGURE_SIZE_IN,
     ReportFigure.PARAMETERS_GLOBAL: figures.PARAMETER_FIGURE_SIZE_IN,
     ReportFigure.PARAMETERS_LOCAL: figures.PARAMETER_FIGURE_SIZE_IN,
-    # Three designs: two columns, two rows.
+    ReportFigure.CRITERION_NELDER_MEAD: figures.CRITERION_FIGURE_SIZE_IN,
+    ReportFigure.TORQUES_NELDER_MEAD: figures.TORQUE_FIGURE_SIZE_IN,
+    ReportFigure.PARAMETERS_NELDER_MEAD: figures.PARAMETER_FIGURE_SIZE_IN,
+    # Three or four designs: two columns, two rows.
     ReportFigure.ARM: tuple(2 * side for side in figures.ARM_PANEL_SIZE_IN),
     ReportFigure.PARETO_FRONT: figures.PARETO_FIGURE_SIZE_IN,
     ReportFigure.PARETO_PARALLEL: figures.PARALLEL_FIGURE_SIZE_IN,
@@ -38,7 +43,12 @@ COMPARISONS = {
     ReportFigure.CRITERION_GLOBAL: (0, 1), ReportFigure.TORQUES_GLOBAL: (0, 1),
     ReportFigure.PARAMETERS_GLOBAL: (0, 1), ReportFigure.CRITERION_LOCAL: (1, 3),
     ReportFigure.TORQUES_LOCAL: (1, 3), ReportFigure.PARAMETERS_LOCAL: (1, 3),
+    # The report's own local step: its Nelder-Mead optimum, row 2.
+    ReportFigure.CRITERION_NELDER_MEAD: (1, 2), ReportFigure.TORQUES_NELDER_MEAD: (1, 2),
+    ReportFigure.PARAMETERS_NELDER_MEAD: (1, 2),
 }
+NELDER_MEAD_FIGURES = {ReportFigure.CRITERION_NELDER_MEAD, ReportFigure.TORQUES_NELDER_MEAD,
+                       ReportFigure.PARAMETERS_NELDER_MEAD}
 
 # The report run draws every figure: slow, skipped by scripts/test.sh --fast.
 pytestmark = pytest.mark.slow
@@ -52,10 +62,8 @@ def png_size(path):
     return struct.unpack('>II', header[16:24])
 
 
-@pytest.fixture(scope='module')
-def report_run(tmp_path_factory):
-    """One run of `manip-design report --json`, with the ReportResult it made."""
-    out_dir = tmp_path_factory.mktemp('report')
+def run_report(out_dir, *argv):
+    """Run `manip-design report --json` with `argv`; return it with the ReportResult it made."""
     results = []
 
     def keep(*args, **kwargs):
@@ -66,10 +74,27 @@ def report_run(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(trajectory_commands, 'write_report', keep)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            code = main(['report', '--out', str(out_dir), '--json'])
+            code = main(['report', '--out', str(out_dir), '--json', *argv])
     assert code == 0
     return {'result': results[0], 'payload': json.loads(stdout.getvalue()),
             'stderr': stderr.getvalue(), 'out_dir': out_dir}
+
+
+@pytest.fixture(scope='module')
+def report_run(tmp_path_factory):
+    """One run of `manip-design report --json` (the default --compare best)."""
+    return run_report(tmp_path_factory.mktemp('report'))
+
+
+@pytest.fixture(scope='module')
+def both_run(tmp_path_factory):
+    """One run of `manip-design report --json --compare both`."""
+    return run_report(tmp_path_factory.mktemp('report_both'), '--compare', 'both')
+
+
+@pytest.fixture(scope='module')
+def runs(report_run, both_run):
+    return (report_run, both_run)
 
 
 @pytest.fixture(scope='module')
@@ -81,13 +106,47 @@ def params_of(report_params, row):
     return report_params.with_design(Design.from_xi(row.xi_full))
 
 
-def test_every_figure_is_a_png_of_the_expected_size(report_run):
-    result = report_run['result']
-    assert set(result.figures) == set(ReportFigure)
-    for figure, path in result.figures.items():
-        assert path.parent == report_run['out_dir'] and path.name == figure.file_name
-        assert path.stat().st_size > 10_000  # drawn, not blank
-        assert png_size(path) == figures.pixel_size(EXPECTED_SIZE_IN[figure])
+def test_every_figure_is_a_png_of_the_expected_size(report_run, both_run):
+    # By default the figures of before --compare; both adds the report's Nelder-Mead set.
+    assert set(report_run['result'].figures) == set(ReportFigure) - NELDER_MEAD_FIGURES
+    assert set(both_run['result'].figures) == set(ReportFigure)
+    for run in (report_run, both_run):
+        for figure, path in run['result'].figures.items():
+            assert path.parent == run['out_dir'] and path.name == figure.file_name
+            assert path.stat().st_size > 10_000  # drawn, not blank
+            assert png_size(path) == figures.pixel_size(EXPECTED_SIZE_IN[figure])
+
+
+def test_compare_both_draws_the_reports_optimum_beside_the_projects_best(report_run,
+                                                                         both_run):
+    default, both = report_run['result'], both_run['result']
+    assert [row.label for row in both.rows][2] == 'Nelder-Mead optimum'
+    # The project's best figures are the default's, to the bit.
+    for figure in set(default.figure_data) - {ReportFigure.ARM}:
+        for name in ('torque_bound_nm', 'tau_nm', 'before', 'after'):
+            if hasattr(default.figure_data[figure], name):
+                np.testing.assert_array_equal(getattr(both.figure_data[figure], name),
+                                              getattr(default.figure_data[figure], name))
+    text = both.markdown.read_text(encoding='utf-8')
+    for figure in NELDER_MEAD_FIGURES:
+        assert "Nelder-Mead optimum (the report's procedure)" in text
+        assert f']({figure.file_name})' in text
+    assert both_run['payload']['figures'][ReportFigure.TORQUES_NELDER_MEAD.value] == str(
+        both.figures[ReportFigure.TORQUES_NELDER_MEAD])
+
+
+def test_compare_report_draws_only_the_reports_local_step():
+    assert compared_local_steps(Compare.REPORT, Method.EPIGRAPH) == [
+        ('NELDER_MEAD', ReportStep.NELDER_MEAD)]
+    assert compared_local_steps(Compare.BEST, Method.EPIGRAPH) == [
+        ('LOCAL', ReportStep.EPIGRAPH)]
+    assert compared_local_steps('both', Method.NELDER_MEAD) == [
+        ('LOCAL', ReportStep.NELDER_MEAD), ('NELDER_MEAD', ReportStep.NELDER_MEAD)]
+
+
+def test_a_bad_compare_is_one_line_and_exit_2(tmp_path, capsys):
+    code, out, err = run_cli(capsys, 'report', '--out', tmp_path / 'r', '--compare', 'mine')
+    assert code == 2 and out == '' and len(err.splitlines()) == 1 and '--compare' in err
 
 
 def test_report_animates_the_arm_nominal_beside_the_optimum(report_run):
@@ -108,7 +167,7 @@ def test_report_markdown_shows_every_figure_and_the_computed_numbers(report_run)
     result = report_run['result']
     text = result.markdown.read_text(encoding='utf-8')
     for figure in ReportFigure:
-        assert f']({figure.file_name})' in text
+        assert (f']({figure.file_name})' in text) is (figure in result.figures)
     for row in result.rows:
         assert f'| {row.label} | {row.method} |' in text
         assert f'{row.tau_max:.1f}' in text and f'{row.peak_tau_norm_nm:.1f}' in text
@@ -148,10 +207,18 @@ def test_peak_torques_are_the_trajectory_of_each_design(report_run, report_param
         assert row.peak_tau_norm_nm == pytest.approx(samples.peak_tau_norm_nm, rel=TIGHT)
 
 
-def test_criterion_maps_plot_the_criterion(report_run, report_params):
-    result = report_run['result']
+def drawn(runs, kind):
+    """Yield (ReportResult, figure) of every comparison figure of `kind` the runs drew."""
+    for run in runs:
+        result = run['result']
+        for figure in COMPARISONS:
+            if figure.name.startswith(kind) and figure in result.figure_data:
+                yield result, figure
+
+
+def test_criterion_maps_plot_the_criterion(runs, report_params):
     points = report_params.criterion.workspace.points()
-    for figure in (ReportFigure.CRITERION_GLOBAL, ReportFigure.CRITERION_LOCAL):
+    for result, figure in drawn(runs, 'CRITERION'):
         data = result.figure_data[figure]
         np.testing.assert_array_equal(data.points, points)
         for plotted, penalised, worst, index in zip(
@@ -167,11 +234,10 @@ def test_criterion_maps_plot_the_criterion(report_run, report_params):
                                    - data.torque_bound_nm[0], rtol=0, atol=TIGHT)
 
 
-def test_torque_figures_plot_the_inverse_dynamics(report_run, report_params):
-    result = report_run['result']
+def test_torque_figures_plot_the_inverse_dynamics(runs, report_params):
     config = load_trajectory_config()
     plan = config.plan()
-    for figure in (ReportFigure.TORQUES_GLOBAL, ReportFigure.TORQUES_LOCAL):
+    for result, figure in drawn(runs, 'TORQUES'):
         data = result.figure_data[figure]
         np.testing.assert_allclose(data.stop_times_s, plan.stop_times_s, rtol=0, atol=TIGHT)
         for t_s, tau, norm, index in zip(data.t_s, data.tau_nm, data.tau_norm_nm,
@@ -183,9 +249,8 @@ def test_torque_figures_plot_the_inverse_dynamics(report_run, report_params):
             np.testing.assert_allclose(norm, np.linalg.norm(samples.tau_nm, axis=1), rtol=TIGHT)
 
 
-def test_parameter_figures_plot_the_designs_and_the_grid_box(report_run, grid):
-    result = report_run['result']
-    for figure in (ReportFigure.PARAMETERS_GLOBAL, ReportFigure.PARAMETERS_LOCAL):
+def test_parameter_figures_plot_the_designs_and_the_grid_box(runs, grid):
+    for result, figure in drawn(runs, 'PARAMETERS'):
         data = result.figure_data[figure]
         before, after = (result.rows[index] for index in COMPARISONS[figure])
         assert data.names == grid.names == ('L1', 'L2', 'L3', 'alpha')

@@ -25,7 +25,7 @@ from ..motion.trajectory import (
     load_trajectory_config, sample_times, sample_trajectory, TrajectoryConfig, TrajectoryPlan,
     TrajectorySamples)
 from ..optimise.settings import load_optimise_config
-from ..report.document import write_report
+from ..report.document import Compare, write_report
 from ..report.mechanism_report import write_mechanism_report
 
 CSV_COLUMNS = ('t', 'x', 'y', 'xd', 'yd', 'xdd', 'ydd', 'q1', 'q2', 'qd1', 'qd2', 'qdd1',
@@ -68,6 +68,12 @@ def register(subparsers: Any) -> None:
                              'its parent must exist)')
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object: the files written and the table')
+    parser.add_argument('--compare', choices=[choice.value for choice in Compare],
+                        default=Compare.BEST.value,
+                        help='the local optimum the local comparison figures show beside the '
+                             "grid optimum: best, the pipeline's local step (*_local_optimum, "
+                             "the default); report, the report's Nelder-Mead "
+                             '(*_nelder_mead_optimum); both')
     add_design_options(parser)
     add_criterion_options(parser)
     parser.set_defaults(handler=_run_report)
@@ -209,7 +215,7 @@ def _run_report(args):
         # The end effector exerts the criterion's force along the demo path too.
         trajectory_config = replace(trajectory_config, force_n=params.criterion.force)
     result = write_report(args.out, params, load_optimise_config(), trajectory_config,
-                          on_progress=_print_step)
+                          on_progress=_print_step, compare=Compare(args.compare))
     rows = [{'design': row.label, 'method': row.method, 'xi_full': row.xi_full,
              'min_J': row.min_J, 'tau_max': row.tau_max, 'feasible': row.feasible,
              'evaluations': row.evaluations, 'seconds': row.seconds,

@@ -52,6 +52,10 @@ class ReportFigure(str, enum.Enum):
     CRITERION_LOCAL = 'criterion_grid_optimum_vs_local_optimum'
     TORQUES_LOCAL = 'torques_grid_optimum_vs_local_optimum'
     PARAMETERS_LOCAL = 'parameters_grid_optimum_to_local_optimum'
+    # The report's own local step, Nelder-Mead (--compare report or both).
+    CRITERION_NELDER_MEAD = 'criterion_grid_optimum_vs_nelder_mead_optimum'
+    TORQUES_NELDER_MEAD = 'torques_grid_optimum_vs_nelder_mead_optimum'
+    PARAMETERS_NELDER_MEAD = 'parameters_grid_optimum_to_nelder_mead_optimum'
     PARETO_FRONT = tradeoffs.PARETO_FIGURE_STEM
     PARETO_PARALLEL = tradeoffs.PARALLEL_FIGURE_STEM
 
@@ -85,6 +89,31 @@ STEP_LABELS = {
     ReportStep.EPIGRAPH: 'epigraph optimum',
 }
 LOCAL_STEPS = {Method.NELDER_MEAD: ReportStep.NELDER_MEAD, Method.EPIGRAPH: ReportStep.EPIGRAPH}
+
+
+class Compare(str, enum.Enum):
+    """Which local optimum the local comparison figures show beside the grid optimum.
+
+    BEST: the pipeline's local step (config/optimise.yaml, by default the epigraph method,
+    the project's best), in the *_LOCAL figures; REPORT: Nelder-Mead, the report's
+    Algorithm 3 (its Figures 18-20), in the *_NELDER_MEAD figures; BOTH: both sets.
+    """
+
+    BEST = 'best'
+    REPORT = 'report'
+    BOTH = 'both'
+
+
+# The figure set of each compared local step: the kind's suffix in ReportFigure.
+COMPARED_KINDS = {Compare.BEST: ('LOCAL',), Compare.REPORT: ('NELDER_MEAD',),
+                  Compare.BOTH: ('LOCAL', 'NELDER_MEAD')}
+
+
+def compared_local_steps(compare: Compare,
+                         pipeline_local: Method) -> list[tuple[str, ReportStep]]:
+    """Return (figure kind, optimisation step) of each local optimum the figures compare."""
+    steps = {'LOCAL': LOCAL_STEPS[pipeline_local], 'NELDER_MEAD': ReportStep.NELDER_MEAD}
+    return [(kind, steps[kind]) for kind in COMPARED_KINDS[Compare(compare)]]
 
 
 @dataclass(frozen=True)
@@ -174,7 +203,8 @@ class ReportResult:
 def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
                  optimise_config: OptimiseConfig, trajectory_config: TrajectoryConfig,
                  on_progress: Callable[[ReportProgress], Any] | None = None,
-                 should_stop: StopRequest | None = None) -> ReportResult:
+                 should_stop: StopRequest | None = None,
+                 compare: Compare = Compare.BEST) -> ReportResult:
     """Run the optimisation and the demo trajectory; write the figures and report.md.
 
     Parameters
@@ -191,6 +221,9 @@ def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
     should_stop : callable() -> bool, optional
         Asked by the optimisers and between steps; a stop ends the run early, with
         `cancelled` set and no report.md.
+    compare : Compare
+        The local optimum (or both) the local comparison figures and the animation show;
+        default the pipeline's (the project's best).
 
     Returns
     -------
@@ -216,9 +249,10 @@ def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
         if step is ReportStep.GRID_SEARCH:
             start = params.with_design(Design.from_xi(result.xi_full))
     report_progress(ReportProgress(ReportStep.FIGURES))
-    compared = (rows[None], rows[ReportStep.GRID_SEARCH],
-                rows[LOCAL_STEPS[optimise_config.pipeline_local]])
-    figure_data = _draw_figures(folder, params, grid, plan, *compared)
+    local_rows = [(kind, rows[step]) for kind, step
+                  in compared_local_steps(compare, optimise_config.pipeline_local)]
+    compared = (rows[None], rows[ReportStep.GRID_SEARCH], local_rows[0][1])
+    figure_data = _draw_figures(folder, params, grid, plan, *compared[:2], local_rows)
     report_progress(ReportProgress(ReportStep.TRADEOFFS))
     section = tradeoffs.tradeoff_section(grid, params, folder)
     figure_data.update({ReportFigure(stem): data for stem, data in section.figure_data.items()})
@@ -232,7 +266,7 @@ def write_report(out_dir: str | os.PathLike[str], params: ModelParams,
     markdown = folder / REPORT_FILE_NAME
     markdown.write_text(
         report_markdown(params, grid, trajectory_config, tuple(rows.values()), compared[-1],
-                        section.markdown),
+                        section.markdown, local_rows),
         encoding='utf-8')
     return ReportResult(markdown=markdown,
                         figures={key: Path(data.path) for key, data in figure_data.items()},
@@ -306,18 +340,20 @@ def map_settings(settings: CriterionSettings) -> tuple[CriterionSettings, str]:
     return settings, f'{settings.name.value} J_obj'
 
 
-def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
-    """Draw every ReportFigure; return what each plotted."""
+def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local_rows):
+    """Draw the ReportFigures of the compared local optima (kind, row); return their data."""
     runs, evaluations = {}, {}
     settings, measure = map_settings(params.criterion)
-    for row in (nominal, grid_row, local):
+    shown = [nominal, grid_row] + [row for _, row in local_rows]
+    for row in shown:
         runs[row.label] = row.samples
         evaluations[row.label] = evaluate_design(Design.from_xi(row.xi_full), params.mass,
                                                  settings)
     shape = params.criterion.workspace.shape
     units = tuple('rad' if name in ANGLE_NAMES else 'm' for name in grid.names)
     data: dict[ReportFigure, Any] = {}
-    for before, after, kind in ((nominal, grid_row, 'GLOBAL'), (grid_row, local, 'LOCAL')):
+    pairs = [(nominal, grid_row, 'GLOBAL')] + [(grid_row, row, kind) for kind, row in local_rows]
+    for before, after, kind in pairs:
         labels = (before.label, after.label)
         data[ReportFigure[f'CRITERION_{kind}']] = figures.criterion_map_figure(
             [evaluations[label] for label in labels], labels, shape,
@@ -336,7 +372,7 @@ def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
             f'Design change from {labels[0]} to {labels[1]}, and the box of the design grid')
     poses = distinct_poses(plan.points)
     data[ReportFigure.ARM] = figures.arm_figure(
-        [(row.label, Design.from_xi(row.xi_full)) for row in (nominal, grid_row, local)],
+        [(row.label, Design.from_xi(row.xi_full)) for row in shown],
         plan.points[poses], [f'pose at point {index + 1}' for index in poses],
         params.criterion.workspace, runs[nominal.label].x_ee, plan.points,
         out_dir / ReportFigure.ARM.file_name,
@@ -345,8 +381,13 @@ def _draw_figures(out_dir, params, grid, plan, nominal, grid_row, local):
 
 
 def report_markdown(params: ModelParams, grid: DesignGrid, trajectory_config: TrajectoryConfig,
-                    rows: Sequence[DesignRow], local: DesignRow, tradeoff_text: str = '') -> str:
-    """Return the text of report.md for the computed rows (and the trade-offs' section)."""
+                    rows: Sequence[DesignRow], local: DesignRow, tradeoff_text: str = '',
+                    local_rows: Sequence[tuple[str, DesignRow]] | None = None) -> str:
+    """Return the text of report.md for the computed rows (and the trade-offs' section).
+
+    `local` is the local optimum the animation shows; `local_rows` the (figure kind, row)
+    of each local figure set drawn (COMPARED_KINDS; default: `local`'s *_LOCAL set).
+    """
     plan = trajectory_config.plan()
     sections = [
         '# Design report: the planar parallelogram arm (pallet loader)',
@@ -369,18 +410,28 @@ def report_markdown(params: ModelParams, grid: DesignGrid, trajectory_config: Tr
                       'trajectory, nominal dashed, grid optimum solid (Figures 14, 16).'),
         _figure_block(ReportFigure.PARAMETERS_GLOBAL, 'The parameters of the nominal '
                       'design and of the grid optimum inside the grid box (Figure 17).'),
-        _figure_block(ReportFigure.CRITERION_LOCAL, f'The torque bound: grid optimum and '
-                      f'{local.label} (Figure 18).'),
-        _figure_block(ReportFigure.TORQUES_LOCAL, f'Actuator torques: grid optimum dashed, '
-                      f'{local.label} solid (Figure 19).'),
-        _figure_block(ReportFigure.PARAMETERS_LOCAL, f'The parameters of the grid optimum '
-                      f'and of the {local.label}; a local method may leave the grid box '
-                      f'(Figure 20).'),
+        *(block for kind, row in (local_rows or [('LOCAL', local)])
+          for block in _local_blocks(kind, row.label)),
         *([tradeoff_text] if tradeoff_text else []),
         '## Parameters',
         _parameter_text(params, grid, trajectory_config),
     ]
     return '\n\n'.join(sections) + '\n'
+
+
+def _local_blocks(kind, label):
+    # The report's Figures 18-20 show its Nelder-Mead optimum; the project's best may differ.
+    # The project's best keeps its captions of before --compare existed.
+    whose = " (the report's procedure)" if kind == 'NELDER_MEAD' else ''
+    return [
+        _figure_block(ReportFigure[f'CRITERION_{kind}'], f'The torque bound: grid optimum and '
+                      f'{label}{whose} (Figure 18).'),
+        _figure_block(ReportFigure[f'TORQUES_{kind}'], f'Actuator torques: grid optimum '
+                      f'dashed, {label}{whose} solid (Figure 19).'),
+        _figure_block(ReportFigure[f'PARAMETERS_{kind}'], f'The parameters of the grid '
+                      f'optimum and of the {label}{whose}; a local method may leave the grid '
+                      f'box (Figure 20).'),
+    ]
 
 
 def _markdown_table(header, rows):
