@@ -7,6 +7,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import MultiThreadedExecutor
 
+from manip_design.ros.runtime import stop_executor
+
 DEADLINE_S = 10.0
 # The nodes' namespace, given as the launch file and the bring-up give it.
 NAMESPACE = '/manip_design'
@@ -62,8 +64,13 @@ class RosHarness:
         return found[0]
 
     def close(self):
-        """Destroy everything and shut the context down."""
-        self.executor.shutdown()
+        """Stop as the nodes' processes stop, destroy everything and shut the context down.
+
+        stop_executor waits for the running callbacks and fetches their errors: rclpy's own
+        shutdown returns at once, and a callback destroyed under it left a "never retrieved"
+        line on stderr, printed later into whichever test collected it.
+        """
+        stop_executor(self.executor)
         for node in self.nodes + [self.client_node]:
             node.destroy_node()
         self.context.try_shutdown()
