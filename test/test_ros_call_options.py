@@ -18,7 +18,6 @@ from manip_design.action import OptimiseDesign
 from manip_design.cli.ros_commands import parse_fields
 from manip_design.errors import InputError
 from manip_design.ros.client import RosClient, set_fields
-from manip_design.ros.runtime import stop_executor
 from manip_design.srv import SolveIDM, SolveIGM
 
 NAMESPACE = '/call_options'
@@ -90,7 +89,7 @@ class FlakyServers:
             self.idle.wait_for(lambda: self.active == 0, timeout=2 * LATE_S)
         # Let the executor send what the last callbacks returned.
         time.sleep(0.1)
-        stop_executor(self.executor)
+        self.executor.shutdown()
         self.server.destroy()
         self.node.destroy_node()
         self.context.try_shutdown()

@@ -25,7 +25,6 @@ from manip_design.model.params import Design, load_params
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.msg import OptimisationResult
 from manip_design.ros import conversions
-from manip_design.ros.runtime import stop_executor
 from manip_design.ros.trajectory_node import tick_due, TrajectoryNode
 
 PREFIX = '/manip_design/'
@@ -130,7 +129,7 @@ class StreamHarness:
 
     def close(self):
         """Stop spinning, destroy the nodes, shut the context down."""
-        stop_executor(self.executor)
+        self.executor.shutdown()
         self.thread.join()
         self.node.destroy_node()
         self.listener.destroy_node()

@@ -29,7 +29,6 @@ from manip_design.report.scene import arm_scene, criterion_colours, PENALISED_RG
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode
 from manip_design.ros.names import DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC
-from manip_design.ros.runtime import stop_executor
 from manip_design.ros.trajectory_node import TrajectoryNode
 from manip_design.srv import PlanTrajectory
 
@@ -270,7 +269,7 @@ class Harness:
         return future.result()
 
     def close(self):
-        stop_executor(self.executor)
+        self.executor.shutdown()
         self.thread.join()
         self.node.destroy_node()
         self.listener.destroy_node()
