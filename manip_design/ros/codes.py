@@ -119,6 +119,20 @@ SCALAR, NUMBERS, MESSAGE, MESSAGES = range(4)
 _NUMBER_FIELDS: Dict[Any, Tuple[Tuple[str, int], ...]] = {}
 
 
+def settle_goal(goal_handle: Any, code: ResultCode) -> None:
+    """Give an action goal the terminal status of its result code.
+
+    SUCCESS succeeds; CANCELED is canceled only if its client asked for it (a goal cut short
+    by the node, a stop or a limit, is aborted); every other code aborts.
+    """
+    if code is ResultCode.SUCCESS:
+        goal_handle.succeed()
+    elif code is ResultCode.CANCELED and goal_handle.is_cancel_requested:
+        goal_handle.canceled()
+    else:
+        goal_handle.abort()
+
+
 def _number_fields(message_type: Any) -> Tuple[Tuple[str, int], ...]:
     """Return (field, kind) of every field of `message_type` that holds floats, once per type.
 

@@ -41,7 +41,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from manip_design.action import OptimiseDesign
 from manip_design.msg import OptimisationResult
 from . import conversions
-from .codes import answer, RequestError, ResultCode
+from .codes import answer, RequestError, ResultCode, settle_goal
 from .conversions import (
     DEFAULT_MAX_GOAL_DESIGNS, latch_rank, MAX_GOAL_DESIGNS_LIMIT, OptimiserDefaults)
 from .health import Health, OK, Report
@@ -441,12 +441,7 @@ class OptimiserNode(ManagedNode):
             result_msg.message = (f'aborted: {reason}; the outcome holds the best '
                                   f'design after {outcome.evaluations} evaluations')
             self.get_logger().warning(f'goal {run.name}: {result_msg.message}')
-        if code is ResultCode.SUCCESS:
-            goal_handle.succeed()
-        elif code is ResultCode.CANCELED and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-        else:
-            goal_handle.abort()
+        settle_goal(goal_handle, code)
         if code in (ResultCode.SUCCESS, ResultCode.CANCELED) and reason is None:
             self.get_logger().info(
                 f'goal {run.name}: {code.name.lower()}, tau_max {outcome.tau_max:.2f} N m '

@@ -25,7 +25,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from manip_design.action import OptimiseDesign, OptimisePareto
 from manip_design.msg import ParetoFront as ParetoFrontMsg, ParetoMember
 from . import conversions
-from .codes import answer, guard, RequestError, ResultCode
+from .codes import answer, guard, RequestError, ResultCode, settle_goal
 from .conversions import design_to_msg, OptimiserDefaults
 from .names import PARETO_ACTION, PARETO_TOPIC, RESULT_QOS, SERVICE_QOS
 from .parameters import ros_design_name
@@ -130,12 +130,7 @@ class ParetoServer:
         code = ResultCode(result.code)
         if not self._node.context.ok():
             return result
-        if code is ResultCode.SUCCESS:
-            goal_handle.succeed()
-        elif code is ResultCode.CANCELED and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-        else:
-            goal_handle.abort()
+        settle_goal(goal_handle, code)
         front = result.front
         if code in (ResultCode.SUCCESS, ResultCode.CANCELED):
             self._node.get_logger().info(
