@@ -8,7 +8,6 @@ from rclpy.action import ActionClient
 from ros_helpers import RosHarness
 
 from manip_design.action import OptimisePareto
-from manip_design.model.params import load_params
 from manip_design.msg import ParetoFront
 from manip_design.optimise import load_optimise_config
 from manip_design.optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
@@ -36,8 +35,8 @@ def ros():
 
 
 @pytest.fixture(scope='module')
-def core():
-    params, config = load_params(), load_optimise_config()
+def core(params, config):
+    """The node's defaults (conftest's shared model and settings) and their grid."""
     return params, config, config.grid.grid(params.design.xi)
 
 
