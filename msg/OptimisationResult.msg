@@ -6,8 +6,9 @@
 bool complete            # true: the method ran to its end; false: it was cancelled, and this
                          # is the best design found before
 string method             # the method that ran (METHOD_* of OptimiseDesign)
-string[] optimised       # the optimised parameters, in the order of [l1 l2 l3 l alpha]
-Design design            # the best design found (all five parameters)
+string[] optimised       # the optimised parameters, in the order of [l1 l2 l3 l alpha] (a
+                         # declared mechanism's: its file's names, in its order)
+Design design            # the best design found (all its parameters: xi)
 float64 min_j            # 1/(N m), its criterion: min over the workspace of J
 float64 tau_max          # N m, 1 / min_j: its worst-case torque norm
 bool feasible            # every point reachable, regular and within the angle limits (J_pen = 0)

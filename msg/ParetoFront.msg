@@ -6,7 +6,8 @@
 bool complete            # true: the search ran to its end; false: cancelled, the front so far
 string method            # 'grid' (the exact front of the grid) or 'nsga2' (over its box)
 string[] objectives      # the objectives, in the order of reference_point
-string[] optimised       # the optimised parameters, in the order of [l1 l2 l3 l alpha]
+string[] optimised       # the optimised parameters, in the order of [l1 l2 l3 l alpha] (a
+                         # declared mechanism's: its file's names)
 ParetoMember[] members   # in front order: the costs lexicographically (objectives[0] first,
                          # min_margin taken negated), ties by grid index
 int32 knee               # index in members of the knee (nearest the ideal point with each

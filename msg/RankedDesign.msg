@@ -3,7 +3,7 @@
 
 uint32 rank              # 1 for the best design
 uint64 grid_index        # its flat index in the design grid (C order over the optimised names)
-Design design            # all five parameters
+Design design            # all its parameters (xi; the pallet loader's named fields too)
 float64 min_j            # its criterion J(xi): 1/(N m), 1/(N^2 m^2) for effort
 float64 tau_max          # 1 / min_j
 bool feasible            # every point reachable, regular and within the angle limits

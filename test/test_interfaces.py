@@ -125,7 +125,10 @@ def test_a_client_cannot_send_a_sequence_beyond_its_bound(key):
 def test_design_defaults_are_the_nominal_design():
     design = Design()
     assert {name: getattr(design, name) for name in NOMINAL} == NOMINAL
-    assert list(Design.get_fields_and_field_types()) == list(NOMINAL)
+    # Any mechanism's design vector first, then the pallet loader's named fields.
+    assert list(Design.get_fields_and_field_types()) == ['mechanism', 'xi', 'names',
+                                                         *NOMINAL]
+    assert (design.mechanism, list(design.xi), list(design.names)) == ('', [], [])
 
 
 def test_request_defaults():
@@ -175,12 +178,13 @@ def test_the_optimisation_outcome_is_a_message_of_its_own():
 
 def test_response_arrays():
     assert len(SolveIGM.Response().q) == 2
-    assert len(SolveIGM.Response().q_passive) == 5
+    # The passive joints are the mechanism's: the pallet loader's five, the five-bar's two.
+    assert len(SolveIGM.Response().q_passive) == 0
     assert len(SolveDGM.Response().jacobian) == 4
     idm = SolveIDM.Response()
     assert (len(idm.tau), len(idm.mass_matrix), len(idm.gravity),
             len(idm.velocity_torques)) == (2, 4, 2, 2)
-    assert len(SolveDGM.Response().q_passive) == 5
+    assert len(SolveDGM.Response().q_passive) == 0
     evaluation = EvaluateDesign.Response(points=[CriterionPoint(x=-0.97, y=0.2)] * 45)
     assert len(evaluation.points) == 45
 

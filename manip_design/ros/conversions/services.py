@@ -13,7 +13,7 @@ from .visualisation import MAX_PLAN_POINTS, MAX_PLAN_SAMPLES
 from ..codes import fail, guard, RequestError, ResultCode
 from ...criteria.criterion import DesignEvaluation
 from ...model.domain import bounded_floats, FORCE_N
-from ...model.kinematics import Branch
+from ...model.kinematics import Branch, PASSIVE_JOINT_NAMES
 from ...model.params import CriterionSettings, Design, MassModel, MAX_PAYLOADS, payload_set
 from ...motion.trajectory import plan_trajectory
 
@@ -49,6 +49,7 @@ def fill_igm_response(response: SolveIGM.Response, q_active: Pair, q_passive: Se
     response.within_limits = bool(margin >= 0.0)
     response.q = [float(v) for v in q_active]
     response.q_passive = [float(v) for v in q_passive]
+    response.passive_names = list(PASSIVE_JOINT_NAMES)
     response.message = ('within the angle limits' if response.within_limits
                         else f'outside the angle limits by {-margin:.3g}')
     return response
@@ -73,6 +74,7 @@ def fill_dgm_response(response: SolveDGM.Response, x_ee: Sequence[float], jacobi
     response.x, response.y = float(x_ee[0]), float(x_ee[1])
     response.jacobian = [float(v) for v in np.ravel(jacobian)]
     response.q_passive = [float(v) for v in q_passive]
+    response.passive_names = list(PASSIVE_JOINT_NAMES)
     return response
 
 
