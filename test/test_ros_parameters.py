@@ -20,7 +20,10 @@ NODES = (ModelNode, OptimiserNode, TrajectoryNode)
 # ROS's own parameter of every node.
 ROS_PARAMETERS = {'use_sim_time'}
 CHOICES = {'inertia': 'one of: report, physical',
-           'local_method': 'one of: nelder-mead, epigraph'}
+           'local_method': 'one of: nelder-mead, epigraph',
+           'solver': "one of: '', closed-form, generic"}
+# The design vector of a declared mechanism (empty: its file's nominal design).
+ARRAYS = {'design.xi': ParameterType.PARAMETER_DOUBLE_ARRAY}
 
 
 @pytest.fixture
@@ -54,6 +57,8 @@ def test_every_parameter_describes_its_range_or_choices(node_type, context):
                 assert interval.from_value <= node.get_parameter(name).value <= interval.to_value
             elif name in CHOICES:
                 assert descriptor.additional_constraints == CHOICES[name]
+            elif name in ARRAYS:
+                assert descriptor.type == ARRAYS[name] and descriptor.read_only, name
             else:
                 # Files are strings, options booleans: neither has a range.
                 assert descriptor.type in (ParameterType.PARAMETER_STRING,

@@ -122,7 +122,7 @@ def _motion(mechanism: Mechanism, design: np.ndarray, segment_index: np.ndarray,
     qd, qdd = iik(mechanism, values, configuration, xd_ee.T, xdd_ee.T)
     tau, _ = idm(mechanism, values, configuration.q, configuration.H, configuration.jacobian,
                  qd, qdd, f_ee_n.T if np.any(f_ee_n) else None)
-    return configuration.q, qd, qdd, tau, _margins(mechanism, values, configuration)
+    return configuration.q, qd, qdd, tau, declared_margins(mechanism, values, configuration)
 
 
 def _require_points(mechanism: Mechanism, design: np.ndarray, points: np.ndarray) -> None:
@@ -137,9 +137,9 @@ def _require_points(mechanism: Mechanism, design: np.ndarray, points: np.ndarray
             f'reach of {mechanism.spec.name} at {design.tolist()} in its declared modes')
 
 
-def _margins(mechanism: Mechanism, values: Mapping[str, Any],
-             configuration: Configuration) -> np.ndarray:
-    """Return the declared margins at the configurations, shape (K, m)."""
+def declared_margins(mechanism: Mechanism, values: Mapping[str, Any],
+                     configuration: Configuration) -> np.ndarray:
+    """Return the file's margins at solved configurations (batch K), shape (K, m)."""
     batch = configuration.q.shape[-1]
     names = configuration.names or mechanism.motion_names(
         values, None, configuration.q, batch, configuration.frames)

@@ -24,7 +24,7 @@ at start-up, so that a plain `manip-design bringup` or `ros2 launch` serves at o
 """
 
 import threading
-from typing import Any
+from typing import Any, Optional
 
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -32,6 +32,7 @@ from rclpy.parameter import Parameter
 
 from .codes import fail, RequestError, ResultCode
 from .parameters import declare, ParameterSpec
+from ..errors import ManipDesignError
 
 ACTIVE, FINALIZED = 'active', 'finalized'
 AUTOSTART = ParameterSpec(
@@ -45,6 +46,9 @@ class ManagedNode(LifecycleNode):
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self._active = threading.Event()
+        # Why the last configure failed (None: it did not), and whether start() runs it.
+        self.configure_error: Optional[ManipDesignError] = None
+        self._starting = False
         self.autostart = declare(self, [AUTOSTART])[AUTOSTART.name]
 
     def _check_undeclared_parameters(self, parameter_list: Any) -> None:
@@ -61,9 +65,22 @@ class ManagedNode(LifecycleNode):
         super()._check_undeclared_parameters(parameter_list)
 
     def start(self) -> None:
-        """Configure and activate the node if `autostart` is true (the process's start-up)."""
+        """Configure and activate the node if `autostart` is true (the process's start-up).
+
+        Raises
+        ------
+        ManipDesignError
+            If configure fails (a mechanism that cannot be loaded): the process's start-up
+            refuses with that one line.
+        """
         if self.autostart:
-            self.trigger_configure()
+            self._starting = True
+            try:
+                self.trigger_configure()
+            finally:
+                self._starting = False
+            if self.configure_error is not None:
+                raise self.configure_error
             self.trigger_activate()
 
     @property
@@ -100,8 +117,16 @@ class ManagedNode(LifecycleNode):
     # --- rclpy.lifecycle's callbacks --------------------------------------------------------
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Prepare the work."""
-        self.configure_work()
+        """Prepare the work; fail, in one logged line, if the core refuses it."""
+        self.configure_error = None
+        try:
+            self.configure_work()
+        except ManipDesignError as error:
+            self.configure_error = error
+            if not self._starting:
+                # At start-up the process's refusal says it, once.
+                self.get_logger().error(f'configure failed: {" ".join(str(error).split())}')
+            return TransitionCallbackReturn.FAILURE
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -9,24 +9,30 @@ Topic /diagnostics (diagnostic_msgs/DiagnosticArray, 1 Hz): the lifecycle state,
 served and refused, the model served, the last error.
 
 A managed node (lifecycle.ManagedNode): until it is active every service answers NOT_ACTIVE.
+Its parameter `mechanism` (a shipped name or a mechanism file, loaded at configure) chooses
+what it serves: the pallet loader by its closed forms (the default), or any declared
+mechanism by the generic solver (mechanism_model), `solver` and `design.xi` with it.
 
 Every answer goes through codes.answer: a typed code for whatever the core refuses, and
 SUCCESS only with finite numbers.
 """
 
+from dataclasses import replace
 import threading
+from typing import Optional
 
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
-from . import conversions
+from . import conversions, mechanism_model
 from .codes import answer, ResultCode
 from .health import Health, OK, Report
 from .lifecycle import ManagedNode
 from .names import EVALUATE_DESIGN, SERVICE_QOS, SOLVE_DGM, SOLVE_IDM, SOLVE_IGM
-from .parameters import declare_model
+from .parameters import declare_mechanism, declare_model
 from .runtime import run_nodes
 from ..criteria.criterion import angle_margin_point, evaluate_design
 from ..model import dynamics
 from ..model.kinematics import dgm, igm_point, jacobian, passive_joints, passive_joints_point
+from ..model.params import Design
 
 NODE_NAME = 'model'
 
@@ -37,19 +43,38 @@ class ModelNode(ManagedNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._params = declare_model(self, on_change=self._set_params)
+        self._choice = declare_mechanism(self)
+        self._mechanism: Optional[conversions.Served] = None
         self._counts_lock = threading.Lock()
         self._served = 0
         self._refused = 0
         self._health = Health(self, 'services', self._report)
-        for service_type, name, handler in (
-                (SolveIGM, SOLVE_IGM, solve_igm), (SolveDGM, SOLVE_DGM, solve_dgm),
-                (SolveIDM, SOLVE_IDM, solve_idm), (EvaluateDesign, EVALUATE_DESIGN, evaluate)):
-            self.create_service(service_type, name, self._server(name, handler),
+        for service_type, name, handler, generic in (
+                (SolveIGM, SOLVE_IGM, solve_igm, mechanism_model.solve_igm),
+                (SolveDGM, SOLVE_DGM, solve_dgm, mechanism_model.solve_dgm),
+                (SolveIDM, SOLVE_IDM, solve_idm, mechanism_model.solve_idm),
+                (EvaluateDesign, EVALUATE_DESIGN, evaluate, mechanism_model.evaluate)):
+            self.create_service(service_type, name, self._server(name, handler, generic),
                                 qos_profile=SERVICE_QOS)
-        self.get_logger().info(
-            f'serving the model of design {self._params.design.xi.tolist()} '
-            f'({self._params.mass.inertia.value} inertias)')
+        if self._choice.is_default:
+            self.get_logger().info(
+                f'serving the model of design {self._params.design.xi.tolist()} '
+                f'({self._params.mass.inertia.value} inertias)')
         self.start()
+
+    def configure_work(self) -> None:
+        """Load the mechanism served (raises MechanismFileError naming a bad file's field)."""
+        served = conversions.load_served(self._choice.name, self._choice.solver,
+                                         self._choice.xi)
+        if not self._choice.is_default:
+            self.get_logger().info(
+                f'serving {served.name} by the {"generic" if served.generic else "closed-form"}'
+                f' solver, design {served.xi.tolist()} '
+                f'[{" ".join(served.parameter_names)}]')
+        if not served.generic and self._choice.xi:
+            # The closed forms' design: design.xi in place of design.l1 .. design.alpha.
+            self._params = replace(self._params, design=Design.from_xi(served.xi))
+        self._mechanism = served
 
     def _set_params(self, params):
         # One assignment: a callback running meanwhile sees the old or the new model whole.
@@ -58,14 +83,23 @@ class ModelNode(ManagedNode):
                                f'{params.mass.mu.tolist()}, {params.mass.inertia.value} '
                                'inertias')
 
-    def _server(self, name, handler):
-        """Return the service callback answering with handler(request, response, params)."""
+    def _server(self, name, handler, generic):
+        """Return the service callback answering with handler(request, response, params).
+
+        On the generic path generic(request, response, params, served) answers instead.
+        """
         def serve(request, response):
             if not self.is_active:
                 return self.not_active(response)
-            params = self._params
-            answered = answer(response, lambda: handler(request, response, params),
-                              self.get_logger(), name, self._health.record_error)
+            params, served = self._params, self._mechanism
+            if served is not None and served.generic:
+                def compute():
+                    return generic(request, response, params, served)
+            else:
+                def compute():
+                    return handler(request, response, params)
+            answered = answer(response, compute, self.get_logger(), name,
+                              self._health.record_error)
             with self._counts_lock:
                 if answered.code == ResultCode.SUCCESS:
                     self._served += 1
@@ -77,7 +111,14 @@ class ModelNode(ManagedNode):
     def _report(self) -> Report:
         with self._counts_lock:
             served, refused = self._served, self._refused
-        params = self._params
+        params, model = self._params, self._mechanism
+        if model is not None and model.generic:
+            return Report(OK, f'serving {model.name}, design {model.xi.tolist()}', [
+                ('mechanism', model.name), ('solver', 'generic'),
+                ('design', str(model.xi.tolist())),
+                ('requests answered with SUCCESS', str(served)),
+                ('requests answered with an error code', str(refused)),
+            ])
         return Report(OK, f'serving design {params.design.xi.tolist()}', [
             ('design', str(params.design.xi.tolist())),
             ('inertia', params.mass.inertia.value),

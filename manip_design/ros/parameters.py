@@ -17,7 +17,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -97,7 +97,8 @@ class ParameterSpec:
                     step=0.0)]
             descriptor.additional_constraints = f'in {self.interval}'
         if self.choices is not None:
-            descriptor.additional_constraints = f'one of: {", ".join(self.choices)}'
+            descriptor.additional_constraints = 'one of: ' + ', '.join(
+                choice or "''" for choice in self.choices)
         return descriptor
 
     def check(self, value: Value) -> None:
@@ -339,3 +340,87 @@ def declare_model(node: Node, on_change: Optional[Callable[[ModelParams], None]]
 
     values = declare(node, model_specs(base), check_values=check, on_change=changed)
     return model_params_from_values(base, values)
+
+
+# --- the mechanism a node serves ------------------------------------------------------------
+
+SOLVER_CHOICES = ('', 'closed-form', 'generic')
+MECHANISM = ParameterSpec(
+    'mechanism', 'pallet-loader', 'the mechanism served: a shipped one (pallet-loader, '
+    'pallet-loader-base-drive, five-bar) or the path of a mechanism file; loaded at '
+    'configure, which fails naming the bad field of a bad file', read_only=True)
+SOLVER = ParameterSpec(
+    'solver', '', "'': the mechanism's fast path (the pallet loader's closed forms), else "
+    "the generic solver; 'closed-form' or 'generic'", read_only=True, choices=SOLVER_CHOICES)
+DESIGN_XI = 'design.xi'
+DESIGN_XI_DESCRIPTION = (
+    "the design vector xi of a declared mechanism, in its file's parameter order; [] (the "
+    "default): the file's nominal design. The pallet loader's design.l1 .. design.alpha "
+    'apply while it is empty')
+# The longest mechanism name or file path a node takes.
+MAX_MECHANISM_CHARS = 4096
+
+
+@dataclass(frozen=True)
+class MechanismChoice:
+    """What a node's mechanism parameters ask for (loaded at configure).
+
+    Attributes
+    ----------
+    name : str
+        A shipped mechanism's name or a mechanism file's path.
+    solver : str
+        '' (the fast path where there is one), 'closed-form' or 'generic'.
+    xi : tuple of float
+        design.xi: the declared mechanism's design; () for its nominal one.
+    """
+
+    name: str
+    solver: str
+    xi: Tuple[float, ...]
+
+    @property
+    def is_default(self) -> bool:
+        """Whether the pallet loader is served by its closed forms and design.* parameters."""
+        return self.name == MECHANISM.default and self.solver in ('', 'closed-form') \
+            and not self.xi
+
+
+def declare_mechanism(node: Node) -> MechanismChoice:
+    """Declare mechanism, solver and design.xi (read-only); return their values.
+
+    Raises
+    ------
+    ParameterError
+        If a start-up value is of the wrong type, an unknown solver, or a name too long.
+    """
+    values = declare(node, [MECHANISM, SOLVER])
+    name = values[MECHANISM.name]
+    if not name or len(name) > MAX_MECHANISM_CHARS:
+        raise ParameterError(f'mechanism must name a shipped mechanism or a file, got '
+                             f'{len(name)} characters')
+    descriptor = ParameterDescriptor(description=DESIGN_XI_DESCRIPTION, read_only=True,
+                                     type=Parameter.Type.DOUBLE_ARRAY.value)
+    _float_array_override(node, DESIGN_XI)
+    try:
+        node.declare_parameter(DESIGN_XI, Parameter.Type.DOUBLE_ARRAY, descriptor)
+    except ParameterException as error:
+        raise ParameterError(f'{DESIGN_XI}: {" ".join(str(error).split())[:200]}') from None
+    try:
+        xi = node.get_parameter(DESIGN_XI).value
+    except ParameterUninitializedException:
+        xi = None
+    xi = tuple(float(v) for v in (xi if xi is not None else ()))
+    for index, value in enumerate(xi):
+        if not math.isfinite(value):
+            raise ParameterError(f'{DESIGN_XI}[{index}] must be finite, got {value}')
+    return MechanismChoice(name=name, solver=values[SOLVER.name], xi=xi)
+
+
+def _float_array_override(node: Node, name: str) -> None:
+    """Read a list of whole numbers given for a float array as floats (-p design.xi:=[1, 2])."""
+    overrides = getattr(node, '_parameter_overrides', {})
+    given = overrides.get(name)
+    if given is not None and given.type_ == Parameter.Type.INTEGER_ARRAY:
+        overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                                    [float(v) for v in given.value])
