@@ -19,13 +19,17 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 import yaml
 
+from manip_design.mechanisms.dynamics import idm
+from manip_design.mechanisms.registry import load_mechanism
 from manip_design.model.dynamics import inverse_dynamics
 from manip_design.model.kinematics import dgm, PASSIVE_JACOBIAN
 from manip_design.model.params import Design, load_params
+from manip_design.motion.mechanism_trajectory import checked_mechanism_trajectory
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.msg import OptimisationResult
 from manip_design.ros import conversions
 from manip_design.ros.trajectory_node import tick_due, TrajectoryNode
+from manip_design.srv import PlanTrajectory
 
 PREFIX = '/manip_design/'
 JOINT_NAMES = ['q1', 'q2', 'q3', 'q1b', 'q2b', 'q3b', 'q4b']
@@ -458,3 +462,85 @@ def test_the_rate_is_bounded(harness):
     [descriptor] = ros.node.describe_parameters(['rate_hz'])
     assert descriptor.floating_point_range[0].to_value == 1000.0
     assert descriptor.read_only
+
+
+# --- a declared mechanism: the five-bar on the generic path ---------------------------------
+
+FIVE_BAR_OPTIMUM = (0.38, 0.7, 0.38, 0.7, 0.2)
+
+
+def five_bar_samples(xi, trajectory_file):
+    """The core's checked samples of the five-bar along the trajectory file's path."""
+    config = load_trajectory_config(trajectory_file)
+    return checked_mechanism_trajectory(load_mechanism('five-bar'), xi, config.plan(),
+                                        config.rate_hz)
+
+
+def five_bar_index(motion, msg):
+    """Return the index of the sample at the message's positions (file order), or None."""
+    mechanism = load_mechanism('five-bar')
+    q = np.asarray(msg.position)
+    distances = np.linalg.norm(motion.samples.q_active - q[mechanism.active], axis=1)
+    index = int(np.argmin(distances))
+    return index if distances[index] < MATCH_TOLERANCE else None
+
+
+def test_a_five_bar_streams_its_joints_with_the_generic_torques(harness, short_path_file):
+    ros = harness(mechanism='five-bar', trajectory_file=short_path_file)
+    mechanism = load_mechanism('five-bar')
+    xi = np.array(mechanism.spec.nominal)
+    motion = five_bar_samples(xi, short_path_file)
+    ros.wait_until(lambda: len(ros.joint_states) >= 10)
+    for msg in list(ros.joint_states)[:10]:
+        assert list(msg.name) == ['q1', 't1', 'q2', 't2']
+        index = five_bar_index(motion, msg)
+        assert index is not None
+        q, qd = np.asarray(msg.position), np.asarray(msg.velocity)
+        np.testing.assert_allclose(q[mechanism.passive], motion.samples.q_passive[index],
+                                   atol=MATCH_TOLERANCE)
+        # Torques and passive rates from the generic IDM at the message's own joints.
+        configuration = mechanism.solve_passive(xi[None], q[mechanism.active][:, None])
+        qdd = motion.samples.qdd_active[index][:, None]
+        tau, _ = idm(mechanism, mechanism.values(xi[None]), configuration.q, configuration.H,
+                     configuration.jacobian, qd[mechanism.active][:, None], qdd)
+        np.testing.assert_allclose(np.asarray(msg.effort)[mechanism.active], tau[:, 0],
+                                   rtol=EFFORT_RTOL)
+        assert list(np.asarray(msg.effort)[mechanism.passive]) == [0.0, 0.0]
+        np.testing.assert_allclose(qd, configuration.H[..., 0] @ qd[mechanism.active],
+                                   atol=1e-9)
+    status = ros.stream_status()
+    values = {item.key: item.value for item in status.values}
+    assert values['design'] == str(xi.tolist()) and values['inertia'] == 'declared'
+    # The pallet loader's visualisation topics stay silent; plan_trajectory plans the five-bar.
+    client = ros.listener.create_client(PlanTrajectory, PREFIX + 'plan_trajectory')
+    ros.wait_until(client.service_is_ready)
+    future = client.call_async(PlanTrajectory.Request())
+    ros.wait_until(future.done)
+    plan = future.result()
+    assert plan.code == PlanTrajectory.Response.SUCCESS, plan.message
+    assert list(plan.trajectory.joint_names) == ['q1', 'q2']
+    np.testing.assert_allclose(plan.peak_tau, motion.samples.peak_tau_nm, rtol=1e-12)
+
+
+def test_a_five_bar_follows_its_optimiser_and_refuses_other_designs(harness, short_path_file):
+    ros = harness(mechanism='five-bar', trajectory_file=short_path_file)
+    mechanism = load_mechanism('five-bar')
+    motion = five_bar_samples(FIVE_BAR_OPTIMUM, short_path_file)
+    ros.wait_until(lambda: len(ros.joint_states) >= 5)
+    ros.wait_until(lambda: ros.results.get_subscription_count() > 0)
+    ros.results.publish(OptimisationResult(
+        complete=True, method='brute', design=conversions.mechanism_design_msg(
+            mechanism, FIVE_BAR_OPTIMUM)))
+    ros.wait_until(lambda: any(five_bar_index(motion, msg) is not None
+                               for msg in list(ros.joint_states)))
+    ros.publish_result(OPTIMUM)
+    status = ros.stream_status(lambda status: 'this node serves five-bar' in status.message)
+    assert status.level == DiagnosticStatus.WARN
+
+
+def test_a_five_bar_whose_path_is_out_of_reach_fails_configure(harness, short_path_file):
+    ros = harness(mechanism='five-bar', trajectory_file=short_path_file, autostart=False,
+                  **{'design.xi': [0.3, 0.3, 0.3, 0.3, 0.2]})
+    assert not ros.transition('configure')
+    assert 'outside the reach of five-bar' in str(ros.node.configure_error)
+    assert ros.node.lifecycle_state == 'unconfigured'

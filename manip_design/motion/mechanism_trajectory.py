@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .trajectory import as_times, path_state, TrajectoryPlan, TrajectorySamples
-from ..errors import UnreachableError
+from ..errors import AngleLimitError, SegmentUnreachableError
 from ..mechanisms.dynamics import idm
 from ..mechanisms.solver import Configuration, iik, Mechanism
 
@@ -41,11 +41,14 @@ class MechanismSamples:
         The file's margins, in order.
     margins : ndarray, shape (K, m)
         Each declared margin at each sample (negative: the constraint is violated).
+    qd_passive : ndarray, shape (K, n - 2), or None
+        The passive joints' rates H qd (rad/s), in the file's order of the passive joints.
     """
 
     samples: TrajectorySamples
     margin_names: tuple[str, ...]
     margins: np.ndarray
+    qd_passive: np.ndarray | None = None
 
     @property
     def feasible(self) -> bool:
@@ -93,7 +96,8 @@ def mechanism_trajectory_at(mechanism: Mechanism, xi: npt.ArrayLike, plan: Traje
                      xdd_ee[chunk], f_ee_n[chunk])
              for chunk in (slice(start, start + CHUNK_SAMPLES)
                            for start in range(0, len(t_s), CHUNK_SAMPLES))]
-    q, qd, qdd, tau = (np.concatenate([part[k] for part in parts], axis=1) for k in range(4))
+    q, qd, qdd, tau, qd_tree = (np.concatenate([part[k] for part in parts], axis=1)
+                                for k in (0, 1, 2, 3, 5))
     margins = np.concatenate([part[4] for part in parts])
     # The IGM wraps each sample's angles into [-pi, pi); along a path they are continuous.
     q = np.unwrap(q, axis=1)
@@ -103,26 +107,28 @@ def mechanism_trajectory_at(mechanism: Mechanism, xi: npt.ArrayLike, plan: Traje
         q_passive=q[mechanism.passive].T, f_ee_n=f_ee_n, tau_nm=tau.T,
         angle_margin=np.min(margins, axis=1, initial=np.inf))
     return MechanismSamples(samples, tuple(item.name for item in mechanism.spec.margins),
-                            margins)
+                            margins, qd_tree[mechanism.passive].T)
 
 
 def _motion(mechanism: Mechanism, design: np.ndarray, segment_index: np.ndarray,
             x_ee: np.ndarray, xd_ee: np.ndarray, xdd_ee: np.ndarray,
             f_ee_n: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Return q (n, K), qd, qdd, tau (2, K) and the margins (K, m) of K samples."""
+    """Return q (n, K), qd, qdd, tau (2, K), the margins (K, m) and H qd (n, K) of K samples."""
     designs = np.repeat(design[None], len(x_ee), axis=0)
     configuration = mechanism.solve_inverse(designs, x_ee.T)
     if not np.all(configuration.ok):
         first = int(np.flatnonzero(~configuration.ok)[0])
-        raise UnreachableError(
+        raise SegmentUnreachableError(
             f'segment {segment_index[first] + 1} of the path leaves the reach of '
             f'{mechanism.spec.name} at {design.tolist()} (in its declared modes) at '
-            f'{x_ee[first].tolist()} m')
+            f'{x_ee[first].tolist()} m', int(segment_index[first]) + 1)
     values = mechanism.values(designs)
     qd, qdd = iik(mechanism, values, configuration, xd_ee.T, xdd_ee.T)
     tau, _ = idm(mechanism, values, configuration.q, configuration.H, configuration.jacobian,
                  qd, qdd, f_ee_n.T if np.any(f_ee_n) else None)
-    return configuration.q, qd, qdd, tau, declared_margins(mechanism, values, configuration)
+    qd_tree = np.einsum('naK,aK->nK', configuration.H, qd)
+    return (configuration.q, qd, qdd, tau, declared_margins(mechanism, values, configuration),
+            qd_tree)
 
 
 def _require_points(mechanism: Mechanism, design: np.ndarray, points: np.ndarray) -> None:
@@ -132,9 +138,10 @@ def _require_points(mechanism: Mechanism, design: np.ndarray, points: np.ndarray
     unreachable = np.flatnonzero(~configuration.ok)
     if unreachable.size:
         index = unreachable[0]
-        raise UnreachableError(
+        raise SegmentUnreachableError(
             f'point {index + 1} of the path, {points[index].tolist()} m, lies outside the '
-            f'reach of {mechanism.spec.name} at {design.tolist()} in its declared modes')
+            f'reach of {mechanism.spec.name} at {design.tolist()} in its declared modes',
+            max(int(index), 1))
 
 
 def declared_margins(mechanism: Mechanism, values: Mapping[str, Any],
@@ -146,3 +153,55 @@ def declared_margins(mechanism: Mechanism, values: Mapping[str, Any],
     columns = [np.broadcast_to(np.asarray(item.expr(names), dtype=float), (batch,))
                for item in mechanism.spec.margins]
     return np.stack(columns, axis=1) if columns else np.zeros((batch, 0))
+
+
+def checked_mechanism_trajectory(mechanism: Mechanism, xi: npt.ArrayLike, plan: TrajectoryPlan,
+                                 rate_hz: float) -> MechanismSamples:
+    """Sample a plan at `rate_hz` and check that the mechanism follows it within its margins.
+
+    As motion.planning.checked_trajectory for the pallet loader: the samples, and the path
+    between them at points planning.PATH_CHECK_STEP_M apart, must be in reach in the
+    declared modes and keep every declared margin.
+
+    Raises
+    ------
+    SegmentUnreachableError
+        Naming the first segment out of reach (or only reachable in another mode).
+    AngleLimitError
+        Naming the first segment where a declared margin is violated.
+    ParameterError
+        If `rate_hz` is not a positive finite number within the sampling limits.
+    """
+    from .planning import path_check_points
+    from .trajectory import sample_times
+
+    design = np.asarray(xi, dtype=float)
+    motion = mechanism_trajectory_at(mechanism, design, plan, sample_times(plan, rate_hz))
+    samples = motion.samples
+    outside = samples.angle_margin < 0.0
+    if np.any(outside):
+        first = int(np.flatnonzero(outside)[0])
+        raise AngleLimitError(
+            f'segment {samples.segment_index[first] + 1} of the path leaves a declared margin '
+            f'of {mechanism.spec.name} at {design.tolist()} at {samples.x_ee[first].tolist()} '
+            f'm (t = {samples.t_s[first]:.3f} s, margin {samples.angle_margin[first]:.3g})',
+            int(samples.segment_index[first]) + 1)
+    points, segments = path_check_points(plan)
+    designs = np.repeat(design[None], len(points), axis=0)
+    configuration = mechanism.solve_inverse(designs, points.T)
+    if not np.all(configuration.ok):
+        first = int(np.flatnonzero(~configuration.ok)[0])
+        raise SegmentUnreachableError(
+            f'segment {segments[first] + 1} of the path leaves the reach of '
+            f'{mechanism.spec.name} at {design.tolist()} between the samples, at '
+            f'{points[first].tolist()} m', int(segments[first]) + 1)
+    margins = np.min(declared_margins(mechanism, mechanism.values(designs), configuration),
+                     axis=1, initial=np.inf)
+    if np.any(margins < 0.0):
+        first = int(np.flatnonzero(margins < 0.0)[0])
+        raise AngleLimitError(
+            f'segment {segments[first] + 1} of the path leaves a declared margin of '
+            f'{mechanism.spec.name} at {design.tolist()} between the samples, at '
+            f'{points[first].tolist()} m (margin {margins[first]:.3g})',
+            int(segments[first]) + 1)
+    return motion

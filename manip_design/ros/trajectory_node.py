@@ -44,7 +44,7 @@ import math
 import sys
 import threading
 import time
-from typing import Optional
+from typing import Optional, Tuple
 
 from geometry_msgs.msg import PointStamped
 import numpy as np
@@ -60,11 +60,13 @@ from .names import (
     END_EFFECTOR_TOPIC, JOINT_STATES_TOPIC, RESTART_SERVICE, RESULT_QOS,
     RESULT_TOPIC, SERVICE_QOS, STREAM_QUEUE_DEPTH)
 from .parameters import (
-    declare, declare_model, design_parameter_values, DOMAIN, Interval, ParameterSpec)
+    declare, declare_mechanism, declare_model, design_parameter_values, DOMAIN, Interval,
+    ParameterSpec)
 from .runtime import run_nodes
 from .visualisation import ArmVisualisation
 from ..errors import ManipDesignError
-from ..model.params import ModelParams
+from ..model.params import Design, ModelParams
+from ..motion.mechanism_trajectory import checked_mechanism_trajectory
 from ..motion.planning import checked_trajectory
 from ..motion.trajectory import load_trajectory_config, TrajectorySamples
 
@@ -86,17 +88,37 @@ TRAJECTORY_FILE = ParameterSpec(
 
 @dataclass(frozen=True)
 class Cycle:
-    """One cycle of the stream: the model, its samples, and the messages' values."""
+    """One cycle of the stream: the model, its samples, and the messages' values.
+
+    A declared mechanism's cycle (the generic path) names it in `mechanism`, its design in
+    `xi`; its `params` are the node's pallet-loader model, unused.
+    """
 
     params: ModelParams
     samples: TrajectorySamples
     frames: conversions.StreamFrames
+    mechanism: Optional[conversions.Served] = None
+    xi: Optional[Tuple[float, ...]] = None
+
+    def design(self) -> list:
+        """Return the design streamed, in its mechanism's parameter order."""
+        return list(self.xi) if self.mechanism is not None else self.params.design.xi.tolist()
+
+    def inertia(self) -> str:
+        """Return the inertia reading (a declared mechanism's: its file's masses)."""
+        return 'declared' if self.mechanism is not None else self.params.mass.inertia.value
 
     def describe(self) -> str:
         """Return a one-line account of the design and its peak torques along the path."""
         peak = self.samples.peak_tau_nm
-        return (f'design {self.params.design.xi.tolist()} ({self.params.mass.inertia.value} '
-                f'inertias), peak |tau1| {peak[0]:.1f} N m, |tau2| {peak[1]:.1f} N m')
+        names = ('', '')
+        if self.mechanism is not None:
+            names = self.mechanism.active_names
+            head = f'{self.mechanism.name} design {self.design()}'
+        else:
+            head = f'design {self.design()} ({self.inertia()} inertias)'
+        return (f'{head}, peak |tau{names[0] or 1}| {peak[0]:.1f} N m, '
+                f'|tau{names[1] or 2}| {peak[1]:.1f} N m')
 
 
 def stream_specs(config) -> list:
@@ -160,6 +182,10 @@ class TrajectoryNode(ManagedNode):
         # A design whose path is not feasible refuses the node's start-up.
         params = declare_model(self, on_change=self._set_params,
                                check_params=self._check_params)
+        self._choice = declare_mechanism(self)
+        # The declared mechanism streamed on the generic path, once configured; None: the
+        # pallet loader's closed forms.
+        self._mechanism: Optional[conversions.Served] = None
         self._streamed: Cycle = self._sample(params)
         self._next: Optional[Cycle] = None
         self._running = False
@@ -179,20 +205,63 @@ class TrajectoryNode(ManagedNode):
         self._health = Health(self, 'stream', self._report)
         # robot_description, markers, joint_trajectory and plan_trajectory, of the streamed
         # design.
-        self._visualisation = ArmVisualisation(self, config, self._rate_hz, lambda: self._index)
+        self._visualisation = ArmVisualisation(self, config, self._rate_hz, lambda: self._index,
+                                               lambda: self._mechanism)
         # A thread of its own rather than an executor timer: rclpy's MultiThreadedExecutor
         # starves timers while subscriptions in the same executor are busy (rclpy issue
         # 1223), which would stall the stream in a process that also receives messages.
         self._stream_thread = threading.Thread(target=self._stream, name='trajectory_stream',
                                                daemon=True)
         self._stream_thread.start()
-        self.get_logger().info(f'{self._cycle_text()} of {self._streamed.describe()}')
+        if self._choice.is_default:
+            self.get_logger().info(f'{self._cycle_text()} of {self._streamed.describe()}')
         self.start()
+
+    def configure_work(self) -> None:
+        """Load the mechanism streamed and sample its path (raises ManipDesignError).
+
+        A declared mechanism's path is sampled here: a bad file, or a design whose path is
+        not feasible, fails configure with the reason.
+        """
+        served = conversions.load_served(self._choice.name, self._choice.solver,
+                                         self._choice.xi)
+        if not served.generic:
+            self._mechanism = None
+            if self._choice.xi:
+                # The closed forms' design: design.xi sets design.l1 .. design.alpha.
+                self.set_parameters_atomically(design_parameters(Design.from_xi(served.xi)))
+            return
+        cycle = self._sample_mechanism(served, tuple(served.xi.tolist()))
+        with self._condition:
+            self._mechanism = served
+            self._streamed, self._next = cycle, None
+        self.get_logger().info(f'streaming {cycle.describe()}, joints '
+                               f'{" ".join(cycle.frames.names)}')
+
+    def _sample_mechanism(self, served: conversions.Served, xi: Tuple[float, ...]) -> Cycle:
+        """Return the Cycle of a declared mechanism's design (raises ManipDesignError)."""
+        if (self._sampled is not None and self._sampled.mechanism is served
+                and self._sampled.xi == xi):
+            return self._sampled
+        motion = checked_mechanism_trajectory(served.mechanism, xi, self._plan, self._rate_hz)
+        self._sampled = Cycle(self._streamed_params(), motion.samples,
+                              conversions.mechanism_stream_frames(motion, served.mechanism),
+                              served, xi)
+        return self._sampled
+
+    def _streamed_params(self) -> ModelParams:
+        streamed = getattr(self, '_streamed', None)
+        return streamed.params if streamed is not None else self._sampled.params
+
+    def _show(self, cycle: Cycle) -> None:
+        # The robot description, markers and joint_trajectory are the pallet loader's.
+        if cycle.mechanism is None:
+            self._visualisation.show(cycle.params, cycle.samples)
 
     def activate_work(self) -> None:
         """Show the streamed design and stream its cycle from the first sample."""
         with self._condition:
-            self._visualisation.show(self._streamed.params, self._streamed.samples)
+            self._show(self._streamed)
             self._start_timeline(time.monotonic())
             self._running = True
             self._condition.notify_all()
@@ -227,7 +296,8 @@ class TrajectoryNode(ManagedNode):
             If the path is not feasible for the design (out of reach, singular, beyond
             the angle limits).
         """
-        if self._sampled is not None and self._sampled.params == params:
+        if (self._sampled is not None and self._sampled.mechanism is None
+                and self._sampled.params == params):
             return self._sampled
         samples = checked_trajectory(self._plan, params, self._rate_hz)
         self._sampled = Cycle(params, samples, conversions.stream_frames(samples))
@@ -291,7 +361,7 @@ class TrajectoryNode(ManagedNode):
             self._streamed, self._next = self._next, None
             self._refusal = None
             self.get_logger().info(f'switched to {self._streamed.describe()}')
-            self._visualisation.show(self._streamed.params, self._streamed.samples)
+            self._show(self._streamed)
         cycle_start_s = self._epoch_s + self._cycle_tick * self._period_s
         # The clock's now, less the time since the cycle's start: a cycle's stamps follow
         # the node clock even if the system clock was adjusted meanwhile.
@@ -352,13 +422,13 @@ class TrajectoryNode(ManagedNode):
             ('ticks skipped in the window', str(recent_skips)),
             ('ticks skipped in all', str(skipped)),
             ('samples published', str(published)),
-            ('design', str(streamed.params.design.xi.tolist())),
-            ('inertia', streamed.params.mass.inertia.value),
+            ('design', str(streamed.design())),
+            ('inertia', streamed.inertia()),
             ('design feasible', 'true'),
             ('min angle margin on the path',
              f'{float(np.min(streamed.samples.angle_margin)):.4g}'),
             ('peak torques (N m)', str(np.round(streamed.samples.peak_tau_nm, 3).tolist())),
-            ('next design', str(pending.params.design.xi.tolist()) if pending else 'none'),
+            ('next design', str(pending.design()) if pending else 'none'),
             ('last refused design', refusal or 'none'),
         ]
         return Report(level, message, values)
@@ -367,6 +437,9 @@ class TrajectoryNode(ManagedNode):
 
     def _check_params(self, params: ModelParams) -> None:
         """Refuse a model whose design cannot follow the path feasibly (with its reason)."""
+        if getattr(self, '_mechanism', None) is not None:
+            # The pallet loader's parameters: a declared mechanism's stream ignores them.
+            return
         try:
             self._sample(params)
         except ManipDesignError as error:
@@ -375,7 +448,7 @@ class TrajectoryNode(ManagedNode):
             refusal = f'refused design {params.design.xi.tolist()}: {error}'
             with self._condition:
                 self._refusal = refusal
-                current = self._target().params.design.xi.tolist()
+                current = self._target().design()
             self._health.record(refusal)
             self.get_logger().warning(f'{refusal}; keeping design {current}')
             raise
@@ -385,6 +458,11 @@ class TrajectoryNode(ManagedNode):
         return self._next or self._streamed
 
     def _set_params(self, params: ModelParams) -> None:
+        if self._mechanism is not None:
+            self.get_logger().info(
+                "the pallet loader's model parameters changed; the stream is "
+                f"{self._mechanism.name}'s and keeps its design")
+            return
         # A set that names the model's parameters without changing them changes nothing.
         with self._condition:
             if params == self._target().params:
@@ -407,6 +485,9 @@ class TrajectoryNode(ManagedNode):
             self.get_logger().info('optimised_design: not followed: the run was cancelled '
                                    'before its end')
             return
+        if self._mechanism is not None:
+            self._follow_mechanism(result, self._mechanism)
+            return
         try:
             design = conversions.design_from_msg(result.design)
         except ManipDesignError as error:
@@ -416,6 +497,25 @@ class TrajectoryNode(ManagedNode):
             return
         # A refusal has been logged and reported by _check_params.
         self.set_parameters_atomically(design_parameters(design))
+
+    def _follow_mechanism(self, result: OptimisationResult, served: conversions.Served) -> None:
+        """Stream a declared mechanism's optimised design from the next cycle, if feasible."""
+        try:
+            xi = tuple(conversions.generic_xi_from_msg(result.design, served.mechanism)
+                       .tolist())
+            cycle = self._sample_mechanism(served, xi)
+        except ManipDesignError as error:
+            refusal = f'optimised_design: refused: {error}'
+            with self._condition:
+                self._refusal = refusal
+            self._health.record(refusal)
+            self.get_logger().warning(refusal)
+            return
+        with self._condition:
+            if xi == self._target().xi:
+                return
+            self._next = None if xi == self._streamed.xi else cycle
+        self.get_logger().info(f'from the next cycle on: {cycle.describe()}')
 
 
 def main(args=None):

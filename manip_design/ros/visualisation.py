@@ -36,6 +36,7 @@ from .names import (
 from ..criteria.criterion import evaluate_design
 from ..errors import ManipDesignError
 from ..model.urdf import load_actuator_limits, robot_description
+from ..motion.mechanism_trajectory import checked_mechanism_trajectory
 from ..motion.planning import checked_trajectory
 from ..report.scene import arm_scene
 
@@ -66,10 +67,14 @@ class ArmVisualisation:
         The stream's sampling rate, the default rate of planned trajectories (Hz).
     pose_index : callable() -> int
         The index of the sample being streamed, for the arm's markers.
+    mechanism : callable() -> conversions.Served or None
+        The declared mechanism the node streams on the generic path (None: the pallet
+        loader): plan_trajectory plans its motion.
     """
 
-    def __init__(self, node, config, rate_hz, pose_index):
+    def __init__(self, node, config, rate_hz, pose_index, mechanism=lambda: None):
         self._node = node
+        self._mechanism = mechanism
         self._config = replace(config, rate_hz=rate_hz)
         self._pose_index = pose_index
         self._actuators = load_actuator_limits()
@@ -145,6 +150,9 @@ class ArmVisualisation:
                       self._node.get_logger(), PLAN_SERVICE)
 
     def _planned(self, request, response):
+        served = self._mechanism()
+        if served is not None:
+            return self._planned_mechanism(request, response, served)
         shown = self._shown
         if shown is None:
             raise RequestError(ResultCode.INTERNAL_ERROR, 'no design is streamed yet')
@@ -154,3 +162,14 @@ class ArmVisualisation:
         except ManipDesignError as error:
             raise conversions.plan_error(error) from None
         return conversions.fill_plan_response(response, query.plan, samples)
+
+    def _planned_mechanism(self, request, response, served):
+        """Plan a declared mechanism's motion by the generic path."""
+        query = conversions.generic_plan_request(request, served, self._config)
+        try:
+            motion = checked_mechanism_trajectory(served.mechanism, query.xi, query.plan,
+                                                  query.rate_hz)
+        except ManipDesignError as error:
+            raise conversions.plan_error(error) from None
+        return conversions.fill_plan_response(response, query.plan, motion.samples,
+                                              served.active_names)

@@ -14,9 +14,10 @@ from typing import Any, Optional, Sequence, Tuple
 import numpy as np
 
 from manip_design.msg import Design as DesignMsg
-from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
+from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
 from .designs import choice_text, joint_vector, Pair, require_finite_point
 from .services import end_effector_force, fill_evaluate_response
+from .visualisation import plan_of, plan_path_fields
 from ..codes import guard, RequestError, ResultCode
 from ...criteria.criterion import DesignEvaluation, PointValues, summary_of
 from ...errors import MechanismFileError, ParameterError
@@ -24,6 +25,7 @@ from ...mechanisms.criterion import GENERIC_CRITERIA, MechanismCriterion
 from ...mechanisms.registry import load_mechanism, PALLET_LOADER, resolve_solver, Solver
 from ...mechanisms.solver import Mechanism
 from ...model.params import CriterionSettings, DESIGN_NAMES
+from ...motion.trajectory import TrajectoryConfig, TrajectoryPlan
 
 # The bounds of the Design message's arrays and strings (msg/Design.msg).
 MAX_DESIGN_PARAMETERS = 32
@@ -339,15 +341,6 @@ def fill_generic_evaluate_response(response: EvaluateDesign.Response, values: Po
     return fill_evaluate_response(response, evaluation, settings)
 
 
-__all__ = [
-    'BRANCH_DECLARED', 'fill_generic_dgm_response',
-    'fill_generic_evaluate_response', 'fill_generic_idm_response',
-    'fill_generic_igm_response', 'generic_dgm_request', 'generic_evaluate_request',
-    'generic_idm_request', 'generic_igm_request', 'generic_xi_from_msg', 'GenericIdmRequest',
-    'MAX_DESIGN_PARAMETERS', 'mechanism_criterion', 'mechanism_design_msg',
-    'mechanism_of_msg', 'one_design', 'requested_xi', 'Served', 'served_xi', 'xi_of_msg']
-
-
 def load_served(name: str, solver: str = '', xi: Sequence[float] = ()) -> Served:
     """Return the Served mechanism of a node's parameters mechanism, solver and design.xi.
 
@@ -367,3 +360,32 @@ def load_served(name: str, solver: str = '', xi: Sequence[float] = ()) -> Served
                                  f'{error.strerror or error}') from None
     chosen = resolve_solver(mechanism, solver or None)
     return Served(mechanism, served_xi(mechanism, xi), generic=chosen is Solver.GENERIC)
+
+
+@dataclass(frozen=True)
+class GenericPlanRequest:
+    """A PlanTrajectory request on the generic path."""
+
+    plan: TrajectoryPlan
+    rate_hz: float
+    xi: np.ndarray
+
+
+def generic_plan_request(request: PlanTrajectory.Request, served: Served,
+                         config: TrajectoryConfig) -> GenericPlanRequest:
+    """Convert a PlanTrajectory request for a declared mechanism (inertia empty)."""
+    path = plan_path_fields(request, config)
+    xi = requested_xi(request, served)
+    _no_inertia(request, served)
+    plan, rate_hz = plan_of(*path)
+    return GenericPlanRequest(plan, rate_hz, xi)
+
+
+__all__ = [
+    'BRANCH_DECLARED', 'fill_generic_dgm_response', 'fill_generic_evaluate_response',
+    'fill_generic_idm_response', 'fill_generic_igm_response', 'generic_dgm_request',
+    'generic_evaluate_request', 'generic_idm_request', 'generic_igm_request',
+    'generic_plan_request', 'generic_xi_from_msg', 'GenericIdmRequest', 'GenericPlanRequest',
+    'load_served', 'MAX_DESIGN_PARAMETERS', 'MAX_NAME_CHARS', 'mechanism_criterion',
+    'mechanism_design_msg', 'mechanism_of_msg', 'one_design', 'requested_xi', 'Served',
+    'served_xi', 'xi_of_msg']

@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass, replace
 import math
-from typing import Any, List, Optional, Sequence
+from typing import Any, List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
@@ -54,8 +54,8 @@ def duration_msg(t_s: float) -> Duration:
     return Duration(sec=seconds, nanosec=remainder)
 
 
-def joint_trajectory(samples: TrajectorySamples, stamp: Optional[Time] = None
-                     ) -> JointTrajectory:
+def joint_trajectory(samples: TrajectorySamples, stamp: Optional[Time] = None,
+                     joint_names: Sequence[str] = ACTIVE_JOINT_NAMES) -> JointTrajectory:
     """Return the trajectory_msgs/JointTrajectory of the actuators along TrajectorySamples.
 
     One point per sample, for the joints q1 and q2: positions (rad), velocities (rad/s),
@@ -67,7 +67,7 @@ def joint_trajectory(samples: TrajectorySamples, stamp: Optional[Time] = None
     if stamp is not None:
         msg.header.stamp = stamp
     msg.header.frame_id = BASE_FRAME_ID
-    msg.joint_names = list(ACTIVE_JOINT_NAMES)
+    msg.joint_names = list(joint_names)
     msg.points = [
         JointTrajectoryPoint(
             positions=[float(v) for v in q], velocities=[float(v) for v in qd],
@@ -163,6 +163,17 @@ def plan_request(request: PlanTrajectory.Request, params: ModelParams,
     config : trajectory.TrajectoryConfig
         The node's demo path, limits and rate, for the fields left at 0 or empty.
     """
+    path = plan_path_fields(request, config)
+    design = requested_design(request, params.design)
+    mass = requested_mass(request.inertia, params.mass)
+    plan, rate_hz = plan_of(*path)
+    return PlanRequest(plan=plan, rate_hz=rate_hz,
+                       params=replace(params, design=design, mass=mass))
+
+
+def plan_path_fields(request: PlanTrajectory.Request, config: TrajectoryConfig
+                     ) -> Tuple[Any, float, float, float]:
+    """Return a PlanTrajectory request's (points, v_max, a_max, rate_hz), checked."""
     if len(request.points) > MAX_PLAN_POINTS:
         raise RequestError(ResultCode.INVALID_INPUT,
                            f'points holds {len(request.points)} points, more than the '
@@ -180,8 +191,12 @@ def plan_request(request: PlanTrajectory.Request, params: ModelParams,
         raise RequestError(ResultCode.INVALID_INPUT,
                            f'v_max, a_max and rate_hz must be finite, got {v_max}, {a_max}, '
                            f'{rate_hz}')
-    design = requested_design(request, params.design)
-    mass = requested_mass(request.inertia, params.mass)
+    return points, v_max, a_max, rate_hz
+
+
+def plan_of(points: Any, v_max: float, a_max: float, rate_hz: float
+            ) -> Tuple[TrajectoryPlan, float]:
+    """Return the plan through `points` and its rate (raises RequestError)."""
     plan = guard(ResultCode.INVALID_INPUT, plan_trajectory, np.array(points, dtype=float),
                  v_max, a_max)
     if rate_hz > 0.0 and plan.duration_s * rate_hz > MAX_PLAN_SAMPLES:
@@ -189,8 +204,7 @@ def plan_request(request: PlanTrajectory.Request, params: ModelParams,
                            f'the trajectory would hold {plan.duration_s * rate_hz:.0f} points '
                            f'({plan.duration_s:.4g} s at {rate_hz:g} Hz), more than '
                            f'{MAX_PLAN_SAMPLES}: lower rate_hz or raise v_max and a_max')
-    return PlanRequest(plan=plan, rate_hz=float(rate_hz),
-                       params=replace(params, design=design, mass=mass))
+    return plan, float(rate_hz)
 
 
 def plan_error(error: Exception) -> RequestError:
@@ -211,15 +225,17 @@ def plan_error(error: Exception) -> RequestError:
 
 
 def fill_plan_response(response: PlanTrajectory.Response, plan: TrajectoryPlan,
-                       samples: TrajectorySamples) -> PlanTrajectory.Response:
-    """Fill a PlanTrajectory response with a checked trajectory's samples."""
+                       samples: TrajectorySamples,
+                       joint_names: Sequence[str] = ACTIVE_JOINT_NAMES
+                       ) -> PlanTrajectory.Response:
+    """Fill a PlanTrajectory response with a checked trajectory's samples (the actuators)."""
     response.code = int(ResultCode.SUCCESS)
     response.message = (f'{len(samples.t_s)} points over {plan.duration_s:.3f} s through '
                         f'{len(plan.points)} path points')
     response.segment = 0
     response.duration = float(plan.duration_s)
     response.peak_tau = [float(v) for v in samples.peak_tau_nm]
-    response.trajectory = joint_trajectory(samples)
+    response.trajectory = joint_trajectory(samples, joint_names=joint_names)
     return response
 
 
