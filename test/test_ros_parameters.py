@@ -22,8 +22,9 @@ ROS_PARAMETERS = {'use_sim_time'}
 CHOICES = {'inertia': 'one of: report, physical',
            'local_method': 'one of: nelder-mead, epigraph',
            'solver': "one of: '', closed-form, generic"}
-# The design vector of a declared mechanism (empty: its file's nominal design).
-ARRAYS = {'design.xi': ParameterType.PARAMETER_DOUBLE_ARRAY}
+# The design vector of a declared mechanism: unset (its file's nominal design) or numbers.
+ARRAYS = {'design.xi': (ParameterType.PARAMETER_NOT_SET,
+                        ParameterType.PARAMETER_DOUBLE_ARRAY)}
 
 
 @pytest.fixture
@@ -58,7 +59,7 @@ def test_every_parameter_describes_its_range_or_choices(node_type, context):
             elif name in CHOICES:
                 assert descriptor.additional_constraints == CHOICES[name]
             elif name in ARRAYS:
-                assert descriptor.type == ARRAYS[name] and descriptor.read_only, name
+                assert descriptor.type in ARRAYS[name] and descriptor.read_only, name
             else:
                 # Files are strings, options booleans: neither has a range.
                 assert descriptor.type in (ParameterType.PARAMETER_STRING,

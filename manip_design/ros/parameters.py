@@ -17,7 +17,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -354,9 +354,9 @@ SOLVER = ParameterSpec(
     "the generic solver; 'closed-form' or 'generic'", read_only=True, choices=SOLVER_CHOICES)
 DESIGN_XI = 'design.xi'
 DESIGN_XI_DESCRIPTION = (
-    "the design vector xi of a declared mechanism, in its file's parameter order; [] (the "
-    "default): the file's nominal design. The pallet loader's design.l1 .. design.alpha "
-    'apply while it is empty')
+    "the design vector xi of the mechanism served, in its file's parameter order (read at "
+    "configure); unset (the default): the file's nominal design, or for the pallet loader "
+    'design.l1 .. design.alpha')
 # The longest mechanism name or file path a node takes.
 MAX_MECHANISM_CHARS = 4096
 
@@ -399,28 +399,22 @@ def declare_mechanism(node: Node) -> MechanismChoice:
     if not name or len(name) > MAX_MECHANISM_CHARS:
         raise ParameterError(f'mechanism must name a shipped mechanism or a file, got '
                              f'{len(name)} characters')
+    # rclpy cannot declare an empty double array (it takes [] for a byte array) nor read a
+    # parameter declared by its type alone: unset is the default, a list of numbers the value.
     descriptor = ParameterDescriptor(description=DESIGN_XI_DESCRIPTION, read_only=True,
-                                     type=Parameter.Type.DOUBLE_ARRAY.value)
-    _float_array_override(node, DESIGN_XI)
+                                     dynamic_typing=True)
     try:
-        node.declare_parameter(DESIGN_XI, Parameter.Type.DOUBLE_ARRAY, descriptor)
+        given = node.declare_parameter(DESIGN_XI, None, descriptor).value
     except ParameterException as error:
         raise ParameterError(f'{DESIGN_XI}: {" ".join(str(error).split())[:200]}') from None
-    try:
-        xi = node.get_parameter(DESIGN_XI).value
-    except ParameterUninitializedException:
-        xi = None
-    xi = tuple(float(v) for v in (xi if xi is not None else ()))
+    if given is None:
+        given = ()
+    if isinstance(given, (str, bytes)) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in given):
+        raise ParameterError(f'{DESIGN_XI} must be a list of numbers (the design vector), '
+                             f'got {given!r:.80}')
+    xi = tuple(float(v) for v in given)
     for index, value in enumerate(xi):
         if not math.isfinite(value):
             raise ParameterError(f'{DESIGN_XI}[{index}] must be finite, got {value}')
     return MechanismChoice(name=name, solver=values[SOLVER.name], xi=xi)
-
-
-def _float_array_override(node: Node, name: str) -> None:
-    """Read a list of whole numbers given for a float array as floats (-p design.xi:=[1, 2])."""
-    overrides = getattr(node, '_parameter_overrides', {})
-    given = overrides.get(name)
-    if given is not None and given.type_ == Parameter.Type.INTEGER_ARRAY:
-        overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
-                                    [float(v) for v in given.value])
