@@ -13,6 +13,10 @@ Each node is a LifecycleNode with the standard states and the standard services
 - finalized (after shutdown): as unconfigured; once every node of a process is finalized,
   the process exits with code 0.
 
+configure loads the mechanism a node serves (its `mechanism` parameter): a bad name or file
+fails the transition with one logged line naming the file's field, and with autostart the
+process's start-up refuses with that line (exit 2).
+
 What the transitions do and release is each node's (`configure_work`, `activate_work`,
 `deactivate_work`, `cleanup_work`): the trajectory node starts its stream at activate and
 stops it at deactivate, the optimiser aborts a running goal at deactivate (its client told

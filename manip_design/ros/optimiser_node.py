@@ -22,6 +22,11 @@ code CLUSTER_UNAVAILABLE. The optimisation runs in a reentrant
 callback group, so under a MultiThreadedExecutor the cancel requests, the feedback timer
 and the other nodes' callbacks keep being served meanwhile.
 
+Its parameter `mechanism` (loaded at configure) chooses what is optimised: the pallet
+loader by its grid kernel and local methods (the default), or any declared mechanism by the
+generic path (mechanisms.criterion: brute, culling, nelder-mead, pipeline over its file's
+grid; optimise.mechanism_front for the trade-offs), its designs as xi in the messages.
+
 The latched outcome is replaced only by one at least as meaningful (conversions.latch_rank):
 a complete run's by the next complete run's, never by a cancelled run's; a cancelled run's
 only if it had fully evaluated a design in reach of the whole workspace. The default goal
@@ -47,12 +52,13 @@ from .conversions import (
 from .health import Health, OK, Report
 from .lifecycle import ManagedNode
 from .names import OPTIMISE_ACTION, RESULT_QOS, RESULT_TOPIC, SERVICE_QOS
-from .parameters import declare, declare_model, Interval, ParameterSpec
+from .parameters import declare, declare_mechanism, declare_model, Interval, ParameterSpec
 from .pareto_server import ParetoServer
 from .runtime import run_nodes
 from ..criteria.criterion import criterion_sites
 from ..errors import ClusterError, ParameterError
-from ..model.params import ModelParams
+from ..mechanisms.criterion import optimise_mechanism
+from ..model.params import Design, ModelParams
 from ..optimise import load_optimise_config, Method, optimise, OptimiseConfig
 from ..optimise.distributed import (ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, MAX_CONNECT_TIMEOUT_S,
                                     MAX_LOCAL_WORKERS, SweepCluster)
@@ -183,6 +189,8 @@ class _Run:
         self.deadline_s = deadline_s
         self.max_evaluations = max_evaluations
         self.grid = None
+        # The declared mechanism of a goal on the generic path; None: the pallet loader's.
+        self.served = None
         self.progress = None
         # Why the goal ends before its end, other than a cancel: (code, reason).
         self.limit: Optional[Tuple[ResultCode, str]] = None
@@ -243,6 +251,8 @@ class OptimiserNode(ManagedNode):
             self, on_change=self._set_params,
             check_params=lambda params: require_default_goal(params, self._config,
                                                              self._max_designs))
+        self._choice = declare_mechanism(self)
+        self._served: Optional[conversions.Served] = None
         self._lock = threading.Lock()
         self._running: Optional[_Run] = None
         # Set from a goal's acceptance to its end: the next goal is rejected meanwhile.
@@ -267,14 +277,30 @@ class OptimiserNode(ManagedNode):
                           callback_group=group)
         # The design trade-offs: the action optimise_pareto and the topic pareto_front.
         self._pareto = ParetoServer(self, lambda: (self._params, self._config, self._max_designs),
-                                    lambda: self._stop_reason is not None, group)
+                                    lambda: self._stop_reason is not None, group,
+                                    lambda: self._served)
         self._health = Health(self, 'optimiser', self._report)
-        self.get_logger().info(
-            f'optimising designs around {self._params.design.xi.tolist()} '
-            f'({self._params.mass.inertia.value} inertias), pipeline local method '
-            f'{self._config.pipeline_local.value}, feedback at '
-            f'{options["feedback_rate_hz"]:g} Hz')
+        if self._choice.is_default:
+            self.get_logger().info(
+                f'optimising designs around {self._params.design.xi.tolist()} '
+                f'({self._params.mass.inertia.value} inertias), pipeline local method '
+                f'{self._config.pipeline_local.value}, feedback at '
+                f'{options["feedback_rate_hz"]:g} Hz')
         self.start()
+
+    def configure_work(self) -> None:
+        """Load the mechanism optimised (raises MechanismFileError naming a bad file's field)."""
+        served = conversions.load_served(self._choice.name, self._choice.solver,
+                                         self._choice.xi)
+        if not self._choice.is_default:
+            self.get_logger().info(
+                f'optimising designs of {served.name} around {served.xi.tolist()} '
+                f'[{" ".join(served.parameter_names)}] by the '
+                f'{"generic" if served.generic else "closed-form"} solver')
+        if not served.generic and self._choice.xi:
+            # The closed forms' design: design.xi in place of design.l1 .. design.alpha.
+            self._params = replace(self._params, design=Design.from_xi(served.xi))
+        self._served = served
 
     def destroy_node(self):
         """Let a running goal stop (it sees the shutdown), then destroy the server and node."""
@@ -390,7 +416,9 @@ class OptimiserNode(ManagedNode):
 
     def _optimise(self, run: _Run) -> OptimiseDesign.Result:
         """Run the goal of `run`; return its result message (raises RequestError)."""
-        params, config = self._params, self._config
+        params, config, served = self._params, self._config, self._served
+        if served is not None and served.generic:
+            return self._optimise_mechanism(run, params, served)
         request = conversions.optimise_request(
             run.goal_handle.request,
             OptimiserDefaults(design=params.design, mass=params.mass, grid=config.grid,
@@ -413,6 +441,30 @@ class OptimiserNode(ManagedNode):
             self._close_cluster()
             raise
         return conversions.fill_optimise_result(OptimiseDesign.Result(), result)
+
+    def _optimise_mechanism(self, run: _Run, params: ModelParams,
+                            served: conversions.Served) -> OptimiseDesign.Result:
+        """Run the goal of `run` for a declared mechanism (mechanisms.criterion)."""
+        request = conversions.mechanism_goal(run.goal_handle.request, served, params.criterion,
+                                             self._max_designs)
+        run.grid = request.grid
+        run.served = served
+        points = len(served.mechanism.spec.workspace.points())
+        needed = request.grid.size * points
+        if request.method == 'brute' and needed > run.max_evaluations:
+            raise RequestError(
+                ResultCode.INVALID_GRID,
+                f'a brute force over {request.grid.size} designs at {points} points needs '
+                f'{needed} criterion evaluations, more than the {run.max_evaluations} of a '
+                'goal (max_goal_evaluations)')
+        self.get_logger().info(
+            f'goal {run.name}: {request.method} of {served.name} over '
+            f'{" ".join(request.grid.names)}, a grid of {request.grid.size} designs, criterion '
+            f'{request.criterion.name.value}')
+        result = optimise_mechanism(served.mechanism, request.grid, request.criterion,
+                                    request.method, run.store, lambda: self._should_stop(run))
+        return conversions.fill_mechanism_result(OptimiseDesign.Result(), result, served,
+                                                 request.criterion)
 
     def _should_stop(self, run: _Run) -> bool:
         # A shutdown (Ctrl-C) stops the run too, so that the executor can end.
@@ -462,8 +514,13 @@ class OptimiserNode(ManagedNode):
             run = self._running
             if run is None or run.progress is None:
                 return
-            run.goal_handle.publish_feedback(conversions.optimise_feedback(
-                run.progress, run.grid, time.monotonic() - run.started))
+            elapsed_s = time.monotonic() - run.started
+            if run.served is not None:
+                feedback = conversions.mechanism_feedback(run.progress, run.grid, run.served,
+                                                          elapsed_s)
+            else:
+                feedback = conversions.optimise_feedback(run.progress, run.grid, elapsed_s)
+            run.goal_handle.publish_feedback(feedback)
 
     def _report(self) -> Report:
         with self._lock:

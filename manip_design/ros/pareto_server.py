@@ -30,6 +30,7 @@ from .conversions import design_to_msg, OptimiserDefaults
 from .names import PARETO_ACTION, PARETO_TOPIC, RESULT_QOS, SERVICE_QOS
 from .parameters import ros_design_name
 from ..model.params import ModelParams
+from ..optimise import mechanism_front
 from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
 from ..optimise.objectives import parse_objectives
 from ..optimise.pareto import FrontMethod, FrontProgress, grid_front, ParetoFront
@@ -62,8 +63,10 @@ class ParetoServer:
     """
 
     def __init__(self, node: Any, settings: NodeSettings, stopping: Callable[[], bool],
-                 callback_group: Any) -> None:
+                 callback_group: Any,
+                 served: Callable[[], Optional[conversions.Served]] = lambda: None) -> None:
         self._node = node
+        self._served = served
         self._settings = settings
         self._stopping = stopping
         self._lock = threading.Lock()
@@ -145,6 +148,10 @@ class ParetoServer:
         """Run the goal; return its result message (raises RequestError)."""
         goal = goal_handle.request
         params, config, max_designs = self._settings()
+        served = self._served()
+        if served is not None and served.generic:
+            return self._search_mechanism(goal_handle, started, params, config, max_designs,
+                                          served)
         request = conversions.optimise_request(
             _design_goal(goal), OptimiserDefaults(design=params.design, mass=params.mass,
                                                   grid=config.grid, max_designs=max_designs,
@@ -185,6 +192,58 @@ class ParetoServer:
             front = guard(ResultCode.INVALID_INPUT, measured_beside_grid, front,
                           request.grid, params, chunk, reference, should_stop)
         return fill_result(OptimisePareto.Result(), front, request.criterion.name.value)
+
+    def _search_mechanism(self, goal_handle: Any, started: float, params: ModelParams,
+                          config: OptimiseConfig, max_designs: int,
+                          served: conversions.Served) -> OptimisePareto.Result:
+        """Run a trade-off goal for a declared mechanism (optimise.mechanism_front)."""
+        goal = goal_handle.request
+        request = conversions.mechanism_goal(_design_goal(goal), served, params.criterion,
+                                             max_designs)
+        method, objectives, reference, settings = _choices(goal)
+
+        def on_progress(progress: FrontProgress) -> None:
+            goal_handle.publish_feedback(_feedback(progress, time.monotonic() - started))
+
+        def should_stop() -> bool:
+            return (self._stopping() or not self._node.context.ok()
+                    or goal_handle.is_cancel_requested)
+
+        chunk = config.search.chunk_evaluations
+        runs = (served.mechanism, request.grid, request.criterion, objectives)
+        self._node.get_logger().info(
+            f'trade-off goal: {method.value} front of {" ".join(o.value for o in objectives)} '
+            f'of {served.name} over a grid of {request.grid.size} designs')
+        if method is FrontMethod.GRID:
+            front = mechanism_front.mechanism_grid_front(*runs, chunk, on_progress,
+                                                         should_stop)
+            if reference is not None and front.members:
+                front = guard(ResultCode.INVALID_INPUT, front.measured, reference)
+        else:
+            front = mechanism_front.mechanism_nsga2_front(*runs, settings, on_progress,
+                                                          should_stop)
+            front = guard(ResultCode.INVALID_INPUT,
+                          mechanism_front.mechanism_measured_beside_grid, front, *runs[:3],
+                          chunk, reference, should_stop)
+        return fill_result(OptimisePareto.Result(), front, request.criterion.name.value,
+                           lambda front, criterion: conversions.mechanism_front_msg(
+                               front, criterion, served))
+
+
+def _choices(goal: Any) -> tuple:
+    """Return a trade-off goal's (method, objectives, reference point, NSGA-II settings)."""
+    method = guard(ResultCode.INVALID_INPUT, parse_choice, 'method',
+                   conversions.choice_text('method', goal.method) or FrontMethod.GRID.value,
+                   FrontMethod)
+    objectives = guard(ResultCode.INVALID_INPUT, parse_objectives,
+                       [conversions.choice_text('objective', name)
+                        for name in goal.objectives] or None)
+    reference = _reference(goal.reference_point, len(objectives))
+    defaults = Nsga2Settings()
+    settings = guard(ResultCode.INVALID_INPUT, Nsga2Settings,
+                     goal.population or defaults.population,
+                     goal.generations or defaults.generations, goal.seed)
+    return method, objectives, reference, settings
 
 
 def _design_goal(goal: Any) -> OptimiseDesign.Goal:
@@ -229,10 +288,14 @@ def front_msg(front: ParetoFront, criterion: str) -> ParetoFrontMsg:
         designs=front.designs, seconds=front.seconds, criterion=criterion)
 
 
-def fill_result(result: OptimisePareto.Result, front: ParetoFront,
-                criterion: str) -> OptimisePareto.Result:
-    """Fill a result message with `front`: SUCCESS, or CANCELED for a stopped search."""
-    result.front = front_msg(front, criterion)
+def fill_result(result: OptimisePareto.Result, front: ParetoFront, criterion: str,
+                to_msg: Optional[Callable[[ParetoFront, str], ParetoFrontMsg]] = None
+                ) -> OptimisePareto.Result:
+    """Fill a result message with `front`: SUCCESS, or CANCELED for a stopped search.
+
+    `to_msg` makes its ParetoFront message (front_msg, the pallet loader's, by default).
+    """
+    result.front = (to_msg or front_msg)(front, criterion)
     if front.cancelled:
         result.code = int(ResultCode.CANCELED)
         result.message = (f'cancelled: the front of the {front.designs} designs evaluated so '
