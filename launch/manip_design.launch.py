@@ -2,7 +2,7 @@
 
     ros2 launch manip_design manip_design.launch.py [namespace:=NS] [params_file:=FILE.yaml]
         [use_sim_time:=true|false] [log_level:=debug|info|warn|error|fatal]
-        [autostart:=true|false]
+        [autostart:=true|false] [mechanism:=NAME|FILE]
 
 namespace: the nodes' namespace (default manip_design: /manip_design/model, ...).
 params_file: a ROS parameter file for the three nodes (default: the package's
@@ -10,6 +10,9 @@ config/nodes.yaml); key its sections `/**/NODE:` so that they hold in any namesp
 autostart: true (default): each node (a managed, lifecycle node) configures and activates
 itself; false: they wait unconfigured for `ros2 lifecycle set /NS/NODE configure`, then
 `activate`.
+mechanism: what the three nodes serve, a shipped mechanism (pallet-loader, the default;
+pallet-loader-base-drive, five-bar) or the path of a mechanism file; it overrides the
+parameter file's `mechanism`.
 Without ros2 launch, `manip-design bringup` runs the same nodes in one process, with the
 same options.
 """
@@ -35,7 +38,7 @@ LOG_LEVELS = ('debug', 'info', 'warn', 'error', 'fatal')
 
 
 def generate_launch_description():
-    """Return the launch description: the five arguments and the three nodes."""
+    """Return the launch description: the six arguments and the three nodes."""
     default_params = os.path.join(get_package_share_directory(PACKAGE), 'config', 'nodes.yaml')
     arguments = [
         DeclareLaunchArgument('namespace', default_value='manip_design',
@@ -49,6 +52,9 @@ def generate_launch_description():
                               description='configure and activate the nodes at start-up'),
         DeclareLaunchArgument('log_level', default_value='info', choices=list(LOG_LEVELS),
                               description='logging level of the nodes'),
+        DeclareLaunchArgument('mechanism', default_value='pallet-loader',
+                              description='the mechanism served: a shipped name or a '
+                                          'mechanism file'),
     ]
     nodes = [
         Node(package=PACKAGE, executable=executable,
@@ -56,7 +62,8 @@ def generate_launch_description():
              # The file first: use_sim_time given here wins over one in the file.
              parameters=[LaunchConfiguration('params_file'),
                          {'use_sim_time': LaunchConfiguration('use_sim_time'),
-                          'autostart': LaunchConfiguration('autostart')}],
+                          'autostart': LaunchConfiguration('autostart'),
+                          'mechanism': LaunchConfiguration('mechanism')}],
              ros_arguments=['--log-level', LaunchConfiguration('log_level')],
              output='screen')
         for executable in EXECUTABLES

@@ -34,7 +34,7 @@ LAUNCH_NAME = 'manip_design.launch.py'
 LAUNCH_FILE = ROOT / 'launch' / LAUNCH_NAME
 PARAMS_FILE = ROOT / 'config' / 'nodes.yaml'
 LAUNCH_ARGUMENTS = {'namespace': 'manip_design', 'params_file': None, 'use_sim_time': 'false',
-                    'log_level': 'info', 'autostart': 'true'}
+                    'log_level': 'info', 'autostart': 'true', 'mechanism': 'pallet-loader'}
 # What a colcon build may take here at most (it takes about 30 s on two busy cores).
 COLCON_DEADLINE_S = 300.0
 NODE_DEADLINE_S = 30.0

@@ -54,6 +54,9 @@ def register(subparsers: Any) -> None:
                         help='true: the nodes configure and activate themselves; false: they '
                         'wait unconfigured for ros2 lifecycle set NODE configure, then '
                         'activate (default: true)')
+    parser.add_argument('--mechanism', metavar='NAME|FILE',
+                        help='the mechanism the nodes serve: a shipped one (pallet-loader, the '
+                        'default; pallet-loader-base-drive, five-bar) or a mechanism file')
     parser.add_argument('--ros-args', nargs=argparse.REMAINDER, default=[], metavar='ARG',
                         help='ROS arguments for the nodes (-p name:=value, -r ..., etc.)')
     parser.set_defaults(handler=_run_bringup)
@@ -152,7 +155,7 @@ def namespace_path(namespace: str) -> str:
 def _run_bringup(args):
     from ..ros import bringup
     return bringup.run(args.params_file, args.ros_args, namespace_path(args.namespace),
-                       autostart=args.autostart == 'true')
+                       autostart=args.autostart == 'true', mechanism=args.mechanism)
 
 
 # --- call ---------------------------------------------------------------------------------

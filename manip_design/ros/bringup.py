@@ -17,7 +17,8 @@ NODE_NAMES = tuple(module.NODE_NAME for module in MODULES)
 PROGRAM = 'manip-design bringup'
 
 
-def run(params_file=None, ros_args=(), namespace=DEFAULT_NAMESPACE, autostart=True):
+def run(params_file=None, ros_args=(), namespace=DEFAULT_NAMESPACE, autostart=True,
+        mechanism=None):
     """Run the three nodes in this process until Ctrl-C or SIGTERM; return the exit code.
 
     Parameters
@@ -30,25 +31,30 @@ def run(params_file=None, ros_args=(), namespace=DEFAULT_NAMESPACE, autostart=Tr
         The nodes' namespace, absolute or relative to /.
     autostart : bool
         False: the nodes wait unconfigured for their lifecycle transitions (lifecycle.py).
+    mechanism : str, optional
+        The mechanism the nodes serve (a shipped name or a file); None: the file's or the
+        default, the pallet loader.
 
     Returns
     -------
     int
         0 after a requested stop, 2 if the nodes could not start.
     """
-    return run_nodes(NODES, ros_arguments(params_file, ros_args, namespace, autostart),
-                     NODE_NAMES)
+    return run_nodes(NODES, ros_arguments(params_file, ros_args, namespace, autostart,
+                                          mechanism), NODE_NAMES)
 
 
-def ros_arguments(params_file=None, ros_args=(), namespace=DEFAULT_NAMESPACE, autostart=True):
+def ros_arguments(params_file=None, ros_args=(), namespace=DEFAULT_NAMESPACE, autostart=True,
+                  mechanism=None):
     """Return the argument list for rclpy.init: the program name, then the ROS arguments.
 
-    The order is launch_ros's: the namespace remap, the file, autostart, then `ros_args`,
-    so that a -p of `ros_args` overrides the file's /** entries.
+    The order is launch_ros's: the namespace remap, the file, autostart and the mechanism,
+    then `ros_args`, so that a -p of `ros_args` overrides the file's /** entries.
     """
     extra = ['-r', f'__ns:={absolute_namespace(namespace)}']
     extra += ['--params-file', str(params_file)] if params_file else []
     extra += [] if autostart else ['-p', 'autostart:=false']
+    extra += ['-p', f'mechanism:={mechanism}'] if mechanism else []
     return [PROGRAM, '--ros-args'] + extra + list(ros_args)
 
 

@@ -111,14 +111,12 @@ class Cycle:
     def describe(self) -> str:
         """Return a one-line account of the design and its peak torques along the path."""
         peak = self.samples.peak_tau_nm
-        names = ('', '')
-        if self.mechanism is not None:
-            names = self.mechanism.active_names
-            head = f'{self.mechanism.name} design {self.design()}'
-        else:
-            head = f'design {self.design()} ({self.inertia()} inertias)'
-        return (f'{head}, peak |tau{names[0] or 1}| {peak[0]:.1f} N m, '
-                f'|tau{names[1] or 2}| {peak[1]:.1f} N m')
+        if self.mechanism is None:
+            return (f'design {self.design()} ({self.inertia()} inertias), peak |tau1| '
+                    f'{peak[0]:.1f} N m, |tau2| {peak[1]:.1f} N m')
+        first, second = self.mechanism.active_names
+        return (f'{self.mechanism.name} design {self.design()}, peak |tau| at {first} '
+                f'{peak[0]:.1f} N m, at {second} {peak[1]:.1f} N m')
 
 
 def stream_specs(config) -> list:
