@@ -30,8 +30,9 @@ FIVE_BAR = load_mechanism('five-bar')
 NAMES = ['a1', 'b1', 'a2', 'b2']
 # 3^4 designs of the file's grid (a few milliseconds of the generic path).
 SMALL_GOAL = {'n_min': [1], 'n_max': [1]}
-# 31^4 designs at 0.001 m: minutes of brute force, ended only by a cancel.
+# 31^4 designs at 0.001 m: half a minute of brute force on a quiet machine, ended by a cancel.
 LONG_GOAL = {'method': 'brute', 'n_min': [15], 'n_max': [15], 'step': [0.001]}
+CANCEL_WAIT_S = 60.0
 
 
 @pytest.fixture(scope='module')
@@ -56,9 +57,14 @@ def run(ros, client, goal, feedback=None, cancel_when=None):
     handle = future.result()
     assert handle.accepted
     if cancel_when is not None:
-        ros.spin_until(lambda: cancel_when(feedback))
-        cancelled = handle.cancel_goal_async()
-        ros.spin_until(cancelled.done)
+        try:
+            # The generic path holds the interpreter's lock for long stretches: on a loaded
+            # machine the first feedback can take seconds.
+            ros.spin_until(lambda: cancel_when(feedback), CANCEL_WAIT_S)
+        finally:
+            # Cancelled even if the wait failed: a goal left running refuses the next ones.
+            cancelled = handle.cancel_goal_async()
+            ros.spin_until(cancelled.done)
     result = handle.get_result_async()
     ros.spin_until(result.done, 60.0)
     return result.result().status, result.result().result
