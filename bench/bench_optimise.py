@@ -51,7 +51,8 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
-from manip_design.model.params import CriterionName, load_params  # noqa: E402
+from manip_design.model.criterion_settings import CriterionName  # noqa: E402
+from manip_design.model.params import load_params  # noqa: E402
 from manip_design.optimise import (brute_force, CriterionMatrix, cull,  # noqa: E402
                                    load_optimise_config, optimise_brute_force,
                                    optimise_culling, refine_epigraph, refine_nelder_mead,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
 import enum
 import math
 import numbers
@@ -114,3 +115,16 @@ def parse_choice(name: str, value: Any, choices: type[ChoiceT]) -> ChoiceT:
     except (ValueError, TypeError):
         names = ', '.join(str(member.value) for member in choices)
         raise ParameterError(f'{name} must be one of {names}, got {_prefix(value)}') from None
+
+
+def only_fields(cls: type, mapping: Any, section: str) -> dict[str, Any]:
+    """Return a copy of a section's mapping (None: empty), checked for unknown keys."""
+    if mapping is None:
+        return {}
+    if not isinstance(mapping, dict):
+        raise ParameterError(f'section {section} must be a mapping')
+    names = {f.name for f in fields(cls)}
+    unknown = set(map(str, mapping)) - names
+    if unknown:
+        raise ParameterError(f'unknown key(s) in {section}: {", ".join(sorted(unknown))}')
+    return dict(mapping)

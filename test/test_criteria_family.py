@@ -10,11 +10,11 @@ from manip_design.criteria.criterion import (
     criterion_sites, evaluate_design, min_criterion, point_values, torque_bound)
 from manip_design.criteria.worst_case import worst_case_norm, worst_case_norm_sq
 from manip_design.errors import ParameterError
+from manip_design.model.criterion_settings import (
+    Aggregate, CriterionName, CriterionSettings, JointRange, PathSpec)
 from manip_design.model.dynamics import gravity_torques, inverse_dynamics, mass_matrix
 from manip_design.model.kinematics import igm, jacobian
-from manip_design.model.params import (Aggregate, CriterionName, CriterionSettings, Design,
-                                       InertiaReading, JointRange, MassModel, params_from_dict,
-                                       PathSpec)
+from manip_design.model.params import Design, InertiaReading, MassModel, params_from_dict
 from manip_design.motion.trajectory import plan_trajectory, sample_trajectory
 from manip_design.report.document import map_settings
 

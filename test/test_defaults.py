@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from manip_design.errors import ParameterError
-from manip_design.model.params import (
-    CriterionSettings, Design, DESIGN_NAMES, MassModel, PathSpec, Workspace)
+from manip_design.model.criterion_settings import CriterionSettings, PathSpec, Workspace
+from manip_design.model.params import Design, DESIGN_NAMES, MassModel
 from manip_design.model.urdf import ActuatorLimits, load_actuator_limits
 from manip_design.motion.trajectory import load_trajectory_config, TrajectoryConfig
 from manip_design.optimise import brute

@@ -10,8 +10,9 @@ import pytest
 from manip_design.criteria.criterion import point_values, summary_of, torque_bound
 from manip_design.errors import AssemblyError, InputError, ParameterError, SingularityError
 from manip_design.model import chain_dynamics, domain, dynamics
+from manip_design.model.criterion_settings import CriterionSettings, Workspace
 from manip_design.model.kinematics import dgm, igm, igm_point, iik, jacobian
-from manip_design.model.params import CriterionSettings, Design, MassModel, Workspace
+from manip_design.model.params import Design, MassModel
 from manip_design.optimise import local, make_grid
 from manip_design.optimise.results import summarise_design
 

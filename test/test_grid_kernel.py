@@ -18,7 +18,8 @@ from manip_design.criteria.grid_kernel import (_worst_case_bounds, design_terms,
 from manip_design.criteria.sites import Sites
 from manip_design.criteria.worst_case import worst_case_norm
 from manip_design.errors import InputError, ParameterError
-from manip_design.model.params import CriterionName, InertiaReading, JointRange, MassModel
+from manip_design.model.criterion_settings import CriterionName, JointRange
+from manip_design.model.params import InertiaReading, MassModel
 from manip_design.optimise import (brute_force, CriterionMatrix, cull, optimise_brute_force,
                                    optimise_culling)
 from manip_design.optimise.grid_matrix import GridMatrix, GridTerms

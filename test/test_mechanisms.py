@@ -12,7 +12,8 @@ from manip_design.mechanisms.registry import load_mechanism
 from manip_design.mechanisms.solver import dik, end_effector_bias, iik, wrap
 from manip_design.model import dynamics as closed_dynamics
 from manip_design.model import kinematics
-from manip_design.model.params import CriterionSettings, Design, MassModel, Workspace
+from manip_design.model.criterion_settings import CriterionSettings, Workspace
+from manip_design.model.params import Design, MassModel
 
 RELATIVE = 1e-10
 # Designs of the report's grid and beyond it, and random configurations of the workspace.

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from manip_design.errors import ParameterError
-from manip_design.model.params import Aggregate, CriterionName, JointRange, load_params
+from manip_design.model.criterion_settings import Aggregate, CriterionName, JointRange
+from manip_design.model.params import load_params
 from manip_design.optimise import (
     ArrayMatrix, brute_force, CriterionMatrix, cull, load_optimise_config, Method, optimise,
     optimise_brute_force, optimise_culling)

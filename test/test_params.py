@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from manip_design.errors import AssemblyError, ParameterError
+from manip_design.model.criterion_settings import Workspace
 from manip_design.model.params import (
-    cut_link_angle, cut_link_length, Design, InertiaReading, load_params, MassModel, Workspace)
+    cut_link_angle, cut_link_length, Design, InertiaReading, load_params, MassModel)
 
 
 def test_defaults_are_the_reports(report_params):

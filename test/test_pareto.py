@@ -8,7 +8,8 @@ import pytest
 
 from manip_design.cli import main
 from manip_design.errors import ParameterError
-from manip_design.model.params import CriterionSettings, load_params
+from manip_design.model.criterion_settings import CriterionSettings
+from manip_design.model.params import load_params
 from manip_design.optimise import load_optimise_config, optimise_brute_force
 from manip_design.optimise.nsga2 import nsga2_front, Nsga2Settings
 from manip_design.optimise.objectives import (evaluate_designs, GridObjectives, moving_mass,

@@ -13,7 +13,7 @@ from ros_helpers import RosHarness
 
 from manip_design.action import OptimiseDesign
 from manip_design.criteria.criterion import evaluate_design
-from manip_design.model.params import CriterionName
+from manip_design.model.criterion_settings import CriterionName
 from manip_design.optimise import load_optimise_config, optimise
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode

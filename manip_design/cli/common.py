@@ -14,9 +14,8 @@ import numpy as np
 from ..errors import InputError, ParameterError
 from ..mechanisms.registry import (
     DEFAULT_MECHANISM, load_mechanism, mechanism_file, resolve_solver, SHIPPED, Solver)
-from ..model.params import (
-    Aggregate, CriterionName, Design, load_params, MassModel, ModelParams, parse_inertia_reading,
-    payload_set)
+from ..model.criterion_settings import Aggregate, CriterionName, payload_set
+from ..model.params import Design, load_params, MassModel, ModelParams, parse_inertia_reading
 
 
 # Shown where a table has no value.

@@ -23,7 +23,7 @@ from ..mechanisms import criterion as generic
 from ..mechanisms.dynamics import idm, pinocchio_idm
 from ..mechanisms.registry import FAST_PATHS, load_mechanism, resolve_solver, SHIPPED, Solver
 from ..mechanisms.solver import iik, Mechanism
-from ..model.params import CriterionName
+from ..model.criterion_settings import CriterionName
 
 # The options only the pallet loader's closed forms take.
 CLOSED_FORM_OPTIONS = (('params', '--params'), ('criterion_payload', '--payload'),

@@ -20,7 +20,7 @@ from ..errors import SingularityError
 from ..mechanisms import criterion as generic
 from ..mechanisms.dynamics import bodies, idm
 from ..mechanisms.solver import iik
-from ..model.params import CriterionName
+from ..model.criterion_settings import CriterionName
 
 # The summary's sample motion: the end effector, at rest, lifts at a_nom along +y0.
 SAMPLE_DIRECTION = np.array([0.0, 1.0])

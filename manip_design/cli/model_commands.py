@@ -18,9 +18,10 @@ from .common import (
     format_table, NO_VALUE, params_from_args, uses_generic_path, vector_text, yes_no)
 from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
+from ..model.criterion_settings import CriterionName
 from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
 from ..model.mass_properties import link_inertias, LINK_NAMES
-from ..model.params import CriterionName, DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
+from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
 
 ACTIVE_JOINT_NAMES = ('q1', 'q2')
 DESIGN_UNITS = ('m', 'm', 'm', 'm', 'rad')

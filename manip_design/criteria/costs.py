@@ -33,10 +33,11 @@ import numpy as np
 from .worst_case import worst_case_norm, worst_case_norm_sq
 from ..errors import ParameterError
 from ..model import domain
+from ..model.criterion_settings import CriterionName, CriterionSettings
 from ..model.dynamics import (
     ArmModel, build_model, gravity_entries, inertia_entries, velocity_entries)
 from ..model.kinematics import ARRAY_MATH
-from ..model.params import CriterionName, CriterionSettings, MassModel
+from ..model.params import MassModel
 
 if TYPE_CHECKING:
     from .sites import Sites

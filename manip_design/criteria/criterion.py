@@ -13,7 +13,7 @@ named for (criteria.costs): by default the report's bound of eq. (65),
 
     J_obj = sigma_max(B(q) J_man^-1(q)) a_nom + ||G(q) + J_man^T(q) F||  (N m).
 
-A design's J(xi) aggregates its points (params.Aggregate): the minimum (the report's
+A design's J(xi) aggregates its points (criterion_settings.Aggregate): the minimum (the report's
 max-min problem, eq. 67), or 1 / the mean or RMS of J_pen + J_obj. With a payload set the
 criterion is the worst case over it: per point J = min over the payloads (J_pen does not
 depend on them), and J(xi) = min over the payloads of each payload's aggregate.
@@ -35,10 +35,11 @@ from .costs import kinematic_terms, point_cost, torque_bound
 from .sites import criterion_sites, rest_sites, Sites
 from ..errors import ParameterError
 from ..model import domain
+from ..model.criterion_settings import Aggregate, CriterionSettings
 from ..model.dynamics import build_model
 from ..model.kinematics import Branch, design_xi, igm
 from ..model.margins import angle_margin_point, angle_margins
-from ..model.params import Aggregate, CriterionSettings, Design, MassModel
+from ..model.params import Design, MassModel
 
 __all__ = ['aggregate_totals', 'angle_margin_point', 'angle_margins', 'criterion_sites',
            'DesignEvaluation', 'DesignSummary', 'evaluate_design', 'min_criterion', 'point_values',

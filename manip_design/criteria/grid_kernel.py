@@ -58,9 +58,10 @@ from .criterion import aggregate_totals, range_margins
 from .sites import rest_sites, Sites
 from ..errors import InputError, ParameterError
 from ..model import domain
+from ..model.criterion_settings import Aggregate, CriterionName, CriterionSettings
 from ..model.dynamics import ArmModel, build_model
 from ..model.kinematics import Branch, igm
-from ..model.params import Aggregate, CriterionName, CriterionSettings, MassModel
+from ..model.params import MassModel
 from ..validation import as_vectors
 
 # An angle within this of a limit gets its margin computed exactly (rad); it dwarfs the

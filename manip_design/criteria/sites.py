@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model.params import CriterionSettings
+from ..model.criterion_settings import CriterionSettings
 from ..validation import as_vectors
 
 

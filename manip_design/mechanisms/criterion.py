@@ -10,9 +10,10 @@ mechanism's B, G and J_man at rest, F the force the end effector exerts):
 - worst-case: max over ||Xdd|| = a_nom of ||B J_man^-1 Xdd + G + J_man^T F||;
 - static (eq. 57): ||G + J_man^T F||; effort (eq. 53): worst-case squared.
 
-A design's J(xi) aggregates its points as params.Aggregate says (min: the max-min of eq. 67).
-Everything is vectorised over designs and points; the search classes below give the grid
-searches (optimise.brute, optimise.culling) and Nelder-Mead any mechanism.
+A design's J(xi) aggregates its points as criterion_settings.Aggregate says (min: the
+max-min of eq. 67). Everything is vectorised over designs and points; the search classes
+below give the grid searches (optimise.brute, optimise.culling) and Nelder-Mead any
+mechanism.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from ..criteria.costs import largest_singular_value
 from ..criteria.criterion import DesignSummary, PointValues, summary_of
 from ..criteria.worst_case import worst_case_norm, worst_case_norm_sq
 from ..errors import ParameterError
-from ..model.params import (
+from ..model.criterion_settings import (
     Aggregate, CriterionName, force_vector, parse_aggregate, parse_criterion_name)
 from ..optimise.grid import require_grid_size
 from ..validation import finite_number, positive_number

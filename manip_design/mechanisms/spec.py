@@ -27,7 +27,7 @@ from typing import Any, Mapping
 from .expressions import Expression, parse_expression
 from ..config_files import read_yaml_mapping
 from ..errors import MechanismFileError, ParameterError
-from ..model.params import Workspace
+from ..model.criterion_settings import Workspace
 
 TOP_LEVEL_FIELDS = ('name', 'description', 'parameters', 'constants', 'derived', 'gravity',
                     'chains', 'cuts', 'end_effector', 'points', 'masses', 'modes',

@@ -45,9 +45,10 @@ import numpy as np
 import numpy.typing as npt
 
 from .chains import chain_1, chain_2
+from .criterion_settings import CriterionSettings
 from .kinematics import PASSIVE_JACOBIAN
 from .mass_properties import link_inertias
-from .params import CriterionSettings, Design, MassModel
+from .params import Design, MassModel
 from ..config_files import load_layered, packaged_defaults
 from ..errors import InputError, ParameterError
 from ..validation import as_vectors, non_negative_number

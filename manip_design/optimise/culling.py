@@ -44,7 +44,8 @@ from .matrix import JMatrix
 from .results import (GridSearch, ignore_progress, Method, never_stop, OptimisationResult,
                       Phase, Progress, ProgressCallback, shortlist_size, StopRequest)
 from ..errors import ParameterError
-from ..model.params import Aggregate, ModelParams
+from ..model.criterion_settings import Aggregate
+from ..model.params import ModelParams
 
 
 class _Status(enum.IntEnum):

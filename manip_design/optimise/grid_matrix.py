@@ -23,9 +23,10 @@ from ..criteria.grid_kernel import (DesignTerms, kinematic_table, KinematicTable
                                     table_values)
 from ..criteria.sites import criterion_sites, Sites
 from ..model import domain
+from ..model.criterion_settings import Aggregate
 from ..model.dynamics import build_model
 from ..model.mass_properties import link_inertias
-from ..model.params import Aggregate, DESIGN_NAMES, MassModel, ModelParams
+from ..model.params import DESIGN_NAMES, MassModel, ModelParams
 
 # The parameters that the IGM, the Jacobian and their trigonometry do not depend on. They
 # come last in the order [L1 L2 L3 l alpha], so they vary fastest in a grid's flat index.

@@ -46,7 +46,8 @@ from .settings import Bounds, EpigraphSettings, NelderMeadSettings
 from ..criteria.criterion import angle_margins, criterion_sites, point_values, range_margins
 from ..errors import InputError
 from ..model import domain
-from ..model.params import Aggregate, DESIGN_NAMES, ModelParams
+from ..model.criterion_settings import Aggregate
+from ..model.params import DESIGN_NAMES, ModelParams
 from ..validation import as_vectors
 
 # Bounds when the box of the grid does not bound the search, inside the physical domain

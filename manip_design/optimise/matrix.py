@@ -18,7 +18,8 @@ from .grid import DesignGrid
 from ..criteria.criterion import criterion_sites, point_values
 from ..criteria.sites import Sites
 from ..errors import InputError
-from ..model.params import Aggregate, ModelParams
+from ..model.criterion_settings import Aggregate
+from ..model.params import ModelParams
 
 
 class JMatrix(Protocol):

@@ -16,7 +16,8 @@ from .local import refine_epigraph, refine_nelder_mead
 from .results import Method, OptimisationResult, ProgressCallback, StopRequest
 from .settings import OptimiseConfig
 from ..criteria.criterion import criterion_sites, point_values
-from ..model.params import CriterionName, ModelParams
+from ..model.criterion_settings import CriterionName
+from ..model.params import ModelParams
 
 # The report's penalty weights K2 = K3 = 1e8 are sized for torques of the report's scale,
 # about 1e3 N m (1e6 N^2 m^2 for effort): a violation of the angle limits by 0.04 costs 4e6,

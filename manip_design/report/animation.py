@@ -24,7 +24,8 @@ from PIL import Image
 
 from .scene import arm_pose
 from ..errors import InputError
-from ..model.params import Design, Workspace
+from ..model.criterion_settings import Workspace
+from ..model.params import Design
 from ..motion.trajectory import TrajectorySamples
 
 FRAME_COUNT = 24
@@ -171,7 +172,7 @@ def arm_animation(runs: Sequence[tuple[str, Design, TrajectorySamples]], workspa
     runs : sequence of (str, Design, TrajectorySamples)
         Label, design and demo trajectory of each column; the trajectories must share their
         sample times (the same plan and rate).
-    workspace : params.Workspace
+    workspace : criterion_settings.Workspace
         The rectangle drawn.
     stops : array-like, shape (N, 2)
         The path's points (m).

@@ -23,9 +23,8 @@ from . import animation, figures, tradeoffs
 from .animation import AnimationData
 from ..criteria.criterion import criterion_sites, DesignSummary, evaluate_design, Summarised
 from ..errors import ParameterError
-from ..model.params import (
-    CriterionName, CriterionSettings, Design, DESIGN_NAMES, InertiaReading, MASS_NAMES,
-    ModelParams)
+from ..model.criterion_settings import CriterionName, CriterionSettings
+from ..model.params import Design, DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
 from ..motion.trajectory import sample_trajectory, TrajectoryConfig, TrajectorySamples
 from ..optimise.grid import DesignGrid
 from ..optimise.pipeline import optimise

@@ -21,8 +21,9 @@ import numpy.typing as npt
 from .scene import arm_geometry, ArmGeometry
 from ..criteria.criterion import DesignEvaluation
 from ..errors import InputError, UnreachableError
+from ..model.criterion_settings import Workspace
 from ..model.kinematics import Branch, igm
-from ..model.params import Design, DESIGN_NAMES, Workspace
+from ..model.params import Design, DESIGN_NAMES
 from ..motion.trajectory import TrajectorySamples
 from ..validation import as_vectors
 
@@ -409,7 +410,7 @@ def arm_figure(designs: Sequence[tuple[str, Design]], pose_points: npt.ArrayLike
         (the report's branch).
     pose_labels : sequence of str
         A legend entry per pose.
-    workspace : params.Workspace
+    workspace : criterion_settings.Workspace
         The rectangle and its grid.
     path_points : array-like, shape (K, 2)
         The end-effector path (m).
@@ -588,7 +589,7 @@ def pareto_front_figure(tau_max: npt.ArrayLike, moving_mass: npt.ArrayLike,
         Designs drawn below the front, one panel each, at `pose_points`.
     pose_points : array-like, shape (P, 2)
         End-effector points of the poses drawn (m).
-    workspace : params.Workspace
+    workspace : criterion_settings.Workspace
     path : str or Path
         PNG to write.
     title : str

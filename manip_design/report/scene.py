@@ -16,8 +16,9 @@ import numpy.typing as npt
 
 from ..criteria.criterion import DesignEvaluation
 from ..model.chains import chain_coordinates, loop_geometry
+from ..model.criterion_settings import Workspace
 from ..model.kinematics import passive_joints
-from ..model.params import Design, ModelParams, Workspace
+from ..model.params import Design, ModelParams
 from ..motion.trajectory import TrajectorySamples
 from ..validation import as_vectors
 

@@ -23,9 +23,9 @@ from rclpy.parameter import Parameter
 
 from ..errors import ManipDesignError, ParameterError
 from ..model import domain
+from ..model.criterion_settings import Workspace
 from ..model.domain import Interval
-from ..model.params import (
-    Design, DESIGN_NAMES, load_params, ModelParams, parse_inertia_reading, Workspace)
+from ..model.params import Design, DESIGN_NAMES, load_params, ModelParams, parse_inertia_reading
 from ..motion.trajectory import MAX_ACCELERATION_MPS2, MAX_SPEED_MPS
 
 Value = Any

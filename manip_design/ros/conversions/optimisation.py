@@ -14,7 +14,8 @@ from .services import requested_criterion
 from ..codes import fail, guard, RequestError, ResultCode
 from ..parameters import core_design_names, DOMAIN, ros_design_name
 from ...errors import ParameterError
-from ...model.params import CriterionSettings, Design, DESIGN_NAMES, MassModel
+from ...model.criterion_settings import CriterionSettings
+from ...model.params import Design, DESIGN_NAMES, MassModel
 from ...optimise import Bounds, DesignGrid, GridSpec, Method, OptimisationResult as CoreResult
 from ...optimise.results import Progress, RankedDesign, shortlist_size
 from ...validation import parse_choice

@@ -12,9 +12,10 @@ from .designs import (
 from .visualisation import MAX_PLAN_POINTS, MAX_PLAN_SAMPLES
 from ..codes import fail, guard, RequestError, ResultCode
 from ...criteria.criterion import DesignEvaluation
+from ...model.criterion_settings import CriterionSettings, MAX_PAYLOADS, payload_set
 from ...model.domain import bounded_floats, FORCE_N
 from ...model.kinematics import Branch
-from ...model.params import CriterionSettings, Design, MassModel, MAX_PAYLOADS, payload_set
+from ...model.params import Design, MassModel
 from ...motion.trajectory import plan_trajectory
 
 # --- services ------------------------------------------------------------------------------
