@@ -39,8 +39,12 @@ class PathSegmentError(ManipDesignError):
     """
 
     def __init__(self, message: str, segment: int) -> None:
-        super().__init__(message)
+        # Both arguments in args: a copy or a pickle (a Dask worker's error) rebuilds it.
+        super().__init__(message, int(segment))
         self.segment = int(segment)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
 
 
 class SegmentUnreachableError(PathSegmentError, UnreachableError):

@@ -1,13 +1,16 @@
 """Result codes, the error-to-code mapping and the finite-answer guard, without rclpy.init()."""
 
 import ast
+import copy
 import math
+import pickle
 
 import pytest
 from test_typing import missing_annotations, PACKAGE_DIR, public_functions
 
 from manip_design.errors import (
-    AssemblyError, InputError, ParameterError, SingularityError, UnreachableError)
+    AngleLimitError, AssemblyError, InputError, ParameterError, SegmentUnreachableError,
+    SingularityError, UnreachableError)
 from manip_design.msg import CriterionPoint
 from manip_design.ros import codes
 from manip_design.ros.codes import RequestError, ResultCode
@@ -41,6 +44,18 @@ def test_messages_are_short():
     error = RequestError(ResultCode.INVALID_INPUT, 'got ' + 'x' * 10_000)
     assert len(str(error)) == codes.MAX_MESSAGE_CHARS
     assert str(error).endswith('...')
+
+
+@pytest.mark.parametrize('error', [
+    RequestError(ResultCode.OUTSIDE_LIMITS, 'segment 3 leaves the limits', segment=3),
+    AngleLimitError('segment 2 leaves the angle limits', 2),
+    SegmentUnreachableError('segment 1 leaves the reach', 1)])
+def test_errors_with_fields_survive_a_copy_and_a_pickle(error):
+    # A Dask worker's error reaches the node pickled; a copy must keep every field too.
+    for rebuilt in (copy.copy(error), pickle.loads(pickle.dumps(error))):
+        assert type(rebuilt) is type(error) and str(rebuilt) == str(error)
+        assert rebuilt.segment == error.segment
+        assert getattr(rebuilt, 'code', None) == getattr(error, 'code', None)
 
 
 def test_a_success_with_a_non_finite_number_is_refused():

@@ -255,7 +255,7 @@ class Summarised:
     summary: DesignSummary
 
     @property
-    def min_J(self) -> float:  # noqa: N802 (the report's name)
+    def min_J(self) -> float:
         """The design's criterion J(xi) (1/(N m)); see DesignSummary."""
         return self.summary.min_J
 

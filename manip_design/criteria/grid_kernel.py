@@ -81,6 +81,8 @@ SPLIT_SHARE = 1e-2
 # cache, and each stays below glibc's threshold for mmap (128 KiB), which a Dask worker's
 # threads would otherwise pay in page faults.
 BLOCK_EVALUATIONS = 14000
+# The index of every design of a DesignTerms.
+EVERY_DESIGN = slice(None)
 
 
 @dataclass(frozen=True)
@@ -256,7 +258,7 @@ class DesignTerms:
         """Return the terms of the designs `index` (a slice: views)."""
         return DesignTerms(**{name: value[index] for name, value in vars(self).items()})
 
-    def model(self, index: Any = slice(None)) -> ArmModel:
+    def model(self, index: Any = EVERY_DESIGN) -> ArmModel:
         """Return the coefficients of designs `index` as costs.point_cost reads them."""
         return cast(ArmModel, SimpleNamespace(
             **{name: getattr(self, name)[index] for name in ('k0', 'k1', 'k2', 'g1', 'g2')}))

@@ -228,7 +228,7 @@ def bounded_floats(name: str, values: Sequence[Any], size: int,
 
 # --- reach, regularity, feasibility -------------------------------------------------------
 
-def wrist_reach(x_ee: Any, y_ee: Any, L1: Any, L2: Any, L3: Any) -> tuple[Any, Any]:  # noqa: N803
+def wrist_reach(x_ee: Any, y_ee: Any, L1: Any, L2: Any, L3: Any) -> tuple[Any, Any]:
     """Return (|O2|^2, cos q2) for end-effector points X = (x_ee, y_ee).
 
     Link 6 stays horizontal, so the wrist O2 sits L3 to the right of X; q2 is the elbow
@@ -247,7 +247,7 @@ def reachable(reach_sq: Any, c2: Any) -> Any:
     return (abs(c2) <= 1.0) & (reach_sq > 0.0)
 
 
-def reach_margins(reach_sq: Any, L1: Any, L2: Any) -> tuple[Any, Any]:  # noqa: N803
+def reach_margins(reach_sq: Any, L1: Any, L2: Any) -> tuple[Any, Any]:
     """Return the reach as two smooth margins, (L1 + L2)^2 - |O2|^2 and |O2|^2 - (L1 - L2)^2.
 
     Both are >= 0 exactly where |cos q2| <= 1: the form of `reachable` that a gradient-based

@@ -187,7 +187,7 @@ def igm_point(x: float, y: float, design: Design,
                             Branch(branch), SCALAR_MATH)
 
 
-def _two_link_angles(wrist_x: Any, wrist_y: Any, reach_sq: Any, c2: Any, L1: Any,  # noqa: N803
+def _two_link_angles(wrist_x: Any, wrist_y: Any, reach_sq: Any, c2: Any, L1: Any,
                      L2: Any, branch: Branch, ops: SimpleNamespace) -> tuple[Any, Any]:
     # Eq. (22): the two-link arm of links 1 and 4 reaching the wrist.
     sign = 1.0 if branch is Branch.REPORT else -1.0
@@ -237,7 +237,7 @@ def force_torques(q_active: Any, f_ee_n: Any, design: Design | Any) -> np.ndarra
         xi[..., 1], ARRAY_MATH)), axis=-1)
 
 
-def force_entries(q1: Any, q2: Any, fx: Any, fy: Any, L1: Any, L2: Any,  # noqa: N803
+def force_entries(q1: Any, q2: Any, fx: Any, fy: Any, L1: Any, L2: Any,
                   ops: SimpleNamespace) -> tuple[Any, Any]:
     """Return the two entries of J_man^T F (N m) for floats (SCALAR_MATH) or arrays."""
     q12 = q1 + q2

@@ -80,7 +80,7 @@ class Design:
         return cls(*values.tolist())
 
     @functools.cached_property
-    def L_cut(self) -> float:  # noqa: N802 (the report's name)
+    def L_cut(self) -> float:
         """Length L of the massless cut link closing Chain 2 (m)."""
         return cut_link_length(self.xi)
 

@@ -196,12 +196,12 @@ class SweepCluster:
         try:
             client = distributed.Client(address, timeout=spec.connect_timeout_s,
                                         set_as_default=False)
-        except (OSError, TimeoutError):
+        except OSError:  # TimeoutError is one
             raise ClusterError(f'cannot reach the Dask scheduler at {address} within '
                                f'{spec.connect_timeout_s:g} s') from None
         try:
             client.wait_for_workers(1, timeout=spec.connect_timeout_s)
-        except (OSError, TimeoutError):
+        except OSError:
             client.close()
             raise ClusterError(f'the Dask scheduler at {address} has no worker after '
                                f'{spec.connect_timeout_s:g} s') from None

@@ -45,14 +45,14 @@ class ArmPose:
     link 6).
     """
 
-    O0: np.ndarray  # noqa: N815 (the report's names)
-    O1: np.ndarray  # noqa: N815
-    O2: np.ndarray  # noqa: N815
-    O3: np.ndarray  # noqa: N815
+    O0: np.ndarray
+    O1: np.ndarray
+    O2: np.ndarray
+    O3: np.ndarray
     p0: np.ndarray
-    P: np.ndarray  # noqa: N815
-    Q: np.ndarray  # noqa: N815
-    R: np.ndarray  # noqa: N815
+    P: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -64,14 +64,14 @@ class ArmGeometry:
     and `cut_end`, where the massless cut link from R ends: on O3 when the loop closes.
     """
 
-    O0: np.ndarray  # noqa: N815 (the report's names)
-    O1: np.ndarray  # noqa: N815
-    O2: np.ndarray  # noqa: N815
-    O3: np.ndarray  # noqa: N815
+    O0: np.ndarray
+    O1: np.ndarray
+    O2: np.ndarray
+    O3: np.ndarray
     p0: np.ndarray
-    P: np.ndarray  # noqa: N815
-    Q: np.ndarray  # noqa: N815
-    R: np.ndarray  # noqa: N815
+    P: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
     cut_end: np.ndarray
 
 

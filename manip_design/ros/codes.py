@@ -55,9 +55,13 @@ class RequestError(Exception):
     """
 
     def __init__(self, code: int, message: str, segment: int = 0) -> None:
-        super().__init__(shorten(message))
+        # Every argument in args, so that a copy rebuilds it (the message shortened once).
+        super().__init__(code, shorten(message), segment)
         self.code = ResultCode(code)
         self.segment = segment
+
+    def __str__(self) -> str:
+        return str(self.args[1])
 
 
 def request_error(error: BaseException,
