@@ -214,7 +214,7 @@ def answer(response: Response, compute: Callable[[], Response], logger: Any, lab
     """
     try:
         return require_finite(compute())
-    except Exception as error:  # noqa: B902 (a bug must not take the node down)
+    except Exception as error:  # a bug must not take the node down
         failure = request_error(error)
         # rclpy's logger keys each call site to one severity: two sites.
         if failure.code is ResultCode.INTERNAL_ERROR:

@@ -353,7 +353,7 @@ def bag_summary(path):
             summary = reader.get_summary()
     except OSError as error:
         raise InputError(f'cannot read {path}: {error.strerror}') from None
-    except Exception as error:  # noqa: B902 (the mcap reader's errors have no common base)
+    except Exception as error:  # the mcap reader's errors have no common base
         # Some of the reader's errors have no text (an empty file: an EndOfFile()).
         reason = str(error) or type(error).__name__
         raise InputError(f'{path} is not a readable MCAP file: {reason}') from None
