@@ -13,7 +13,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Any
+from typing import Any, Iterator
 
 from . import mechanism_commands
 from .common import (
@@ -21,8 +21,9 @@ from .common import (
     finite_float, format_table, NO_VALUE, params_from_args, uses_generic_path, vector_text,
     yes_no)
 from ..errors import ParameterError
-from ..model.params import DESIGN_NAMES
-from ..optimise import Bounds, load_optimise_config, Method, optimise, table3
+from ..model.params import DESIGN_NAMES, ModelParams
+from ..optimise import (
+    Bounds, DesignGrid, load_optimise_config, Method, optimise, OptimiseConfig, table3)
 from ..optimise.distributed import ClusterSpec, DEFAULT_CONNECT_TIMEOUT_S, SweepCluster
 from ..optimise.results import LOCAL_METHODS
 
@@ -60,7 +61,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--progress', action='store_true',
                         help='print progress lines on stderr')
     _add_cluster_options(parser)
-    _add_common_options(parser)
+    add_common_options(parser)
     parser.set_defaults(handler=_run_optimise)
 
     parser = subparsers.add_parser(
@@ -71,7 +72,7 @@ def register(subparsers: Any) -> None:
                'min_margin, evaluations, seconds, cancelled, report}], where report holds '
                "the report's printed {xi, min_J, tau_max, evaluations, seconds, note} or "
                'null; note')
-    _add_common_options(parser)
+    add_common_options(parser)
     parser.set_defaults(handler=_run_table)
 
 
@@ -81,7 +82,7 @@ def _add_cluster_options(parser):
                         'instead of in this process, with the same result; culling and '
                         'the local methods stay serial')
     where = cluster.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=_worker_count, metavar='N',
+    where.add_argument('--workers', type=worker_count, metavar='N',
                        help='start a local cluster of N worker processes on this machine '
                             '(loopback only)')
     where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
@@ -92,7 +93,7 @@ def _add_cluster_options(parser):
                               f'(s, default {DEFAULT_CONNECT_TIMEOUT_S:g})')
 
 
-def _worker_count(text):
+def worker_count(text: str) -> int:
     """Parse a number of workers, a whole number >= 1 (argparse type)."""
     try:
         count = int(text)
@@ -124,7 +125,8 @@ def _sweep_cluster(spec):
         yield cluster
 
 
-def _add_common_options(parser):
+def add_common_options(parser: argparse.ArgumentParser) -> None:
+    """Add the options every optimisation command takes (output, config, criterion, grid)."""
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--config', metavar='FILE.yaml',
                         help='YAML file overriding the packaged config/optimise.yaml')
@@ -149,7 +151,8 @@ def _add_common_options(parser):
                       help='values above the centre (instead of --count)')
 
 
-def _setup(args):
+def optimisation_setup(
+        args: argparse.Namespace) -> tuple[ModelParams, OptimiseConfig, DesignGrid]:
     """Return (params, config, grid) that the options select."""
     params = params_from_args(args)
     config = load_optimise_config(args.config)
@@ -177,23 +180,23 @@ def _require_design_order(args):
 
 def _run_optimise(args):
     if uses_generic_path(args):
-        with _interrupt_requests() as interrupted:
+        with interrupt_requests() as interrupted:
             return mechanism_commands.run_optimise(
                 args, _progress_printer() if args.progress else None, interrupted.is_set)
-    params, config, grid = _setup(args)
+    params, config, grid = optimisation_setup(args)
     config = _with_local_options(config, args)
     on_progress = _progress_printer() if args.progress else None
-    with _sweep_cluster(_cluster_spec(args)) as cluster, _interrupt_requests() as interrupted:
+    with _sweep_cluster(_cluster_spec(args)) as cluster, interrupt_requests() as interrupted:
         result = optimise(args.method, grid, params, config, on_progress=on_progress,
                           should_stop=interrupted.is_set, cluster=cluster)
     payload = result.as_dict()
-    payload['grid'] = _grid_payload(grid)
+    payload['grid'] = grid_payload(grid)
     emit(args, payload, _result_text(result, grid, params))
     return INTERRUPTED_EXIT_CODE if result.cancelled else 0
 
 
 @contextlib.contextmanager
-def _interrupt_requests():
+def interrupt_requests() -> Iterator[threading.Event]:
     """Turn Ctrl-C into a stop request: the run ends with the best design so far."""
     interrupted = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
@@ -229,7 +232,8 @@ def _progress_printer():
     return on_progress
 
 
-def _grid_payload(grid):
+def grid_payload(grid: DesignGrid) -> dict[str, Any]:
+    """Return the grid of eq. (69) as the --json output gives it."""
     return {'names': grid.names, 'center': grid.center, 'step': grid.step,
             'n_min': grid.n_min, 'n_max': grid.n_max, 'shape': grid.shape, 'size': grid.size}
 
@@ -266,7 +270,7 @@ def _result_text(result, grid, params):
 
 
 def _run_table(args):
-    params, config, grid = _setup(args)
+    params, config, grid = optimisation_setup(args)
     rows = table3(grid, params, config)
     payload = {
         'rows': [_row_payload(row) for row in rows],

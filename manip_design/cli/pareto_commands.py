@@ -15,8 +15,8 @@ from typing import Any
 from . import mechanism_commands
 from .common import (criterion_title, emit, finite_float, format_table, uses_generic_path,
                      vector_text, yes_no)
-from .optimise_commands import (_add_common_options, _grid_payload, _interrupt_requests,
-                                _setup, _worker_count, INTERRUPTED_EXIT_CODE)
+from .optimise_commands import (add_common_options, grid_payload, interrupt_requests,
+                                INTERRUPTED_EXIT_CODE, optimisation_setup, worker_count)
 from ..errors import ParameterError
 from ..model.params import DESIGN_NAMES
 from ..optimise import mechanism_front
@@ -81,11 +81,11 @@ def register(subparsers: Any) -> None:
         'Dask cluster', 'the grid front runs its ranges of designs as tasks on a Dask '
                         'cluster, with the same front')
     where = cluster.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=_worker_count, metavar='N',
+    where.add_argument('--workers', type=worker_count, metavar='N',
                        help='start a local cluster of N worker processes (loopback only)')
     where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
                        help='use the running cluster of this scheduler')
-    _add_common_options(parser)
+    add_common_options(parser)
     parser.set_defaults(handler=_run_pareto)
 
 
@@ -94,13 +94,13 @@ def _run_pareto(args: argparse.Namespace) -> int:
     if uses_generic_path(args):
         _require_reference(args, objectives)
         return _run_mechanism_pareto(args, objectives)
-    params, config, grid = _setup(args)
+    params, config, grid = optimisation_setup(args)
     _require_reference(args, objectives)
     method = FrontMethod(args.method)
     settings = Nsga2Settings(args.population, args.generations, args.seed)
     on_progress = _front_progress_printer() if args.progress else None
     chunk = config.search.chunk_evaluations
-    with _interrupt_requests() as interrupted:
+    with interrupt_requests() as interrupted:
         if method is FrontMethod.GRID:
             front = _grid_front(args, grid, params, objectives, chunk, on_progress,
                                 interrupted.is_set)
@@ -114,7 +114,7 @@ def _run_pareto(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(args.plot, front, params)
     payload = front.as_dict()
-    payload['grid'] = _grid_payload(grid)
+    payload['grid'] = grid_payload(grid)
     payload['criterion'] = params.criterion.describe()
     emit(args, payload, _front_text(front, grid, params.criterion.name.unit, DESIGN_NAMES,
                                     _criterion_line(params.criterion)))
@@ -144,7 +144,7 @@ def _run_mechanism_pareto(args, objectives):
     chunk = load_optimise_config(args.config).search.chunk_evaluations
     on_progress = _front_progress_printer() if args.progress else None
     runs = (selection.mechanism, grid, selection.criterion, objectives)
-    with _interrupt_requests() as interrupted:
+    with interrupt_requests() as interrupted:
         if FrontMethod(args.method) is FrontMethod.GRID:
             front = mechanism_front.mechanism_grid_front(*runs, chunk, on_progress,
                                                          interrupted.is_set)

@@ -31,8 +31,8 @@ import numpy.typing as npt
 from .dynamics import bodies
 from .solver import Mechanism
 from ..model.urdf import (
-    _fixed, _inertial, _link, _number, _origin, _rod, ActuatorLimits, BASE_FRAME,
-    load_actuator_limits, robot_root, TOOL_FRAME)
+    ActuatorLimits, add_fixed_joint, add_inertial, add_link, add_origin, add_rod, BASE_FRAME,
+    load_actuator_limits, robot_root, TOOL_FRAME, urdf_number)
 
 # The rod radius of a link whose joint carries no cylinder element (m).
 RADIUS_M = 0.02
@@ -41,7 +41,7 @@ JOINT_RANGE_RAD = 2.0 * math.pi
 
 def link_name(joint: str) -> str:
     """Return the URDF link moved by the declared joint `joint`."""
-    return f'{joint}_link'
+    return f'{joint}add_link'
 
 
 def mechanism_description(mechanism: Mechanism, xi: npt.ArrayLike,
@@ -81,11 +81,11 @@ def mechanism_description(mechanism: Mechanism, xi: npt.ArrayLike,
         parent = BASE_FRAME
         for position, index in enumerate(chain.joints):
             joint = spec.joints[index]
-            element = _link(robot, link_name(joint.name))
+            element = add_link(robot, link_name(joint.name))
             if index in masses:
-                _inertial(element, *masses[index])
-            _rod(element, (0.0, 0.0), (geometry['length'][index], 0.0),
-                 radius.get(index, RADIUS_M), 'rod' if joint.active else 'parallel')
+                add_inertial(element, *masses[index])
+            add_rod(element, (0.0, 0.0), (geometry['length'][index], 0.0),
+                    radius.get(index, RADIUS_M), 'rod' if joint.active else 'parallel')
             if position == 0:
                 xy = (geometry['bx'][index], geometry['by'][index])
                 yaw = geometry['ba'][index] + geometry['offset'][index]
@@ -107,11 +107,11 @@ def _revolute(robot: Any, name: str, parent: str, child: str, xy: tuple[float, f
     joint = ElementTree.SubElement(robot, 'joint', name=name, type='revolute')
     ElementTree.SubElement(joint, 'parent', link=parent)
     ElementTree.SubElement(joint, 'child', link=child)
-    _origin(joint, xy, (0.0, 0.0, yaw))
+    add_origin(joint, xy, (0.0, 0.0, yaw))
     ElementTree.SubElement(joint, 'axis', xyz='0 0 1')
-    ElementTree.SubElement(joint, 'limit', lower=_number(-JOINT_RANGE_RAD),
-                           upper=_number(JOINT_RANGE_RAD), effort=_number(effort),
-                           velocity=_number(velocity))
+    ElementTree.SubElement(joint, 'limit', lower=urdf_number(-JOINT_RANGE_RAD),
+                           upper=urdf_number(JOINT_RANGE_RAD), effort=urdf_number(effort),
+                           velocity=urdf_number(velocity))
 
 
 def _frames(robot: Any, mechanism: Mechanism, values: Any,
@@ -129,9 +129,9 @@ def _frames(robot: Any, mechanism: Mechanism, values: Any,
     for frame, attachment in frames:
         joint, u, v, angle = mechanism.attachment(attachment, values, 1)
         parent = link_name(spec.joint_names[joint])
-        _link(robot, frame)
-        _fixed(robot, f'{parent}_to_{frame}', parent, frame,
-               (geometry['length'][joint] + u[0], v[0]), (0.0, 0.0, angle[0]))
+        add_link(robot, frame)
+        add_fixed_joint(robot, f'{parent}_to_{frame}', parent, frame,
+                        (geometry['length'][joint] + u[0], v[0]), (0.0, 0.0, angle[0]))
 
 
 Lumped = dict[int, tuple[float, np.ndarray, np.ndarray]]

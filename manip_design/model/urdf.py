@@ -38,7 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 import os
-from typing import Any
+from typing import Any, Sequence
 from xml.etree import ElementTree
 
 import numpy as np
@@ -255,32 +255,32 @@ def robot_description(design: Design, mass_model: MassModel,
               f'{[float(v) for v in design.xi]} and the mass model [r1 r2 rho M Mmot] = '
               f'{[float(v) for v in mass_model.mu]} ({mass_model.inertia.value} inertias). ')
     offset = links[len(CHAIN1)].origin
-    _rod(base, (0.0, 0.0), offset, mass_model.r2, 'ground')
+    add_rod(base, (0.0, 0.0), offset, mass_model.r2, 'ground')
     for link in links:
-        element = _link(robot, link.name)
+        element = add_link(robot, link.name)
         body = inertias.get(link.name)
         if body is not None:
             # The D-H frame of the link lies a_i along the x axis of its joint frame.
             com = np.asarray(body.com, dtype=float) + np.array([link.length_m, 0.0, 0.0])
-            _inertial(element, float(body.mass), com, np.asarray(body.inertia_diag))
+            add_inertial(element, float(body.mass), com, np.asarray(body.inertia_diag))
         for start, end in link.edges:
-            _rod(element, start, end, link.radius_m, link.material)
+            add_rod(element, start, end, link.radius_m, link.material)
         joint = ElementTree.SubElement(robot, 'joint', name=link.joint, type='revolute')
         ElementTree.SubElement(joint, 'parent', link=link.parent)
         ElementTree.SubElement(joint, 'child', link=link.name)
-        _origin(joint, link.origin)
+        add_origin(joint, link.origin)
         ElementTree.SubElement(joint, 'axis', xyz='0 0 1')
         lower, upper = limits[link.joint]
-        ElementTree.SubElement(joint, 'limit', lower=_number(lower), upper=_number(upper),
-                               effort=_number(effort[link.joint]),
-                               velocity=_number(velocity[link.joint]))
+        ElementTree.SubElement(joint, 'limit', lower=urdf_number(lower), upper=urdf_number(upper),
+                               effort=urdf_number(effort[link.joint]),
+                               velocity=urdf_number(velocity[link.joint]))
     last1, last2 = links[len(CHAIN1) - 1], links[-1]
     for frame, parent, xy, yaw in ((TOOL_FRAME, last1.name, (last1.length_m, 0.0), 0.0),
                                    (LOOP1_END_FRAME, last2.name, (last2.length_m, 0.0),
                                     -design.beta),
                                    (LOOP2_END_FRAME, 'link3', vertex, 0.0)):
-        _link(robot, frame)
-        _fixed(robot, f'{parent}_to_{frame}', parent, frame, xy, (0.0, 0.0, yaw))
+        add_link(robot, frame)
+        add_fixed_joint(robot, f'{parent}_to_{frame}', parent, frame, xy, (0.0, 0.0, yaw))
     ElementTree.indent(robot)
     return ('<?xml version="1.0" encoding="utf-8"?>\n'
             + ElementTree.tostring(robot, encoding='unicode') + '\n')
@@ -292,49 +292,62 @@ def robot_root(name: str, comment: str) -> tuple[Any, Any]:
     robot.append(ElementTree.Comment(comment))
     for material, rgba in MATERIALS.items():
         ElementTree.SubElement(ElementTree.SubElement(robot, 'material', name=material),
-                               'color', rgba=_numbers(rgba))
-    _link(robot, ROOT_LINK)
-    base = _link(robot, BASE_FRAME)
-    _fixed(robot, f'{ROOT_LINK}_to_{BASE_FRAME}', ROOT_LINK, BASE_FRAME, (0.0, 0.0),
-           BASE_LINK_FROM_F0_RPY)
+                               'color', rgba=urdf_numbers(rgba))
+    add_link(robot, ROOT_LINK)
+    base = add_link(robot, BASE_FRAME)
+    add_fixed_joint(robot, f'{ROOT_LINK}_to_{BASE_FRAME}', ROOT_LINK, BASE_FRAME, (0.0, 0.0),
+                    BASE_LINK_FROM_F0_RPY)
     return robot, base
 
 
-def _number(value):
-    # The shortest text that reads back as the same float64: a parser rebuilds the design
-    # exactly.
+def urdf_number(value: float) -> str:
+    """Return the shortest text that reads back as the same float64.
+
+    A parser of the URDF rebuilds the design exactly.
+    """
     return repr(float(value))
 
 
-def _numbers(values):
-    return ' '.join(_number(value) for value in values)
+def urdf_numbers(values: Sequence[float]) -> str:
+    """Return the values as URDF writes a vector: space-separated, each exact."""
+    return ' '.join(urdf_number(value) for value in values)
 
 
-def _link(robot, name):
+def add_link(robot: ElementTree.Element, name: str) -> ElementTree.Element:
+    """Add an empty <link> to the robot and return it."""
     return ElementTree.SubElement(robot, 'link', name=name)
 
 
-def _origin(parent, xy, rpy=(0.0, 0.0, 0.0), z=0.0):
-    return ElementTree.SubElement(parent, 'origin', xyz=_numbers((*xy, z)), rpy=_numbers(rpy))
+def add_origin(parent: ElementTree.Element, xy: npt.ArrayLike,
+               rpy: Sequence[float] = (0.0, 0.0, 0.0), z: float = 0.0) -> ElementTree.Element:
+    """Add an <origin> at (x, y, z) m, turned by roll-pitch-yaw `rpy` rad, to `parent`."""
+    return ElementTree.SubElement(parent, 'origin', xyz=urdf_numbers((*np.ravel(xy), z)),
+                                  rpy=urdf_numbers(rpy))
 
 
-def _fixed(robot, name, parent, child, xy, rpy):
+def add_fixed_joint(robot: ElementTree.Element, name: str, parent: str, child: str,
+                    xy: npt.ArrayLike, rpy: Sequence[float]) -> None:
+    """Add a fixed joint from link `parent` to link `child`, at `xy` m turned by `rpy` rad."""
     joint = ElementTree.SubElement(robot, 'joint', name=name, type='fixed')
     ElementTree.SubElement(joint, 'parent', link=parent)
     ElementTree.SubElement(joint, 'child', link=child)
-    _origin(joint, xy, rpy)
+    add_origin(joint, xy, rpy)
 
 
-def _inertial(link, mass, com, inertia_diag):
+def add_inertial(link: ElementTree.Element, mass: float, com: npt.ArrayLike,
+                 inertia_diag: npt.ArrayLike) -> None:
+    """Add the link's <inertial>: mass (kg), centre of mass (m), principal inertias (kg m^2)."""
+    com, inertia_diag = as_vectors('com', com, 3), as_vectors('inertia_diag', inertia_diag, 3)
     inertial = ElementTree.SubElement(link, 'inertial')
-    _origin(inertial, com[:2], z=com[2])
-    ElementTree.SubElement(inertial, 'mass', value=_number(mass))
+    add_origin(inertial, com[:2], z=com[2])
+    ElementTree.SubElement(inertial, 'mass', value=urdf_number(mass))
     ElementTree.SubElement(
-        inertial, 'inertia', ixx=_number(inertia_diag[0]), ixy='0', ixz='0',
-        iyy=_number(inertia_diag[1]), iyz='0', izz=_number(inertia_diag[2]))
+        inertial, 'inertia', ixx=urdf_number(inertia_diag[0]), ixy='0', ixz='0',
+        iyy=urdf_number(inertia_diag[1]), iyz='0', izz=urdf_number(inertia_diag[2]))
 
 
-def _rod(link, start, end, radius_m, material):
+def add_rod(link: ElementTree.Element, start: npt.ArrayLike, end: npt.ArrayLike,
+            radius_m: float, material: str) -> None:
     """Add a visual and a collision cylinder from `start` to `end` in the link's plane."""
     start, end = as_vectors('start', start, 2), as_vectors('end', end, 2)
     length = float(np.linalg.norm(end - start))
@@ -342,8 +355,8 @@ def _rod(link, start, end, radius_m, material):
     yaw = math.atan2(end[1] - start[1], end[0] - start[0])
     for kind in ('visual', 'collision'):
         shape = ElementTree.SubElement(link, kind)
-        _origin(shape, middle, (0.0, ALONG_X_PITCH, yaw))
+        add_origin(shape, middle, (0.0, ALONG_X_PITCH, yaw))
         ElementTree.SubElement(ElementTree.SubElement(shape, 'geometry'), 'cylinder',
-                               radius=_number(radius_m), length=_number(length))
+                               radius=urdf_number(radius_m), length=urdf_number(length))
         if kind == 'visual':
             ElementTree.SubElement(shape, 'material', name=material)

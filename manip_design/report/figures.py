@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import os
 from typing import Sequence
 
+from matplotlib.axes import Axes
 from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
@@ -58,12 +59,14 @@ def design_label(xi: npt.ArrayLike, names: Sequence[str] = DESIGN_NAMES) -> str:
     return ' '.join(f'{name}={value:.3f}' for name, value in zip(names, np.ravel(xi)))
 
 
-def _new_figure(size_in):
+def new_figure(size_in: tuple[float, float]) -> Figure:
+    """Return an empty figure of `size_in` (width, height) inches at the report's DPI."""
     return Figure(figsize=size_in, dpi=DPI, layout='constrained')
 
 
-def _save(figure, path):
-    # A fixed canvas (no tight bounding box) keeps the pixel size figsize * DPI.
+def save_figure(figure: Figure, path: str | os.PathLike[str]) -> None:
+    """Write the figure as a PNG of exactly figsize * DPI pixels."""
+    # A fixed canvas (no tight bounding box) keeps the pixel size.
     figure.savefig(path, dpi=DPI, format='png')
 
 
@@ -138,7 +141,7 @@ def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequen
     xs, ys = points[::grid_shape[1], 0], points[:grid_shape[1], 1]
     cell_size = (_cell_edges(xs)[1] - _cell_edges(xs)[0], _cell_edges(ys)[1] - _cell_edges(ys)[0])
 
-    figure = _new_figure(CRITERION_FIGURE_SIZE_IN)
+    figure = new_figure(CRITERION_FIGURE_SIZE_IN)
     axes = figure.subplots(1, len(evaluations) + (change is not None), sharey=True)
     norm = Normalize(np.nanmin(bound), np.nanmax(bound))
     for ax, label, values, flags, worst_index in zip(axes, labels, bound, penalised, worst):
@@ -158,7 +161,7 @@ def criterion_map_figure(evaluations: Sequence[DesignEvaluation], labels: Sequen
         figure.colorbar(mesh, ax=axes[-1], label=f'change of J_obj ({unit})', shrink=0.9)
     axes[0].set_ylabel('y (m)', fontsize=LABEL_SIZE)
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
-    _save(figure, path)
+    save_figure(figure, path)
     return CriterionMapData(labels=tuple(labels), points=points, torque_bound_nm=bound,
                             penalised=penalised, worst_index=worst, change_nm=change,
                             path=str(path))
@@ -256,7 +259,7 @@ def torque_figure(baseline: TrajectorySamples, result: TrajectorySamples, labels
     runs = (baseline, result)
     norms = tuple(np.linalg.norm(run.tau_nm, axis=1) for run in runs)
     stop_times_s = np.asarray(stop_times_s, dtype=float)
-    figure = _new_figure(TORQUE_FIGURE_SIZE_IN)
+    figure = new_figure(TORQUE_FIGURE_SIZE_IN)
     axes = figure.subplots(3, 1, sharex=True)
     rows = ((r'$\tau_1$ at joint $q_1$ (N m)', [run.tau_nm[:, 0] for run in runs]),
             (r'$\tau_2$ at joint $q_2$ (N m)', [run.tau_nm[:, 1] for run in runs]),
@@ -277,7 +280,7 @@ def torque_figure(baseline: TrajectorySamples, result: TrajectorySamples, labels
     axes[-1].set_xlabel('time $t$ (s)', fontsize=LABEL_SIZE)
     axes[-1].set_xlim(stop_times_s[0], stop_times_s[-1])
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
-    _save(figure, path)
+    save_figure(figure, path)
     return TorqueFigureData(labels=tuple(labels), t_s=tuple(run.t_s for run in runs),
                             tau_nm=tuple(run.tau_nm for run in runs), tau_norm_nm=norms,
                             stop_times_s=stop_times_s, path=str(path))
@@ -338,7 +341,7 @@ def parameter_change_figure(names: Sequence[str], units: Sequence[str], before: 
     count = len(names)
     before, after, lower, upper = (as_vectors(name, value, count) for name, value in (
         ('before', before), ('after', after), ('lower', lower), ('upper', upper)))
-    figure = _new_figure(PARAMETER_FIGURE_SIZE_IN)
+    figure = new_figure(PARAMETER_FIGURE_SIZE_IN)
     axes = figure.subplots(1, count)
     for ax, name, unit, start, end, low, high in zip(
             np.atleast_1d(axes), names, units, before, after, lower, upper):
@@ -361,7 +364,7 @@ def parameter_change_figure(names: Sequence[str], units: Sequence[str], before: 
     figure.legend(handles, legend_labels, loc='outside lower center', ncol=3,
                   fontsize=LABEL_SIZE)
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
-    _save(figure, path)
+    save_figure(figure, path)
     return ParameterChangeData(names=tuple(names), units=tuple(units), before=before,
                                after=after, lower=lower, upper=upper, path=str(path))
 
@@ -440,10 +443,10 @@ def arm_figure(designs: Sequence[tuple[str, Design]], pose_points: npt.ArrayLike
     columns = min(len(designs), ARM_COLUMNS)
     rows = -(-len(designs) // columns)
     width, height = ARM_PANEL_SIZE_IN
-    figure = _new_figure((width * columns, height * rows))
+    figure = new_figure((width * columns, height * rows))
     axes = np.atleast_1d(figure.subplots(rows, columns, sharex=True, sharey=True)).ravel()
     for ax, (label, design), geometry in zip(axes, designs, geometries):
-        _draw_scene(ax, workspace, path_points, stops)
+        draw_workspace_scene(ax, workspace, path_points, stops)
         for pose, pose_label in enumerate(pose_labels):
             _draw_pose(ax, geometry, pose, POSE_COLOURS[pose % len(POSE_COLOURS)], pose_label)
         ax.set_title(f'{label}\n{design_label(design.xi)} (m, rad)', fontsize=TITLE_SIZE - 1)
@@ -464,7 +467,7 @@ def arm_figure(designs: Sequence[tuple[str, Design]], pose_points: npt.ArrayLike
         figure.legend(handles, legend_labels, loc='outside lower center', ncol=4,
                       fontsize=CELL_TEXT_SIZE + 1)
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
-    _save(figure, path)
+    save_figure(figure, path)
     return ArmFigureData(labels=tuple(label for label, _ in designs), q_active=q_active,
                          geometry=geometries, path_points=path_points, stops=stops,
                          path=str(path))
@@ -479,7 +482,12 @@ def _pose_joints(pose_points, design):
     return solution.q_active
 
 
-def _draw_scene(ax, workspace, path_points, stops):
+def draw_workspace_scene(ax: Axes, workspace: Workspace, path_points: np.ndarray,
+                         stops: np.ndarray) -> None:
+    """Draw the workspace rectangle, its criterion grid, the path (n, 2) m and its stops (k, 2).
+
+    The base joint (F0's origin) is marked too.
+    """
     lower, upper = workspace.lower_left, workspace.upper_right
     ax.add_patch(Rectangle(lower, upper[0] - lower[0], upper[1] - lower[1], fill=False,
                            edgecolor='0.3', linestyle='--', linewidth=1.2,
@@ -610,7 +618,7 @@ def pareto_front_figure(tau_max: npt.ArrayLike, moving_mass: npt.ArrayLike,
     if tau_max.shape != moving_mass.shape:
         raise InputError('tau_max and moving_mass must have the same length')
     pose_points = np.atleast_2d(as_vectors('pose_points', pose_points, 2))
-    figure = _new_figure(PARETO_FIGURE_SIZE_IN)
+    figure = new_figure(PARETO_FIGURE_SIZE_IN)
     layout = figure.add_gridspec(2, max(1, len(arms)), height_ratios=(1.2, 1.0))
     ax = figure.add_subplot(layout[0, :])
     order = np.argsort(moving_mass, kind='stable')
@@ -628,7 +636,7 @@ def pareto_front_figure(tau_max: npt.ArrayLike, moving_mass: npt.ArrayLike,
         panel = figure.add_subplot(layout[1, column])
         geometry = arm_geometry(_pose_joints(pose_points, design), design)
         geometries.append(geometry)
-        _draw_scene(panel, workspace, pose_points[:0], pose_points[:0])
+        draw_workspace_scene(panel, workspace, pose_points[:0], pose_points[:0])
         for pose in range(len(pose_points)):
             _draw_pose(panel, geometry, pose, POSE_COLOURS[pose % len(POSE_COLOURS)],
                        f'pose {pose + 1}')
@@ -637,7 +645,7 @@ def pareto_front_figure(tau_max: npt.ArrayLike, moving_mass: npt.ArrayLike,
         panel.grid(True, alpha=0.25)
         panel.set_title(f'{label}\n{design_label(design.xi)}', fontsize=TITLE_SIZE - 2)
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
-    _save(figure, path)
+    save_figure(figure, path)
     return ParetoFigureData(tau_max=tau_max, moving_mass=moving_mass,
                             marks=tuple((label, float(tau), float(mass))
                                         for label, tau, mass in marks),
@@ -695,7 +703,7 @@ def parallel_coordinates_figure(values: npt.ArrayLike, names: Sequence[str],
         raise InputError('one name and one unit per objective (column of values)')
     low, high = values.min(axis=0), values.max(axis=0)
     scaled = (values - low) / np.where(high > low, high - low, 1.0)
-    figure = _new_figure(PARALLEL_FIGURE_SIZE_IN)
+    figure = new_figure(PARALLEL_FIGURE_SIZE_IN)
     ax = figure.subplots()
     axes = np.arange(len(names))
     for line in scaled:
@@ -716,6 +724,6 @@ def parallel_coordinates_figure(values: npt.ArrayLike, names: Sequence[str],
     ax.set_ylim(-0.08, 1.08)
     ax.set_yticks([])
     ax.set_title(title, fontsize=TITLE_SIZE)
-    _save(figure, path)
+    save_figure(figure, path)
     return ParallelCoordinatesData(names=tuple(names), values=values, scaled=scaled,
                                    highlight=int(highlight), path=str(path))

@@ -20,8 +20,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .figures import (
-    _draw_scene, _new_figure, _save, ARM_PANEL_SIZE_IN, ARM_VIEW_MARGIN, design_label,
-    LABEL_SIZE, POSE_COLOURS, TITLE_SIZE, torque_figure)
+    ARM_PANEL_SIZE_IN, ARM_VIEW_MARGIN, design_label, draw_workspace_scene, LABEL_SIZE,
+    new_figure, POSE_COLOURS, save_figure, TITLE_SIZE, torque_figure)
 from ..criteria.criterion import summary_of
 from ..errors import ParameterError, UnreachableError
 from ..mechanisms import criterion as generic
@@ -104,12 +104,12 @@ def mechanism_figure(mechanism: Mechanism, designs: Sequence[tuple[str, npt.Arra
     pose_points = np.atleast_2d(np.asarray(pose_points, dtype=float))
     path_points, stops = np.asarray(path_points, dtype=float), np.asarray(stops, dtype=float)
     width, height = ARM_PANEL_SIZE_IN
-    figure = _new_figure((width * len(designs), height))
+    figure = new_figure((width * len(designs), height))
     axes = np.atleast_1d(figure.subplots(1, len(designs), sharex=True, sharey=True))
     drawn_bodies, drawn_chains, every = [], [], [path_points]
     for ax, (label, xi) in zip(axes, designs):
         chains, outlines = body_outlines(mechanism, xi, pose_points)
-        _draw_scene(ax, mechanism.spec.workspace, path_points, stops)
+        draw_workspace_scene(ax, mechanism.spec.workspace, path_points, stops)
         per_pose = len(chains) // len(pose_points)
         for index, line in enumerate(chains):
             pose = index // per_pose
@@ -137,7 +137,7 @@ def mechanism_figure(mechanism: Mechanism, designs: Sequence[tuple[str, npt.Arra
     axes[0].set_ylim(low[1] - margin[1], high[1] + margin[1])
     axes[0].legend(loc='best', fontsize=LABEL_SIZE - 2)
     figure.suptitle(title, fontsize=TITLE_SIZE + 1)
-    _save(figure, path)
+    save_figure(figure, path)
     return MechanismArmData(labels=tuple(label for label, _ in designs),
                             bodies=tuple(drawn_bodies), chains=tuple(drawn_chains),
                             path=str(path))
