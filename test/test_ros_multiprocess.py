@@ -18,12 +18,12 @@ from manip_design.action import OptimiseDesign
 from manip_design.criteria.criterion import evaluate_design
 from manip_design.model.dynamics import (
     gravity_torques, inverse_dynamics, mass_matrix, velocity_torques)
-from manip_design.model.kinematics import dgm, igm, jacobian, passive_joints
+from manip_design.model.kinematics import dgm, igm, jacobian, JOINT_NAMES, passive_joints
 from manip_design.model.params import Design, DESIGN_NAMES, InertiaReading, load_params, MassModel
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
 from manip_design.optimise import load_optimise_config, make_grid, Method, optimise
 from manip_design.ros.client import Kind, RosClient
-from manip_design.ros.conversions import design_to_msg, JOINT_NAMES
+from manip_design.ros.conversions import design_to_msg
 from manip_design.srv import EvaluateDesign, SolveDGM, SolveIDM, SolveIGM
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,16 +11,17 @@ import pytest
 from manip_design.cli import main
 from manip_design.criteria.criterion import angle_margins
 from manip_design.errors import InputError, ParameterError
+from manip_design.mechanisms.registry import load_mechanism
 from manip_design.model.chains import chain_coordinates, loop_geometry
 from manip_design.model.dynamics import inverse_dynamics
-from manip_design.model.kinematics import CHAIN_JACOBIAN, dgm, igm, passive_joints
+from manip_design.model.kinematics import (
+    ACTIVE_JOINT_NAMES, CHAIN_JACOBIAN, dgm, igm, JOINT_NAMES, passive_joints)
 from manip_design.model.mass_properties import link_inertias
 from manip_design.model.params import Design, InertiaReading, MassModel
 from manip_design.model.urdf import (
-    ActuatorLimits, base_link_points, joint_limits, JOINT_NAMES, load_actuator_limits,
+    ActuatorLimits, base_link_points, joint_limits, load_actuator_limits,
     LOOP1_END_FRAME, LOOP2_END_FRAME, LOOP2_START_FRAME, robot_description, TOOL_FRAME)
 from manip_design.motion.trajectory import load_trajectory_config, sample_trajectory
-from manip_design.ros.conversions import JOINT_NAMES as JOINT_STATE_NAMES
 
 # Forward kinematics through the parsed tree and the closed form differ by rounding only.
 POSITION_TOLERANCE_M = 1e-9
@@ -49,9 +50,14 @@ def frame(model, data, name):
 
 def test_the_movable_joints_are_the_joint_states():
     model, _ = tree_model(Design())
-    assert JOINT_NAMES == JOINT_STATE_NAMES
-    assert set(model.names[1:]) == set(JOINT_STATE_NAMES)
-    assert model.nq == model.nv == len(JOINT_STATE_NAMES)  # one angle each, no cos/sin pair
+    assert set(model.names[1:]) == set(JOINT_NAMES)
+    assert model.nq == model.nv == len(JOINT_NAMES)  # one angle each, no cos/sin pair
+
+
+def test_the_declared_pallet_loader_names_the_same_joints():
+    spec = load_mechanism('pallet-loader').spec
+    assert set(spec.joint_names) == set(JOINT_NAMES)
+    assert tuple(spec.joint_names[i] for i in spec.active) == ACTIVE_JOINT_NAMES
 
 
 def test_tool0_is_the_dgm_and_both_loops_close(rng):

@@ -19,11 +19,11 @@ from .common import (
 from ..criteria.criterion import evaluate_design
 from ..errors import InputError, SingularityError
 from ..model.criterion_settings import CriterionName
-from ..model.kinematics import Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints
+from ..model.kinematics import (
+    ACTIVE_JOINT_NAMES, Branch, dgm, igm, iik, PASSIVE_JOINT_NAMES, passive_joints)
 from ..model.mass_properties import link_inertias, LINK_NAMES
 from ..model.params import DESIGN_NAMES, InertiaReading, MASS_NAMES, ModelParams
 
-ACTIVE_JOINT_NAMES = ('q1', 'q2')
 DESIGN_UNITS = ('m', 'm', 'm', 'm', 'rad')
 DESIGN_MEANINGS = (
     'link 1, base joint to elbow',

@@ -29,7 +29,8 @@ from .domain import (
     bounded_vectors, Interval, JOINT_ACCELERATION_RAD_S2, JOINT_POSITION_RAD, JOINT_RATE_RAD_S,
     JOINT_TORQUE_NM, solve_regular_one)
 from .kinematics import (
-    CHAIN_JACOBIAN, end_effector_forces, passive_joints, passive_joints_point)
+    CHAIN1_JOINT_NAMES, CHAIN2_JOINT_NAMES, CHAIN_JACOBIAN, end_effector_forces, passive_joints,
+    passive_joints_point)
 from .mass_properties import link_inertias
 from .params import Design, MassModel
 from ..errors import InputError
@@ -37,8 +38,6 @@ from ..errors import InputError
 CHAIN1_LINKS = ('link1', 'link4', 'link6')
 # The cut link between joint q4b and F3 carries no mass.
 CHAIN2_LINKS = ('link2', 'link3', 'link5', None)
-CHAIN1_JOINT_NAMES = ('q1', 'q2', 'q3')
-CHAIN2_JOINT_NAMES = ('q1b', 'q2b', 'q3b', 'q4b')
 # The frame of Chain 1's model at the end point O3 of link 6: where F acts.
 END_EFFECTOR_FRAME = 'O3'
 # The chains' accelerations of the bias torques C qd + G (+ J^T F): none.

@@ -23,7 +23,13 @@ from .params import cut_link_angle, Design
 from ..errors import InputError, SingularityError
 from ..validation import as_vectors
 
+# The arm's joint names, here once: the actuated ones, the passive ones in the order of
+# eq. (20), every joint as the stream and the URDF name it, and the two cut chains' joints.
+ACTIVE_JOINT_NAMES = ('q1', 'q2')
 PASSIVE_JOINT_NAMES = ('q3', 'q1b', 'q2b', 'q3b', 'q4b')
+JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
+CHAIN1_JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES[:1]
+CHAIN2_JOINT_NAMES = PASSIVE_JOINT_NAMES[1:]
 # dQ_passive / dQ_active of eq. (37): constant for this mechanism.
 PASSIVE_JACOBIAN = np.array([
     [-1.0, -1.0],

@@ -25,8 +25,8 @@ from std_msgs.msg import String
 
 from .state import design_from_description, FollowedState
 from ..errors import ManipDesignError
+from ..model.kinematics import ACTIVE_JOINT_NAMES
 from ..model.params import Design
-from ..model.urdf import ACTIVE_JOINTS
 from ..ros.names import DESCRIPTION_TOPIC, JOINT_STATES_TOPIC, LATCHED_QOS, STREAM_QUEUE_DEPTH
 
 NODE_NAME = 'view'
@@ -80,7 +80,7 @@ class SuiteFollower:
     def _on_joint_state(self, msg):
         names = list(msg.name)
         try:
-            index = [names.index(name) for name in ACTIVE_JOINTS]
+            index = [names.index(name) for name in ACTIVE_JOINT_NAMES]
         except ValueError:
             return
         q_active = np.array([msg.position[i] for i in index], dtype=float)

@@ -14,10 +14,9 @@ from here, as `manip_design.ros.conversions.NAME`.
 """
 
 from .designs import (
-    ACTIVE_JOINT_NAMES, BASE_FRAME_ID, choice_text, DEFAULT_MAX_GOAL_DESIGNS, design_from_msg,
-    design_to_msg, JOINT_NAMES, joint_vector, MAX_CHOICE_CHARS, MAX_GOAL_DESIGNS_LIMIT,
-    NANOSECONDS_PER_SECOND, Number, Pair, requested_design, requested_mass,
-    require_finite_point)
+    BASE_FRAME_ID, choice_text, DEFAULT_MAX_GOAL_DESIGNS, design_from_msg, design_to_msg,
+    joint_vector, MAX_CHOICE_CHARS, MAX_GOAL_DESIGNS_LIMIT, NANOSECONDS_PER_SECOND, Number,
+    Pair, requested_design, requested_mass, require_finite_point)
 from .optimisation import (
     busy, fill_optimise_result, goal_name, latch_rank, optimisation_outcome, optimise_feedback,
     optimise_request, OptimiserDefaults, OptimiseRequest, ranked_design_msg,
@@ -37,13 +36,13 @@ from .visualisation import (
 from ..codes import fail, RequestError, ResultCode
 
 __all__ = [
-    'ACTIVE_JOINT_NAMES', 'ARM_RGBA', 'BASE_FRAME_ID', 'busy', 'choice_text',
+    'ARM_RGBA', 'BASE_FRAME_ID', 'busy', 'choice_text',
     'criterion_point', 'DEFAULT_MAX_GOAL_DESIGNS', 'design_from_msg', 'design_to_msg',
     'dgm_request', 'duration_msg', 'end_effector_force', 'end_effector_point',
     'evaluate_request', 'fail', 'fill_dgm_response', 'fill_evaluate_response',
     'fill_idm_response', 'fill_igm_response', 'fill_optimise_result', 'fill_plan_response',
     'goal_name', 'GRID_POINT_FRACTION', 'idm_request', 'IdmRequest', 'igm_request',
-    'IgmRequest', 'JOINT_NAMES', 'joint_state', 'joint_trajectory', 'joint_trajectory_arrays',
+    'IgmRequest', 'joint_state', 'joint_trajectory', 'joint_trajectory_arrays',
     'joint_vector', 'JointTrajectoryArrays', 'LABEL_HEIGHT_M', 'LABEL_OFFSET_M', 'LABEL_RGBA',
     'latch_rank', 'marker_array', 'MARKER_FRAME_ID', 'MAX_CHOICE_CHARS',
     'MAX_GOAL_DESIGNS_LIMIT', 'MAX_PLAN_POINTS', 'MAX_PLAN_SAMPLES', 'NANOSECONDS_PER_SECOND',

@@ -12,12 +12,9 @@ import numpy as np
 from manip_design.msg import Design as DesignMsg
 from ..codes import guard, RequestError, ResultCode
 from ..parameters import DOMAIN, require_in_domain, ros_design_name
-from ...model.kinematics import PASSIVE_JOINT_NAMES
 from ...model.params import Design, DESIGN_NAMES, MassModel, parse_inertia_reading
 from ...optimise.grid import MAX_SEARCH_GRID_DESIGNS
 
-ACTIVE_JOINT_NAMES = ('q1', 'q2')
-JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
 BASE_FRAME_ID = 'base'
 # The node's own limit on a goal's grid, below the core's MAX_SEARCH_GRID_DESIGNS: 41^4,
 # for which a culling run needs well under 1 GiB in a process that keeps serving.

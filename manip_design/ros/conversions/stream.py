@@ -10,8 +10,8 @@ from sensor_msgs.msg import JointState
 
 from manip_design.action import OptimiseDesign
 from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
-from .designs import BASE_FRAME_ID, JOINT_NAMES, NANOSECONDS_PER_SECOND
-from ...model.kinematics import PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
+from .designs import BASE_FRAME_ID, NANOSECONDS_PER_SECOND
+from ...model.kinematics import JOINT_NAMES, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
 from ...motion.trajectory import TrajectorySamples
 
 # --- the trajectory stream ------------------------------------------------------------------

@@ -13,12 +13,13 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from manip_design.srv import PlanTrajectory
 from .designs import (
-    ACTIVE_JOINT_NAMES, BASE_FRAME_ID, NANOSECONDS_PER_SECOND, requested_design, requested_mass)
+    BASE_FRAME_ID, NANOSECONDS_PER_SECOND, requested_design, requested_mass)
 from ..codes import guard, RequestError, ResultCode
 from ..parameters import DOMAIN, require_in_domain
 from ...errors import AngleLimitError, PathSegmentError, SingularityError, UnreachableError
+from ...model.kinematics import ACTIVE_JOINT_NAMES
 from ...model.params import ModelParams
-from ...model.urdf import base_link_points
+from ...model.urdf import base_link_points, MATERIALS
 from ...motion.trajectory import (
     plan_trajectory, TrajectoryConfig, TrajectoryPlan, TrajectorySamples)
 
@@ -34,9 +35,11 @@ STOP_SIZE_FRACTION = 1.5
 LABEL_HEIGHT_M = 0.04
 # Where the label floats: above the workspace rectangle's upper left corner (m, F0).
 LABEL_OFFSET_M = (0.0, 0.1)
-ARM_RGBA = (0.20, 0.35, 0.75, 1.0)
-PARALLEL_RGBA = (0.85, 0.55, 0.15, 1.0)
-PLATE_RGBA = (0.55, 0.55, 0.60, 0.8)
+# The arm's links in the robot description's colours; the plates a little translucent, so
+# that the grid behind them stays visible.
+ARM_RGBA = MATERIALS['rod']
+PARALLEL_RGBA = MATERIALS['parallel']
+PLATE_RGBA = (*MATERIALS['plate'][:3], 0.8)
 OUTLINE_RGBA = (0.3, 0.3, 0.3, 1.0)
 PATH_RGBA = (0.05, 0.05, 0.05, 1.0)
 LABEL_RGBA = (1.0, 1.0, 1.0, 1.0)
