@@ -13,6 +13,7 @@ from test_cli import run, run_json
 from test_mechanisms_files import TWO_LINK
 
 from manip_design.errors import UnreachableError
+from manip_design.mechanisms.criterion import MechanismCriterion, min_criterion
 from manip_design.mechanisms.dynamics import pinocchio_idm
 from manip_design.mechanisms.registry import load_mechanism
 from manip_design.model.params import ModelParams
@@ -295,3 +296,23 @@ def test_the_trajectory_in_chunks_is_the_trajectory_at_once(capsys, monkeypatch)
     monkeypatch.setattr(mechanism_trajectory, 'CHUNK_SAMPLES', 50)
     chunked = run_json(capsys, 'trajectory', '--mechanism', 'five-bar')
     assert chunked == whole
+
+
+def test_table_3_of_the_five_bar_is_the_report_method_on_its_grid(capsys):
+    table = run_json(capsys, 'table', '--mechanism', 'five-bar', '--optimise', 'a1', 'a2',
+                     '--count', '3')
+    nominal, brute, culling, local = table['rows']
+    assert table['mechanism'] == 'five-bar' and nominal['report'] is None
+    assert nominal['tau_max'] == pytest.approx(
+        run_json(capsys, 'criterion', '--mechanism', 'five-bar')['tau_max'], rel=1e-12)
+    # Brute force's optimum is the best of the nine designs, each evaluated on its own.
+    mechanism = load_mechanism('five-bar')
+    designs = np.tile(mechanism.spec.nominal, (9, 1))
+    designs[:, [0, 2]] = np.array(np.meshgrid([0.46, 0.5, 0.54], [0.46, 0.5, 0.54],
+                                              indexing='ij')).reshape(2, -1).T
+    best = designs[np.argmax(min_criterion(mechanism, designs, MechanismCriterion()))]
+    assert brute['xi_full'] == pytest.approx(best.tolist(), abs=1e-12)
+    assert (culling['xi_full'], culling['tau_max']) == (brute['xi_full'], brute['tau_max'])
+    assert culling['evaluations'] < brute['evaluations'] == 9 * 45
+    # Nelder-Mead keeps the best design it steps to: never worse than its start.
+    assert local['tau_max'] <= culling['tau_max'] and local['feasible']

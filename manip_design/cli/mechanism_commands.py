@@ -291,6 +291,45 @@ def _result_text(result, grid, selection):
         f'{result.summary.tau_max:.2f} {unit}'])
 
 
+def run_table(args: argparse.Namespace) -> None:
+    """Recompute Table 3's rows for a declared mechanism, over its grid and criterion.
+
+    The rows of the report's method: the nominal design, the grid optimum by brute force and
+    by culling, and Nelder-Mead from the culling's optimum. No printed values stand beside
+    them: the report computed only the pallet loader.
+    """
+    selection = select(args)
+    grid = mechanism_grid(args, selection)
+    mechanism, criterion = selection.mechanism, selection.criterion
+    brute = generic.grid_search(mechanism, grid, criterion, 'brute')
+    culling = generic.grid_search(mechanism, grid, criterion, 'culling')
+    local = generic.nelder_mead(mechanism, grid, criterion, culling.xi_full)
+    nominal = generic.evaluate(mechanism, selection.xi, criterion)
+    rows = [{'label': 'nominal', 'xi': tuple(selection.xi[list(grid.indices)].tolist()),
+             'xi_full': tuple(selection.xi.tolist()), **summary_of(nominal).as_dict(),
+             'evaluations': len(mechanism.spec.workspace.points()), 'seconds': 0.0,
+             'cancelled': False, 'report': None}]
+    for label, result in (('grid optimum (brute force)', brute),
+                          ('grid optimum (culling)', culling),
+                          ('Nelder-Mead from the grid optimum', local)):
+        rows.append({'label': label, 'xi': result.xi, 'xi_full': result.xi_full,
+                     **result.summary.as_dict(), 'evaluations': result.evaluations,
+                     'seconds': result.seconds, 'cancelled': result.cancelled,
+                     'report': None})
+    unit = criterion.name.unit
+    names = ' '.join(grid.names)
+    table = format_table(
+        ('', f'xi [{names}]', f'min_J (1/({unit}))', f'tau_max ({unit})', 'feasible',
+         'evaluations', 'time (s)'),
+        [(row['label'], vector_text(row['xi']), f'{row["min_J"]:.4e}',
+          f'{row["tau_max"]:.2f}', yes_no(row['feasible']), str(row['evaluations']),
+          f'{row["seconds"]:.3f}') for row in rows])
+    emit(args, {**selection.header(), 'rows': rows, 'criterion': criterion.describe(),
+                'note': 'the report computed the pallet loader only: no printed values'},
+         f'Table 3 of {mechanism.spec.name} (grid of {grid.size} designs over {names})\n'
+         + table)
+
+
 def register(subparsers: Any) -> None:
     """Add the structures command."""
     parser = subparsers.add_parser(

@@ -71,7 +71,8 @@ def register(subparsers: Any) -> None:
         epilog='--json keys: rows = [{label, xi, xi_full, min_J, tau_max, feasible, '
                'min_margin, evaluations, seconds, cancelled, report}], where report holds '
                "the report's printed {xi, min_J, tau_max, evaluations, seconds, note} or "
-               'null; note')
+               'null; note. A declared mechanism (--mechanism): its rows nominal, brute '
+               "force, culling and Nelder-Mead over its file's grid, report null")
     add_common_options(parser)
     parser.set_defaults(handler=_run_table)
 
@@ -270,6 +271,8 @@ def _result_text(result, grid, params):
 
 
 def _run_table(args):
+    if uses_generic_path(args):
+        return mechanism_commands.run_table(args)
     params, config, grid = optimisation_setup(args)
     rows = table3(grid, params, config)
     payload = {
