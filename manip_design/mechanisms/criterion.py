@@ -25,8 +25,8 @@ from typing import Any, Callable
 import numpy as np
 from scipy.optimize import minimize
 
-from .dynamics import bodies, dynamics_terms, repeat_bodies
-from .solver import BlockStore, Mechanism, repeat_values, singular
+from .dynamics import bodies, dynamics_terms, take_bodies
+from .solver import BlockStore, Mechanism, singular, take_values
 from ..criteria.costs import largest_singular_value
 from ..criteria.criterion import DesignSummary, PointValues, summary_of
 from ..criteria.worst_case import worst_case_norm, worst_case_norm_sq
@@ -117,28 +117,90 @@ def point_values(mechanism: Mechanism, xi: Any, points: Any, criterion: Mechanis
     PointValues
         Arrays of shape (K, P); q_active of shape (K, P, 2).
     """
+    return _point_values(mechanism, xi, points, criterion, store, whole_designs=False)
+
+
+def design_values(mechanism: Mechanism, xi: Any, points: Any, criterion: MechanismCriterion,
+                  store: BlockStore | None = None) -> np.ndarray:
+    """Return each design's criterion J(xi) over the points, shape (K,).
+
+    point_values(...).design_values() to the bit, without the work on designs that fail at
+    a point for sure: a failed point makes J(xi) = 0 whatever the aggregate.
+    """
+    return _point_values(mechanism, xi, points, criterion, store,
+                         whole_designs=True).design_values()
+
+
+def _point_values(mechanism: Mechanism, xi: Any, points: Any, criterion: MechanismCriterion,
+                  store: BlockStore | None, whole_designs: bool) -> PointValues:
+    """Return point_values; with `whole_designs`, right in its design_values() only.
+
+    The IGM blocks are solved a slice of designs at a time; only the pairs that can pass
+    the IGM's checks go on, PAIRS_PER_PASS at a time. The others hold what an unreachable
+    pair holds (J = 0); with `whole_designs`, so does every pair of a design that fails at
+    some point for sure, which makes its J(xi) = 0 whatever the aggregate.
+    """
     xi = mechanism.design_batch(xi)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     designs, count = len(xi), len(points)
     step = max(1, PAIRS_PER_PASS // count)
     store = BlockStore() if store is None else store
-    parts = [_pairs(mechanism, xi[start:start + step], points, criterion, store)
-             for start in range(0, designs, step)]
-    merged = {key: np.concatenate([part[key] for part in parts]).reshape(
-        (designs, count) + parts[0][key].shape[1:]) for key in parts[0]}
+    batch = designs * count
+    out = {'J': np.zeros(batch), 'J_obj': np.full(batch, np.nan),
+           'J_pen': np.full(batch, np.inf), 'reachable': np.zeros(batch, dtype=bool),
+           'margin': np.full(batch, np.nan), 'q_active': np.full((batch, 2), np.nan)}
+    # What depends on the design only is computed once per design.
+    per_design = _PerDesign(mechanism, xi)
+    solved: list[np.ndarray] = []
+    kept: list[np.ndarray] = []
+    for start in range(0, designs, step):
+        stop = min(start + step, designs)
+        q, fails = mechanism.solve_blocks(xi[start:stop], points, store, mechanism.blocks)
+        fails |= np.repeat(~per_design.in_domain[start:stop], count)
+        if whole_designs:
+            fails = np.repeat(fails.reshape(-1, count).any(axis=1), count)
+        live = np.flatnonzero(~fails)
+        solved.append(q[:, live])
+        kept.append(live + start * count)
+        if sum(len(pairs) for pairs in kept) >= PAIRS_PER_PASS or stop == designs:
+            q_live, pairs_live = np.concatenate(solved, axis=1), np.concatenate(kept)
+            for first in range(0, len(pairs_live), PAIRS_PER_PASS):
+                part = slice(first, first + PAIRS_PER_PASS)
+                _pairs(mechanism, per_design, points, criterion, q_live[:, part],
+                       pairs_live[part], out)
+            solved, kept = [], []
+    merged = {key: value.reshape((designs, count) + value.shape[1:])
+              for key, value in out.items()}
     return PointValues(aggregate=criterion.criterion_aggregate, **merged)
 
 
-def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
-           criterion: MechanismCriterion, store: BlockStore) -> dict[str, np.ndarray]:
-    configuration = mechanism.solve_inverse_grid(designs, points, store)
+class _PerDesign:
+    """What the criterion needs of the designs alone (K designs), computed once per call."""
+
+    def __init__(self, mechanism: Mechanism, xi: np.ndarray) -> None:
+        self.xi = xi
+        self.in_domain = mechanism.in_domain(xi)
+        self.values = mechanism.values(xi)
+        self.geometry = mechanism.geometry(self.values, len(xi))
+        self.elements = bodies(mechanism, self.values, len(xi))
+
+
+def _pairs(mechanism: Mechanism, per_design: _PerDesign, points: np.ndarray,
+           criterion: MechanismCriterion, q: np.ndarray, pairs: np.ndarray,
+           out: dict[str, np.ndarray]) -> None:
+    """Put the criterion's parts at the given pairs (design-major indices) into `out`.
+
+    q (n, M): the blocks' solutions at the pairs.
+    """
     count = len(points)
-    batch = len(designs) * count
-    reachable = configuration.ok & np.repeat(mechanism.in_domain(designs), count)
-    # What depends on the design only is computed once per design.
-    per_design = mechanism.values(designs)
-    values = repeat_values(per_design, len(designs), count)
-    elements = repeat_bodies(bodies(mechanism, per_design, len(designs)), count)
+    xi = per_design.xi
+    configuration = mechanism.checked_pairs(xi, points, q, pairs, per_design.values,
+                                            per_design.geometry)
+    live = len(pairs)
+    design_of = pairs // count
+    reachable = configuration.ok & per_design.in_domain[design_of]
+    values = take_values(per_design.values, len(xi), design_of)
+    elements = take_bodies(per_design.elements, design_of)
     q = configuration.q
     frames = configuration.frames
     with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
@@ -146,19 +208,21 @@ def _pairs(mechanism: Mechanism, designs: np.ndarray, points: np.ndarray,
                                elements=elements)
         j_obj = point_cost(configuration.jacobian, terms.B, terms.G, criterion,
                            mechanism.spec.a_nom)
-        names = configuration.names or mechanism.motion_names(values, None, q, batch, frames)
-        penalty = np.zeros(batch)
-        margin = np.full(batch, np.inf)
+        names = configuration.names or mechanism.motion_names(values, None, q, live, frames)
+        penalty = np.zeros(live)
+        margin = np.full(live, np.inf)
         for item in mechanism.spec.margins:
-            value = np.broadcast_to(np.asarray(item.expr(names), dtype=float), (batch,))
+            value = np.broadcast_to(np.asarray(item.expr(names), dtype=float), (live,))
             penalty = penalty + item.weight * np.maximum(0.0, -value)
             margin = np.minimum(margin, value)
         total = penalty + j_obj
         value = np.where(reachable & np.isfinite(total), 1.0 / total, 0.0)
-    return {'J': value, 'J_obj': np.where(reachable, j_obj, np.nan),
-            'J_pen': np.where(reachable, penalty, np.inf), 'reachable': reachable,
-            'margin': np.where(reachable, margin, np.nan),
-            'q_active': np.where(reachable, configuration.q[mechanism.active], np.nan).T}
+    out['J'][pairs] = value
+    out['J_obj'][pairs] = np.where(reachable, j_obj, np.nan)
+    out['J_pen'][pairs] = np.where(reachable, penalty, np.inf)
+    out['reachable'][pairs] = reachable
+    out['margin'][pairs] = np.where(reachable, margin, np.nan)
+    out['q_active'][pairs] = np.where(reachable, configuration.q[mechanism.active], np.nan).T
 
 
 def point_cost(jacobian: np.ndarray, inertia: np.ndarray, gravity: np.ndarray,
@@ -190,8 +254,7 @@ def point_cost(jacobian: np.ndarray, inertia: np.ndarray, gravity: np.ndarray,
 
 def min_criterion(mechanism: Mechanism, xi: Any, criterion: MechanismCriterion) -> np.ndarray:
     """Return each design's criterion J(xi) over the file's workspace, shape (K,)."""
-    return point_values(mechanism, xi, mechanism.spec.workspace.points(),
-                        criterion).design_values()
+    return design_values(mechanism, xi, mechanism.spec.workspace.points(), criterion)
 
 
 @dataclass(frozen=True)
@@ -347,8 +410,8 @@ class MechanismMatrix:
 
     def design_values(self, design_index: np.ndarray) -> np.ndarray:
         """Return the criterion J(xi) of the given designs, shape (K,)."""
-        return point_values(self.mechanism, self.grid.designs(design_index), self.points,
-                            self.criterion, self._shared()).design_values()
+        return design_values(self.mechanism, self.grid.designs(design_index), self.points,
+                             self.criterion, self._shared())
 
     def _shared(self) -> BlockStore:
         """Return the store, with the grid's shared blocks solved at the first call.
@@ -509,7 +572,7 @@ def optimise_mechanism(mechanism: Mechanism, grid: MechanismGrid,
                    criterion, (first, second))
 
 
-__all__ = ['default_grid', 'evaluate', 'GENERIC_CRITERIA',
+__all__ = ['default_grid', 'design_values', 'evaluate', 'GENERIC_CRITERIA',
            'grid_search', 'MechanismCriterion', 'MechanismGrid', 'MechanismMatrix',
            'MechanismResult', 'min_criterion', 'nelder_mead', 'optimise_mechanism',
            'point_cost', 'point_values']

@@ -69,6 +69,15 @@ def bodies(mechanism: Mechanism, values: Mapping[str, Any], batch: int) -> Bodie
     return Bodies(tuple(joints), tuple(masses), tuple(us), tuple(vs), tuple(izzs))
 
 
+def take_bodies(elements: Bodies, index: np.ndarray) -> Bodies:
+    """Return per-design mass elements (arrays (K,)) taken at each pair's design `index`."""
+    def take(arrays):
+        return tuple(np.take(array, index) for array in arrays)
+
+    return Bodies(elements.joint, take(elements.mass), take(elements.u), take(elements.v),
+                  take(elements.izz))
+
+
 def repeat_bodies(elements: Bodies, count: int) -> Bodies:
     """Return per-design mass elements (arrays (K,)) spread over `count` points each."""
     def spread(arrays):

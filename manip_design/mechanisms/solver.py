@@ -46,6 +46,12 @@ SLOW_FRACTION = 1e-2
 SLOW_NEAR = 1e-3
 # Bound of the IGM blocks' kept solutions (BlockStore), bytes.
 STORE_BYTES = 32 * 2 ** 20
+# A block's row left above this many tolerances at its solution fails the configuration for
+# sure: a configuration passes only with its closure rows and its distance to the target
+# below one tolerance, and each block row is a closure row, an end-effector row (the target
+# the continuation reaches, within an ulp) or the target against a cut's other side, so
+# below two; the rest covers the ulps of the continuation's last stage.
+CERTAIN_FAILURE = 4.0
 
 
 def wrap(angle: Any) -> Any:
@@ -110,29 +116,46 @@ class Configuration:
     names: Mapping[str, Any] | None = None
 
 
+@dataclass(frozen=True)
+class BlockSolution:
+    """One IGM block solved at points for one value of its parameters.
+
+    Attributes
+    ----------
+    q : ndarray, shape (u, P)
+        The block's unknowns (rad).
+    fails : ndarray of bool, shape (P,)
+        Where no configuration through this solution can pass the checks (a block row
+        stays above CERTAIN_FAILURE tolerances, or is not finite): out of reach for sure.
+    """
+
+    q: np.ndarray
+    fails: np.ndarray
+
+
 class BlockStore:
     """IGM blocks' solutions already computed, for the calls of one grid search to share.
 
     A grid search asks for its designs a slice at a time, and the slices share their blocks
     (the five-bar's legs). Keys are (block index, the block's parameter values, the points)
-    as bytes; values the block's unknowns at those points, shape (u, P). A kept solution is
-    the one a new solve would give (every column is solved on its own); the store only
-    spares the work. Past STORE_BYTES it keeps no more. `shared`: whether a grid's shared
-    blocks were put in (Mechanism.share_blocks).
+    as bytes; values the block's unknowns at those points, shape (u, P), and where they
+    certainly fail (BlockSolution). A kept solution is the one a new solve would give (every
+    column is solved on its own); the store only spares the work. Past STORE_BYTES it keeps
+    no more. `shared`: whether a grid's shared blocks were put in (Mechanism.share_blocks).
     """
 
     def __init__(self) -> None:
-        self._solved: dict[tuple[int, bytes, bytes], np.ndarray] = {}
+        self._solved: dict[tuple[int, bytes, bytes], BlockSolution] = {}
         self._bytes = 0
         self.shared = False
 
-    def get(self, key: tuple[int, bytes, bytes]) -> np.ndarray | None:
-        """Return a kept solution (u, P), or None."""
+    def get(self, key: tuple[int, bytes, bytes]) -> BlockSolution | None:
+        """Return a kept solution, or None."""
         return self._solved.get(key)
 
-    def add(self, new: Mapping[tuple[int, bytes, bytes], np.ndarray]) -> None:
+    def add(self, new: Mapping[tuple[int, bytes, bytes], BlockSolution]) -> None:
         """Keep new solutions, within the bound."""
-        size = sum(value.nbytes for value in new.values())
+        size = sum(value.q.nbytes + value.fails.nbytes for value in new.values())
         if self._bytes + size <= STORE_BYTES:
             self._solved.update(new)
             self._bytes += size
@@ -410,23 +433,59 @@ class Mechanism:
         """
         count = len(points)
         store = BlockStore() if store is None else store
-        q = self.solve_blocks(xi, points, store, self.blocks)
-        values = repeat_values(self.values(xi), len(xi), count)
-        geometry = repeat_values(self.geometry(self.values(xi), len(xi)), len(xi), count)
-        return self._checked(values, geometry, q, np.tile(points, (len(xi), 1)).T)
+        q, _ = self.solve_blocks(xi, points, store, self.blocks)
+        return self.checked_pairs(xi, points, q, np.arange(len(xi) * count))
+
+    def checked_pairs(self, xi: np.ndarray, points: np.ndarray, q: np.ndarray,
+                      pairs: np.ndarray, values: Mapping[str, Any] | None = None,
+                      geometry: Mapping[str, np.ndarray] | None = None) -> Configuration:
+        """Return the configurations of some (design, point) pairs from the blocks' solutions.
+
+        Parameters
+        ----------
+        xi : ndarray, shape (K, p)
+        points : ndarray, shape (P, 2)
+        q : ndarray, shape (n, M)
+            The blocks' solutions at the pairs (solve_blocks, taken at `pairs`).
+        pairs : ndarray of int, shape (M,)
+            Design-major indices k P + j of the pairs.
+        values, geometry : mapping, optional
+            The designs' geometric names (Mechanism.values(xi)) and their geometry
+            (Mechanism.geometry), if known.
+
+        Returns
+        -------
+        Configuration
+            Checked whole (closure, target, modes), batch of M.
+        """
+        count = len(points)
+        values = self.values(xi) if values is None else values
+        geometry = self.geometry(values, len(xi)) if geometry is None else geometry
+        designs = pairs // count
+        return self._checked(take_values(values, len(xi), designs),
+                             take_values(geometry, len(xi), designs), q,
+                             points[pairs % count].T)
 
     def solve_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
-                     blocks: tuple[Block, ...]) -> np.ndarray:
-        """Return the joints (n, K P) the given blocks solve at every (design, point) pair.
+                     blocks: tuple[Block, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Return the joints the given blocks solve at every (design, point) pair.
 
         Each block is solved once per distinct value of its parameters, only where `store`
         has no solution yet; the new solutions go into `store`. Joints of other blocks
         keep the reference configuration.
+
+        Returns
+        -------
+        q : ndarray, shape (n, K P)
+        fails : ndarray of bool, shape (K P,)
+            Pairs that a block's solution fails for sure (BlockSolution.fails): their
+            configurations cannot pass Mechanism's checks.
         """
         count = len(points)
         batch = len(xi) * count
         x_ee = np.tile(points, (len(xi), 1)).T
         q = np.repeat(self.q_ref[:, None], batch, axis=1)
+        fails = np.zeros(batch, dtype=bool)
         at_points = np.ascontiguousarray(points, dtype=float).tobytes()
         spread = np.arange(count)
         for block in blocks:
@@ -440,15 +499,20 @@ class Mechanism:
             missing = [position for position, key in enumerate(keys) if key not in found]
             if missing:
                 columns = (first[missing][:, None] * count + spread).reshape(-1)
-                solved = self._solve_block(block, np.repeat(xi[first[missing]], count, axis=0),
-                                           x_ee[:, columns], q[:, columns])[rows]
-                new = {keys[at]: solved[:, position * count:(position + 1) * count].copy()
-                       for position, at in enumerate(missing)}
+                solved, failed = self._solve_block(
+                    block, np.repeat(xi[first[missing]], count, axis=0), x_ee[:, columns],
+                    q[:, columns])
+                new = {keys[at]: BlockSolution(
+                    q=solved[rows, position * count:(position + 1) * count].copy(),
+                    fails=failed[position * count:(position + 1) * count].copy())
+                    for position, at in enumerate(missing)}
                 store.add(new)
                 found.update(new)
-            table = np.stack([found[key] for key in keys], axis=1)
+            table = np.stack([found[key].q for key in keys], axis=1)
             q[rows] = table[:, inverse].reshape(len(rows), batch)
-        return q
+            failed_table = np.stack([found[key].fails for key in keys])
+            fails |= failed_table[inverse].reshape(batch)
+        return q, fails
 
     def share_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
                      limit: int) -> None:
@@ -468,7 +532,7 @@ class Mechanism:
         q = np.repeat(self.q_ref[:, None], len(xi), axis=1)
         for block in self.blocks:
             first, inverse = distinct(block)
-            solved = self._solve_block(block, xi[first], x_ee[:, first], q[:, first])
+            solved, _ = self._solve_block(block, xi[first], x_ee[:, first], q[:, first])
             rows = list(block.unknowns)
             q[rows] = solved[rows][:, inverse]
         values = self.values(xi)
@@ -483,8 +547,11 @@ class Mechanism:
         return self._masked(configuration, configuration.ok & on_target)
 
     def _solve_block(self, block: Block, xi: np.ndarray, x_ee: np.ndarray,
-                     known: np.ndarray) -> np.ndarray:
-        """Newton with continuation on one block's unknowns; earlier blocks' joints follow."""
+                     known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Newton with continuation on one block's unknowns; earlier blocks' joints follow.
+
+        Returns q (n, N) and where it certainly fails (N,) (BlockSolution.fails).
+        """
         batch = len(xi)
         settings = self.spec.solver
         q = np.repeat(self.q_ref[:, None], batch, axis=1)
@@ -505,7 +572,11 @@ class Mechanism:
                                                       batch)
                 q[rows] -= solve(jacobian[:, rows, :], residual)
         self._finish_slow_columns(block, xi, target, q)
-        return q
+        residual, _ = self._block_rows(block, values, geometry, q, target, batch)
+        with np.errstate(invalid='ignore'):
+            fails = ~(np.max(np.abs(residual), axis=0)
+                      < CERTAIN_FAILURE * settings.tolerance)
+        return q, fails
 
     def _finish_slow_columns(self, block: Block, xi: np.ndarray, target: np.ndarray,
                              q: np.ndarray) -> None:
@@ -821,9 +892,23 @@ def _dependencies(spec: MechanismSpec) -> dict[str, set[str]]:
 
 
 def _distinct(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return (first, inverse): a row index per distinct row of key (N, k), and each row's."""
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    return first, inverse.reshape(-1)
+    """Return (first, inverse): a row index per distinct row of key (N, k), and each row's.
+
+    np.unique(key, axis=0, return_index=True, return_inverse=True)'s, in its order (rows
+    sorted by value, the first of equal rows), at a fifth of its cost.
+    """
+    key = np.asarray(key)
+    count = len(key)
+    if key.shape[1] == 0:
+        return np.zeros(min(count, 1), dtype=np.intp), np.zeros(count, dtype=np.intp)
+    # A stable sort on the columns, the first the primary key: equal rows keep their order.
+    order = np.lexsort(key.T[::-1])
+    ordered = key[order]
+    starts = np.ones(count, dtype=bool)
+    starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    inverse = np.empty(count, dtype=np.intp)
+    inverse[order] = np.cumsum(starts) - 1
+    return order[starts], inverse
 
 
 def end_effector_bias(mechanism: Mechanism, values: Mapping[str, Any],
@@ -864,6 +949,19 @@ def iik(mechanism: Mechanism, values: Mapping[str, Any], configuration: Configur
     qd = solve(configuration.jacobian, xd_ee)
     bias = end_effector_bias(mechanism, values, configuration, qd)
     return qd, solve(configuration.jacobian, xdd_ee - bias)
+
+
+def take_values(values: Mapping[str, Any], designs: int, index: np.ndarray) -> dict[str, Any]:
+    """Return per-design values (arrays whose last axis is `designs`) taken at `index`.
+
+    `index` gives each pair's design: repeat_values' arrays at the pairs kept.
+    """
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        array = np.asarray(value)
+        out[name] = (np.take(array, index, axis=-1)
+                     if array.ndim and array.shape[-1] == designs else value)
+    return out
 
 
 def repeat_values(values: Mapping[str, Any], designs: int, count: int) -> dict[str, Any]:
