@@ -18,6 +18,7 @@ searches (optimise.brute, optimise.culling) and Nelder-Mead any mechanism.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import functools
 import math
 import time
 from typing import Any, Callable
@@ -26,7 +27,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .dynamics import bodies, dynamics_terms, take_bodies
-from .solver import BlockStore, Mechanism, singular, take_values
+from .solver import BlockStore, Mechanism, SharedFrames, singular, take_values
 from ..criteria.costs import largest_singular_value
 from ..criteria.criterion import DesignSummary, PointValues, summary_of
 from ..criteria.worst_case import worst_case_norm, worst_case_norm_sq
@@ -46,6 +47,14 @@ CHUNK_EVALUATIONS = 65536
 # touch (page faults) cost more than the arithmetic on it; at 16384 they are reused from
 # the heap: the five-bar's brute force in 0.6 of the time.
 PAIRS_PER_PASS = 16384
+# glibc's malloc gives every block of at least its mmap threshold (128 KiB at first) pages
+# of its own, and gives the free top of its heap back to the system beyond twice that; the
+# threshold rises to the size of each such block freed, up to 32 MiB. A pass's few hundred
+# arrays of 128 KiB to 1 MiB were then fresh pages, over and over: their faults took 40 % of
+# the five-bar's brute force. One block of this size freed once (never touched, so never
+# faulted in) lets the passes reuse their memory from the heap, which keeps at most twice
+# that free. A threshold set explicitly (mallopt, as the ROS nodes' runtime does) stays.
+HEAP_BLOCK_BYTES = 24 * 2 ** 20
 # A grid search solves, once for its whole grid, the IGM blocks that have at most its size
 # over this many distinct values (the five-bar's legs: 121 of 14641 designs).
 SHARED_BLOCK_FRACTION = 8
@@ -135,43 +144,43 @@ def _point_values(mechanism: Mechanism, xi: Any, points: Any, criterion: Mechani
                   store: BlockStore | None, whole_designs: bool) -> PointValues:
     """Return point_values; with `whole_designs`, right in its design_values() only.
 
-    The IGM blocks are solved a slice of designs at a time; only the pairs that can pass
-    the IGM's checks go on, PAIRS_PER_PASS at a time. The others hold what an unreachable
-    pair holds (J = 0); with `whole_designs`, so does every pair of a design that fails at
-    some point for sure, which makes its J(xi) = 0 whatever the aggregate.
+    Only the pairs that can pass the IGM's checks are computed, PAIRS_PER_PASS at a time;
+    the others hold what an unreachable pair holds (J = 0). With `whole_designs`, so does
+    every pair of a design that fails at some point for sure, which makes its J(xi) = 0
+    whatever the aggregate.
     """
     xi = mechanism.design_batch(xi)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     designs, count = len(xi), len(points)
-    step = max(1, PAIRS_PER_PASS // count)
     store = BlockStore() if store is None else store
+    _reuse_heap()
     batch = designs * count
     out = {'J': np.zeros(batch), 'J_obj': np.full(batch, np.nan),
            'J_pen': np.full(batch, np.inf), 'reachable': np.zeros(batch, dtype=bool),
            'margin': np.full(batch, np.nan), 'q_active': np.full((batch, 2), np.nan)}
     # What depends on the design only is computed once per design.
     per_design = _PerDesign(mechanism, xi)
-    solved: list[np.ndarray] = []
-    kept: list[np.ndarray] = []
-    for start in range(0, designs, step):
-        stop = min(start + step, designs)
-        q, fails = mechanism.solve_blocks(xi[start:stop], points, store, mechanism.blocks)
-        fails |= np.repeat(~per_design.in_domain[start:stop], count)
-        if whole_designs:
-            fails = np.repeat(fails.reshape(-1, count).any(axis=1), count)
-        live = np.flatnonzero(~fails)
-        solved.append(q[:, live])
-        kept.append(live + start * count)
-        if sum(len(pairs) for pairs in kept) >= PAIRS_PER_PASS or stop == designs:
-            q_live, pairs_live = np.concatenate(solved, axis=1), np.concatenate(kept)
-            for first in range(0, len(pairs_live), PAIRS_PER_PASS):
-                part = slice(first, first + PAIRS_PER_PASS)
-                _pairs(mechanism, per_design, points, criterion, q_live[:, part],
-                       pairs_live[part], out)
-            solved, kept = [], []
+    tables = mechanism.block_tables(xi, points, store)
+    fails = mechanism.pairs_fail(tables, designs) | ~per_design.in_domain[:, None]
+    if whole_designs:
+        fails = np.repeat(fails.any(axis=1), count)
+    pairs = np.flatnonzero(~fails.reshape(-1))
+    shared = mechanism.shared_frames(tables, xi, points, per_design.values,
+                                     per_design.geometry, len(pairs))
+    for first in range(0, len(pairs), PAIRS_PER_PASS):
+        part = pairs[first:first + PAIRS_PER_PASS]
+        _pairs(mechanism, per_design, points, criterion, mechanism.pairs_q(tables, part), part,
+               shared, out)
     merged = {key: value.reshape((designs, count) + value.shape[1:])
               for key, value in out.items()}
     return PointValues(aggregate=criterion.criterion_aggregate, **merged)
+
+
+@functools.cache
+def _reuse_heap() -> None:
+    """Raise glibc's dynamic mmap threshold to HEAP_BLOCK_BYTES, once (see there)."""
+    block = np.empty(HEAP_BLOCK_BYTES // 8)
+    del block  # freed untouched; with another allocator, nothing more
 
 
 class _PerDesign:
@@ -187,15 +196,16 @@ class _PerDesign:
 
 def _pairs(mechanism: Mechanism, per_design: _PerDesign, points: np.ndarray,
            criterion: MechanismCriterion, q: np.ndarray, pairs: np.ndarray,
-           out: dict[str, np.ndarray]) -> None:
+           shared: SharedFrames | None, out: dict[str, np.ndarray]) -> None:
     """Put the criterion's parts at the given pairs (design-major indices) into `out`.
 
-    q (n, M): the blocks' solutions at the pairs.
+    q (n, M): the blocks' solutions at the pairs; `shared`: the frames on the blocks'
+    tables, if any.
     """
     count = len(points)
     xi = per_design.xi
     configuration = mechanism.checked_pairs(xi, points, q, pairs, per_design.values,
-                                            per_design.geometry)
+                                            per_design.geometry, shared)
     live = len(pairs)
     design_of = pairs // count
     reachable = configuration.ok & per_design.in_domain[design_of]

@@ -46,6 +46,10 @@ SLOW_FRACTION = 1e-2
 SLOW_NEAR = 1e-3
 # Bound of the IGM blocks' kept solutions (BlockStore), bytes.
 STORE_BYTES = 32 * 2 ** 20
+# IGM columns a block's Newton solves together: the few hundred temporary arrays of a pass
+# are then reused from the heap, not fresh memory from the system (whose page faults cost
+# more than the arithmetic on it).
+SOLVE_COLUMNS = 16384
 # A block's row left above this many tolerances at its solution fails the configuration for
 # sure: a configuration passes only with its closure rows and its distance to the target
 # below one tolerance, and each block row is a closure row, an end-effector row (the target
@@ -87,6 +91,8 @@ class Frames:
     py: np.ndarray
     cos: np.ndarray
     sin: np.ndarray
+
+    NAMES = ('phi', 'ox', 'oy', 'px', 'py', 'cos', 'sin')
 
 
 @dataclass(frozen=True)
@@ -131,6 +137,81 @@ class BlockSolution:
 
     q: np.ndarray
     fails: np.ndarray
+
+
+@dataclass(frozen=True)
+class BlockTable:
+    """One IGM block's solutions for a batch of K designs at P points.
+
+    Attributes
+    ----------
+    block : int
+        Its index in Mechanism.blocks.
+    q : ndarray, shape (u, D, P)
+        Its unknowns per distinct value of its parameters (D of them) and point (rad).
+    fails : ndarray of bool, shape (D, P)
+        BlockSolution.fails.
+    first : ndarray of int, shape (D,)
+        A design of each distinct value.
+    inverse : ndarray of int, shape (K,)
+        Each design's distinct value.
+    """
+
+    block: int
+    q: np.ndarray
+    fails: np.ndarray
+    first: np.ndarray
+    inverse: np.ndarray
+
+    def columns(self, pairs: np.ndarray) -> np.ndarray:
+        """Return the table's columns d P + j (flat (D, P)) of design-major pairs k P + j."""
+        count = self.fails.shape[1]
+        return self.inverse[pairs // count] * count + pairs % count
+
+
+@dataclass(frozen=True)
+class SharedFrames:
+    """Frames and the end effector's check computed once per block value and point.
+
+    Where every chain's joints come from one block whose parameters decide the chain's
+    geometry (the five-bar's legs), a chain's frames at a pair are those of its block's
+    solution at the pair's point: computed on the tables (Mechanism.shared_frames) and
+    taken at the pairs, bit for bit what the pairs' own computation gives.
+
+    Attributes
+    ----------
+    tables : tuple of BlockTable
+    frames : dict of int to Frames
+        Per block used, the frames at its table's columns (n, D P); the rows of its chains
+        are meaningful.
+    chains : tuple of (block, joints)
+        Each chain's block and joint rows.
+    on_target : tuple of (block, ndarray) or None
+        The end effector within the tolerance of the point, per table column (D P,).
+    """
+
+    tables: tuple[BlockTable, ...]
+    frames: dict[int, Frames]
+    chains: tuple[tuple[int, np.ndarray], ...]
+    on_target: tuple[int, np.ndarray] | None
+
+    def at(self, pairs: np.ndarray) -> tuple[Frames, np.ndarray | None]:
+        """Return the frames (n, M) at design-major pairs (M,) and their on-target check."""
+        columns = {block: self.tables[block].columns(pairs) for block in self.frames}
+        joints = next(iter(self.frames.values())).phi.shape[0]
+        parts = {name: np.empty((joints, len(pairs))) for name in Frames.NAMES}
+        for block, rows in self.chains:
+            source = self.frames[block]
+            for name in Frames.NAMES:
+                # Row by row: a 1-D take is several times faster than a 2-D fancy index.
+                for row in rows:
+                    np.take(getattr(source, name)[row], columns[block],
+                            out=parts[name][row])
+        on_target = None
+        if self.on_target is not None:
+            block, table = self.on_target
+            on_target = table[columns[block]]
+        return Frames(**parts), on_target
 
 
 class BlockStore:
@@ -193,6 +274,7 @@ class Mechanism:
         self.nominal = np.array(spec.nominal)
         self.q_ref = np.array([spec.reference[joint.name] for joint in joints])
         self.blocks = inverse_blocks(self)
+        self.chain_blocks, self.effector_block = _shared_sources(self)
         self._close_reference()
 
     # Geometry.
@@ -431,14 +513,15 @@ class Mechanism:
         its IGM between designs of the same lengths; `store` keeps the solutions for the
         next calls of a grid search (default: none kept).
         """
-        count = len(points)
         store = BlockStore() if store is None else store
-        q, _ = self.solve_blocks(xi, points, store, self.blocks)
-        return self.checked_pairs(xi, points, q, np.arange(len(xi) * count))
+        tables = self.block_tables(xi, points, store)
+        pairs = np.arange(len(xi) * len(points))
+        return self.checked_pairs(xi, points, self.pairs_q(tables, pairs), pairs)
 
     def checked_pairs(self, xi: np.ndarray, points: np.ndarray, q: np.ndarray,
                       pairs: np.ndarray, values: Mapping[str, Any] | None = None,
-                      geometry: Mapping[str, np.ndarray] | None = None) -> Configuration:
+                      geometry: Mapping[str, np.ndarray] | None = None,
+                      shared: SharedFrames | None = None) -> Configuration:
         """Return the configurations of some (design, point) pairs from the blocks' solutions.
 
         Parameters
@@ -446,12 +529,14 @@ class Mechanism:
         xi : ndarray, shape (K, p)
         points : ndarray, shape (P, 2)
         q : ndarray, shape (n, M)
-            The blocks' solutions at the pairs (solve_blocks, taken at `pairs`).
+            The blocks' solutions at the pairs (pairs_q).
         pairs : ndarray of int, shape (M,)
             Design-major indices k P + j of the pairs.
         values, geometry : mapping, optional
             The designs' geometric names (Mechanism.values(xi)) and their geometry
             (Mechanism.geometry), if known.
+        shared : SharedFrames, optional
+            The frames computed on the blocks' tables (shared_frames), if any.
 
         Returns
         -------
@@ -460,59 +545,108 @@ class Mechanism:
         """
         count = len(points)
         values = self.values(xi) if values is None else values
-        geometry = self.geometry(values, len(xi)) if geometry is None else geometry
         designs = pairs // count
-        return self._checked(take_values(values, len(xi), designs),
-                             take_values(geometry, len(xi), designs), q,
-                             points[pairs % count].T)
+        pair_values = take_values(values, len(xi), designs)
+        x_ee = points[pairs % count].T
+        if shared is not None:
+            frames, on_target = shared.at(pairs)
+            return self._checked(pair_values, {}, q, x_ee, frames, on_target)
+        geometry = self.geometry(values, len(xi)) if geometry is None else geometry
+        return self._checked(pair_values, take_values(geometry, len(xi), designs), q, x_ee)
 
-    def solve_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
-                     blocks: tuple[Block, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """Return the joints the given blocks solve at every (design, point) pair.
+    def block_tables(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
+                     blocks: tuple[Block, ...] | None = None) -> tuple[BlockTable, ...]:
+        """Return the tables of the given blocks (default all) at designs xi (K, p), points.
 
         Each block is solved once per distinct value of its parameters, only where `store`
-        has no solution yet; the new solutions go into `store`. Joints of other blocks
-        keep the reference configuration.
-
-        Returns
-        -------
-        q : ndarray, shape (n, K P)
-        fails : ndarray of bool, shape (K P,)
-            Pairs that a block's solution fails for sure (BlockSolution.fails): their
-            configurations cannot pass Mechanism's checks.
+        has no solution yet, SOLVE_COLUMNS columns at a time; the new solutions go into
+        `store`.
         """
         count = len(points)
-        batch = len(xi) * count
-        x_ee = np.tile(points, (len(xi), 1)).T
-        q = np.repeat(self.q_ref[:, None], batch, axis=1)
-        fails = np.zeros(batch, dtype=bool)
         at_points = np.ascontiguousarray(points, dtype=float).tobytes()
         spread = np.arange(count)
-        for block in blocks:
+        tables: list[BlockTable] = []
+        for block in self.blocks if blocks is None else blocks:
             index = self.blocks.index(block)
             rows = list(block.unknowns)
             first, inverse = _distinct(xi[:, list(block.parameters)])
             keys = [(index, row.tobytes(), at_points)
                     for row in xi[first][:, list(block.parameters)]]
-            kept = {key: store.get(key) for key in keys}
-            found = {key: value for key, value in kept.items() if value is not None}
+            found = {key: value for key in keys if (value := store.get(key)) is not None}
             missing = [position for position, key in enumerate(keys) if key not in found]
-            if missing:
-                columns = (first[missing][:, None] * count + spread).reshape(-1)
+            step = max(1, SOLVE_COLUMNS // count)
+            for start in range(0, len(missing), step):
+                part = missing[start:start + step]
+                designs = first[part]
+                known = self.pairs_q(tables, (designs[:, None] * count + spread).reshape(-1))
                 solved, failed = self._solve_block(
-                    block, np.repeat(xi[first[missing]], count, axis=0), x_ee[:, columns],
-                    q[:, columns])
+                    block, np.repeat(xi[designs], count, axis=0),
+                    np.tile(points, (len(part), 1)).T, known)
                 new = {keys[at]: BlockSolution(
                     q=solved[rows, position * count:(position + 1) * count].copy(),
                     fails=failed[position * count:(position + 1) * count].copy())
-                    for position, at in enumerate(missing)}
+                    for position, at in enumerate(part)}
                 store.add(new)
                 found.update(new)
-            table = np.stack([found[key].q for key in keys], axis=1)
-            q[rows] = table[:, inverse].reshape(len(rows), batch)
-            failed_table = np.stack([found[key].fails for key in keys])
-            fails |= failed_table[inverse].reshape(batch)
-        return q, fails
+            tables.append(BlockTable(
+                block=index, q=np.stack([found[key].q for key in keys], axis=1),
+                fails=np.stack([found[key].fails for key in keys]), first=first,
+                inverse=inverse))
+        return tuple(tables)
+
+    def pairs_q(self, tables: tuple[BlockTable, ...], pairs: np.ndarray) -> np.ndarray:
+        """Return the joints (n, M) the tables give at design-major pairs (M,).
+
+        Joints of no table keep the reference configuration.
+        """
+        q = np.repeat(self.q_ref[:, None], len(pairs), axis=1)
+        for table in tables:
+            rows = list(self.blocks[table.block].unknowns)
+            q[rows] = table.q.reshape(len(rows), -1)[:, table.columns(pairs)]
+        return q
+
+    @staticmethod
+    def pairs_fail(tables: tuple[BlockTable, ...], designs: int) -> np.ndarray:
+        """Return where a table's solution fails for sure (K, P) (BlockSolution.fails)."""
+        fails = np.zeros((designs, tables[0].fails.shape[1]) if tables else (designs, 0),
+                         dtype=bool)
+        for table in tables:
+            fails |= table.fails[table.inverse]
+        return fails
+
+    def shared_frames(self, tables: tuple[BlockTable, ...], xi: np.ndarray,
+                      points: np.ndarray, values: Mapping[str, Any],
+                      geometry: Mapping[str, np.ndarray],
+                      pairs: int) -> SharedFrames | None:
+        """Return the frames on the tables (SharedFrames), or None where they do not pay.
+
+        They pay where every chain takes its joints and geometry from one block
+        (chain_blocks) and the tables hold at most half as many columns as the `pairs`.
+        """
+        if any(block is None for block in self.chain_blocks):
+            return None
+        used = sorted(set(self.chain_blocks))
+        count = len(points)
+        if sum(tables[block].q.shape[1] for block in used) * count * 2 > pairs:
+            return None
+        frames: dict[int, Frames] = {}
+        on_target = None
+        for block in used:
+            table = tables[block]
+            designs = np.repeat(table.first, count)
+            rows = list(self.blocks[block].unknowns)
+            q = np.repeat(self.q_ref[:, None], len(designs), axis=1)
+            q[rows] = table.q.reshape(len(rows), -1)
+            q = np.where(np.isfinite(q), q, np.nan)
+            q[self.active] = wrap(q[self.active])
+            frames[block] = self.frames(take_values(geometry, len(xi), designs), q)
+            if self.effector_block == block:
+                on_target = (block, self._on_target(
+                    take_values(values, len(xi), designs), frames[block],
+                    np.tile(points, (len(table.first), 1)).T))
+        chains = tuple((block, np.array(chain.joints))
+                       for block, chain in zip(self.chain_blocks, self.spec.chains))
+        return SharedFrames(tables=tables, frames=frames, chains=chains, on_target=on_target)
 
     def share_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
                      limit: int) -> None:
@@ -526,7 +660,7 @@ class Mechanism:
             first, _ = _distinct(xi[:, list(block.parameters)])
             if len(first) > limit:
                 return
-            self.solve_blocks(xi[first], points, store, self.blocks[:position + 1])
+            self.block_tables(xi[first], points, store, self.blocks[:position + 1])
 
     def _inverse(self, xi, x_ee, distinct):
         q = np.repeat(self.q_ref[:, None], len(xi), axis=1)
@@ -538,13 +672,22 @@ class Mechanism:
         values = self.values(xi)
         return self._checked(values, self.geometry(values, len(xi)), q, x_ee)
 
-    def _checked(self, values, geometry, q, x_ee):
-        """Return the configuration of the blocks' solutions q, checked whole (on target)."""
+    def _checked(self, values, geometry, q, x_ee, frames=None, on_target=None):
+        """Return the configuration of the blocks' solutions q, checked whole (on target).
+
+        `frames` and `on_target`: those of q, if known (SharedFrames).
+        """
         batch = q.shape[-1]
-        configuration = self._configuration(values, geometry, q, batch)
-        _, x, y = self.end_effector(values, configuration.frames, batch)
-        on_target = np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
+        configuration = self._configuration(values, geometry, q, batch, frames)
+        if on_target is None:
+            on_target = self._on_target(values, configuration.frames, x_ee)
         return self._masked(configuration, configuration.ok & on_target)
+
+    def _on_target(self, values: Mapping[str, Any], frames: Frames,
+                   x_ee: np.ndarray) -> np.ndarray:
+        """Return where the end effector lies within the tolerance of x_ee (2, N)."""
+        _, x, y = self.end_effector(values, frames, x_ee.shape[-1])
+        return np.hypot(x - x_ee[0], y - x_ee[1]) < self.spec.solver.tolerance
 
     def _solve_block(self, block: Block, xi: np.ndarray, x_ee: np.ndarray,
                      known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -640,10 +783,12 @@ class Mechanism:
         return np.stack(residual), np.stack(jacobian)
 
     def _configuration(self, values: Mapping[str, Any], geometry: Mapping[str, np.ndarray],
-                       q: np.ndarray, batch: int) -> Configuration:
+                       q: np.ndarray, batch: int,
+                       frames: Frames | None = None) -> Configuration:
         q = np.where(np.isfinite(q), q, np.nan)
         q[self.active] = wrap(q[self.active])
-        frames = self.frames(geometry, q)
+        if frames is None:
+            frames = self.frames(geometry, q)
         residual, jacobian, _ = self.closure(values, geometry, q, batch, frames=frames)
         closed = np.all(np.abs(residual) < self.spec.solver.tolerance, axis=0)
         names = self.motion_names(values, geometry, q, batch, frames)
@@ -837,6 +982,40 @@ def inverse_blocks(mechanism: Mechanism) -> tuple[Block, ...]:
         solved |= unknowns
         remaining = [g for g in remaining if g not in chosen]
     return tuple(blocks)
+
+
+def _shared_sources(mechanism: Mechanism) -> tuple[tuple[int | None, ...], int | None]:
+    """Return each chain's source block (or None) and the end effector's (or None).
+
+    A chain's source is the block that solves all its joints, if the block's parameters
+    decide the chain's geometry (its base and joints' expressions): then the chain's frames
+    depend on the block's solution alone. The end effector's source is its chain's, if the
+    block's parameters also decide its attachment.
+    """
+    spec = mechanism.spec
+    depends = _dependencies(spec)
+
+    def decided(names: set[str], block: Block) -> bool:
+        parameters = {spec.parameter_names[p] for p in block.parameters}
+        return all(depends.get(name, set()) <= parameters for name in names)
+
+    sources: list[int | None] = []
+    for chain in spec.chains:
+        names = set(chain.x.names | chain.y.names | chain.angle.names)
+        for joint in chain.joints:
+            names |= spec.joints[joint].length.names | spec.joints[joint].offset.names
+        source = None
+        for index, block in enumerate(mechanism.blocks):
+            if set(chain.joints) <= set(block.unknowns) and decided(names, block):
+                source = index
+        sources.append(source)
+    effector = spec.end_effector
+    source = sources[spec.joints[effector.joint].chain]
+    if source is not None and not decided(
+            set(effector.x.names | effector.y.names | effector.angle.names),
+            mechanism.blocks[source]):
+        source = None
+    return tuple(sources), source
 
 
 def _smallest_square(groups: list[Group], solved: set[int]) -> tuple[Group, ...] | None:
