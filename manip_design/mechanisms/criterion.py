@@ -13,6 +13,14 @@ mechanism's B, G and J_man at rest, F the force the end effector exerts):
 A design's J(xi) aggregates its points as params.Aggregate says (min: the max-min of eq. 67).
 Everything is vectorised over designs and points; the search classes below give the grid
 searches (optimise.brute, optimise.culling) and Nelder-Mead any mechanism.
+
+The IGM's blocks are solved once per distinct value of their parameters (solver.BlockTable;
+a grid search keeps them, BlockStore). A pair whose block solution certainly fails the
+checks (BlockSolution.fails) is out of reach without further work; `design_values` also
+leaves out the other points of a design failing at one (its J(xi) is 0 whatever the
+aggregate), and where every chain's frames depend on one block (the five-bar's legs) they
+are computed on the tables and taken at the pairs (solver.SharedFrames). Each of these
+gives every value to the bit (test_mechanisms_fast_path).
 """
 
 from __future__ import annotations

@@ -78,15 +78,6 @@ def take_bodies(elements: Bodies, index: np.ndarray) -> Bodies:
                   take(elements.izz))
 
 
-def repeat_bodies(elements: Bodies, count: int) -> Bodies:
-    """Return per-design mass elements (arrays (K,)) spread over `count` points each."""
-    def spread(arrays):
-        return tuple(np.repeat(array, count) for array in arrays)
-
-    return Bodies(elements.joint, spread(elements.mass), spread(elements.u),
-                  spread(elements.v), spread(elements.izz))
-
-
 @dataclass(frozen=True)
 class DynamicsTerms:
     """The terms of eq. (44) at a batch of configurations.

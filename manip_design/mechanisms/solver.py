@@ -578,7 +578,8 @@ class Mechanism:
             for start in range(0, len(missing), step):
                 part = missing[start:start + step]
                 designs = first[part]
-                known = self.pairs_q(tables, (designs[:, None] * count + spread).reshape(-1))
+                known = self.pairs_q(tuple(tables),
+                                     (designs[:, None] * count + spread).reshape(-1))
                 solved, failed = self._solve_block(
                     block, np.repeat(xi[designs], count, axis=0),
                     np.tile(points, (len(part), 1)).T, known)
@@ -623,9 +624,10 @@ class Mechanism:
         They pay where every chain takes its joints and geometry from one block
         (chain_blocks) and the tables hold at most half as many columns as the `pairs`.
         """
-        if any(block is None for block in self.chain_blocks):
+        sources = [block for block in self.chain_blocks if block is not None]
+        if len(sources) < len(self.chain_blocks):
             return None
-        used = sorted(set(self.chain_blocks))
+        used = sorted(set(sources))
         count = len(points)
         if sum(tables[block].q.shape[1] for block in used) * count * 2 > pairs:
             return None
@@ -645,7 +647,7 @@ class Mechanism:
                     take_values(values, len(xi), designs), frames[block],
                     np.tile(points, (len(table.first), 1)).T))
         chains = tuple((block, np.array(chain.joints))
-                       for block, chain in zip(self.chain_blocks, self.spec.chains))
+                       for block, chain in zip(sources, self.spec.chains))
         return SharedFrames(tables=tables, frames=frames, chains=chains, on_target=on_target)
 
     def share_blocks(self, xi: np.ndarray, points: np.ndarray, store: BlockStore,
@@ -1133,25 +1135,12 @@ def iik(mechanism: Mechanism, values: Mapping[str, Any], configuration: Configur
 def take_values(values: Mapping[str, Any], designs: int, index: np.ndarray) -> dict[str, Any]:
     """Return per-design values (arrays whose last axis is `designs`) taken at `index`.
 
-    `index` gives each pair's design: repeat_values' arrays at the pairs kept.
+    `index` gives each pair's design; other values (constants) are kept as they are. What
+    depends on the design only is computed once per design and spread over its pairs.
     """
     out: dict[str, Any] = {}
     for name, value in values.items():
         array = np.asarray(value)
         out[name] = (np.take(array, index, axis=-1)
-                     if array.ndim and array.shape[-1] == designs else value)
-    return out
-
-
-def repeat_values(values: Mapping[str, Any], designs: int, count: int) -> dict[str, Any]:
-    """Return per-design values (arrays whose last axis is `designs`) repeated `count` times.
-
-    The batch of (design, point) pairs is design-major: what depends on the design only is
-    computed once per design and spread over its points.
-    """
-    out: dict[str, Any] = {}
-    for name, value in values.items():
-        array = np.asarray(value)
-        out[name] = (np.repeat(array, count, axis=-1)
                      if array.ndim and array.shape[-1] == designs else value)
     return out
