@@ -4,15 +4,16 @@ Prints two tables and writes bench/results/mechanisms.json, all from one run:
 
 1. Brute force over 14641 designs and the 45 workspace points (658845 evaluations): the
    pallet loader with its grid kernel (the closed forms), the five-bar through the generic
-   path, and their ratio (the issue's target: within 10x).
+   path, and their ratio (the issue's target: within 10x); and once, the pallet loader's own
+   grid through the generic path (its loops are one IGM block: nothing is shared).
 2. Microseconds per criterion evaluation (design, point) of the report's torque bound: the
    pallet loader by the grid kernel, by the general closed-form path (criteria.criterion),
-   and by the generic solver; the five-bar and the pallet loader with its drive on the base
-   by the generic solver.
+   and by the generic solver (on random designs, and in its brute force); the five-bar and
+   the pallet loader with its drive on the base by the generic solver.
 
 Each timing is the best of a few repeats of the process's CPU time (time.process_time, which a
 shared machine's other work does not inflate as it does the wall clock), the two brute forces
-alternating.
+alternating. bench_optimise.py prints the same table in its run.
 
 Run with the project's interpreter: python bench/bench_mechanisms.py
 """
@@ -76,6 +77,17 @@ def brute_forces():
     }
 
 
+def pallet_loader_generic_brute_force(kernel_seconds):
+    """Time the pallet loader's brute force through the generic path once (CPU seconds)."""
+    pallet = load_mechanism('pallet-loader')
+    grid = generic.default_grid(pallet)
+    seconds, found = best_time(lambda: generic.grid_search(
+        pallet, grid, generic.MechanismCriterion(), 'brute'), 1)
+    return {'designs': grid.size, 'evaluations': found.evaluations, 'seconds': seconds,
+            'xi': list(found.xi), 'tau_max': found.summary.tau_max,
+            'ratio': seconds / kernel_seconds}
+
+
 def per_evaluation(kernel_seconds, kernel_evaluations):
     """Return microseconds per evaluation of each path."""
     rng = np.random.default_rng(5)
@@ -106,24 +118,44 @@ def per_evaluation(kernel_seconds, kernel_evaluations):
     return {name: 1e6 * seconds for name, seconds in rows.items()}
 
 
+def measure_all():
+    """Return both tables' figures: {'brute_force': ..., 'us_per_evaluation': ...}."""
+    brute = brute_forces()
+    kernel = brute['pallet_loader_kernel']
+    pallet = pallet_loader_generic_brute_force(kernel['seconds'])
+    brute['pallet_loader_generic'] = pallet
+    micro = per_evaluation(kernel['seconds'], kernel['evaluations'])
+    micro['pallet-loader, generic solver, its brute force'] = (
+        1e6 * pallet['seconds'] / pallet['evaluations'])
+    return {'brute_force': brute, 'us_per_evaluation': micro}
+
+
+def format_tables(figures):
+    """Return both tables as text."""
+    brute = figures['brute_force']
+    kernel_s = brute['pallet_loader_kernel']['seconds']
+    lines = ['Brute force over 14641 designs x 45 points (658845 evaluations), CPU time '
+             f'(best of {REPEATS}; the pallet loader through the generic path once)']
+    for key in ('pallet_loader_kernel', 'five_bar_generic', 'pallet_loader_generic'):
+        row = brute[key]
+        lines.append(f'  {key:22s} {row["seconds"]:8.3f} s  {row["seconds"] / kernel_s:6.1f}x '
+                     f'the kernel   tau_max {row["tau_max"]:8.2f} N m   '
+                     f'xi {np.round(row["xi"], 4).tolist()}')
+    lines.append('\nCPU microseconds per criterion evaluation (torque bound, one design at one '
+                 'point)')
+    for name, value in figures['us_per_evaluation'].items():
+        lines.append(f'  {name:48s} {value:8.3f} us')
+    return '\n'.join(lines)
+
+
 def main():
     """Run the benchmark, print its tables and write the results file."""
-    brute = brute_forces()
-    print('Brute force over 14641 designs x 45 points (658845 evaluations), CPU time')
-    for key in ('pallet_loader_kernel', 'five_bar_generic'):
-        row = brute[key]
-        print(f'  {key:22s} {row["seconds"]:8.3f} s   tau_max {row["tau_max"]:8.2f} N m   '
-              f'xi {np.round(row["xi"], 4).tolist()}')
-    print(f'  ratio five-bar generic / pallet-loader kernel: {brute["ratio"]:.1f}x')
-    kernel = brute['pallet_loader_kernel']
-    micro = per_evaluation(kernel['seconds'], kernel['evaluations'])
-    print('\nCPU microseconds per criterion evaluation (torque bound, one design at one point)')
-    for name, value in micro.items():
-        print(f'  {name:45s} {value:8.3f} us')
+    figures = measure_all()
+    print(format_tables(figures))
     RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps({'brute_force': brute, 'us_per_evaluation': micro,
-                                   'machine': platform.platform(),
-                                   'cpus': os.cpu_count()}, indent=2) + '\n',
+    RESULTS.write_text(json.dumps({**figures, 'machine': platform.platform(),
+                                   'cpus': os.cpu_count(),
+                                   'load_average': os.getloadavg()}, indent=2) + '\n',
                        encoding='utf-8')
     print(f'\nwritten: {RESULTS.name}')
 

@@ -21,14 +21,20 @@ Prints three tables and writes bench/results/optimise.json:
    same run, beside the issue's targets (worst-case <= 2x, path-peak <= 10x, a payload set
    of 3 <= 3x, F != 0 <= 1.2x), and worst-case and path-peak once through the general path
    (criteria/criterion.py) for comparison.
+5. Mechanisms as data (bench_mechanisms.py's tables): the five-bar's brute force through the
+   generic path over its grid of 14641 designs beside the grid kernel's on the pallet
+   loader's 14641 (CPU time, best of 3, alternating; the issue's target: within 10x), the
+   pallet loader's own brute force through the generic path once, and the microseconds per
+   evaluation of each path, the pallet loader's generic path beside its closed forms.
 
 --skip-largest leaves out the brute force on the three largest grids (4 parameters at step
 0.005, 5 parameters at 0.01 and 0.0075), which take most of the time (the full run: about 5
 minutes on 2 cores). --criteria-only runs the fourth table alone (about 1 minute) and writes
-bench/results/optimise_criteria.json instead.
+bench/results/optimise_criteria.json instead; --mechanisms-only the fifth (about 30 s),
+bench/results/optimise_mechanisms.json.
 
 Run with the project's interpreter: python bench/bench_optimise.py [--skip-largest]
-[--criteria-only]
+[--criteria-only] [--mechanisms-only]
 """
 
 import argparse
@@ -48,6 +54,7 @@ import time
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
+import bench_mechanisms  # noqa: E402  (this script's directory)
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
@@ -63,6 +70,10 @@ from manip_design.optimise.settings import Bounds  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'optimise.json'
 CRITERIA_RESULTS = RESULTS.with_name('optimise_criteria.json')
+MECHANISMS_RESULTS = RESULTS.with_name('optimise_mechanisms.json')
+# The issue's target: the five-bar's generic brute force within this many times the grid
+# kernel's on the pallet loader's grid of the same size.
+GENERIC_RATIO_TARGET = 10.0
 REPEATS = 5
 LOCAL_WORKERS = 2
 # The worker count the written extrapolation is for.
@@ -486,6 +497,8 @@ def main():
                         help='no brute force on the three largest grids')
     parser.add_argument('--criteria-only', action='store_true',
                         help='only the criteria table (written to optimise_criteria.json)')
+    parser.add_argument('--mechanisms-only', action='store_true',
+                        help='only the mechanisms table (written to optimise_mechanisms.json)')
     parser.add_argument('--measure', nargs=2, metavar=('KIND', 'GRID'),
                         help='internal: one run in this process, its figures as JSON')
     args = parser.parse_args()
@@ -499,10 +512,14 @@ def main():
     if args.criteria_only:
         _criteria_only(params, config, started, load_before)
         return
+    if args.mechanisms_only:
+        _mechanisms_only(started, load_before)
+        return
     grid, rows = report_problem(params, config)
     scaling_rows = scaling(params, config, args.skip_largest)
     estimates = extrapolation(scaling_rows)
     criteria_rows = criteria(params, config)
+    mechanism_figures = bench_mechanisms.measure_all()
     targets = _targets(rows, scaling_rows)
     brute, brute_base = rows[0], rows[2]
     print(f"The report's problem: {grid.size} designs x 45 points, one core "
@@ -522,6 +539,8 @@ def main():
     print(format_extrapolation(estimates))
     _print_criteria(criteria_rows)
     targets.update(criteria_targets(criteria_rows))
+    _print_mechanisms(mechanism_figures)
+    targets.update(mechanisms_targets(mechanism_figures))
     _print_targets(targets)
     total_s = time.perf_counter() - started
     print(f'Total benchmark time: {total_s:.1f} s; load average before and after: '
@@ -530,7 +549,8 @@ def main():
     RESULTS.write_text(json.dumps({
         'machine': _machine(load_before),
         'report_problem': rows, 'scaling': scaling_rows, 'extrapolation': estimates,
-        'criteria': criteria_rows, 'targets': targets, 'total_seconds': total_s,
+        'criteria': criteria_rows, 'mechanisms': mechanism_figures, 'targets': targets,
+        'total_seconds': total_s,
         'report_note': "report = the report's printed values, for comparison only",
     }, indent=2) + '\n', encoding='utf-8')
     print(f'Wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}')
@@ -543,6 +563,45 @@ def _print_criteria(rows):
           'the samples of the demo path; general path: one brute force through '
           'criterion.point_values')
     print(format_criteria(rows))
+
+
+def mechanisms_targets(figures):
+    """Return {target name: met} for the mechanisms table."""
+    brute = figures['brute_force']
+    five_bar = brute['five_bar_generic']
+    return {
+        f'five_bar_generic_brute_force_at_most_{GENERIC_RATIO_TARGET:g}x_the_kernel':
+            brute['ratio'] <= GENERIC_RATIO_TARGET,
+        # The README's structures row: the five-bar's optimum over its grid.
+        'five_bar_optimum_252.16_at_0.38_0.70_0.38_0.70':
+            round(five_bar['tau_max'], 2) == 252.16
+            and [round(value, 2) for value in five_bar['xi']] == [0.38, 0.7, 0.38, 0.7],
+        'pallet_loader_generic_finds_the_kernels_optimum':
+            [round(value, 2) for value in brute['pallet_loader_generic']['xi']]
+            == [round(value, 2) for value in brute['pallet_loader_kernel']['xi']],
+    }
+
+
+def _print_mechanisms(figures):
+    print('\nMechanisms as data: the generic path beside the closed forms (as '
+          'bench_mechanisms.py)')
+    print(bench_mechanisms.format_tables(figures))
+
+
+def _mechanisms_only(started, load_before):
+    """Run and print the mechanisms table alone; write MECHANISMS_RESULTS."""
+    figures = bench_mechanisms.measure_all()
+    targets = mechanisms_targets(figures)
+    _print_mechanisms(figures)
+    _print_targets(targets)
+    total_s = time.perf_counter() - started
+    print(f'Total benchmark time: {total_s:.1f} s; load average before and after: '
+          f'{load_before[0]:.2f}, {os.getloadavg()[0]:.2f}')
+    MECHANISMS_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    MECHANISMS_RESULTS.write_text(json.dumps({
+        'machine': _machine(load_before), 'mechanisms': figures, 'targets': targets,
+        'total_seconds': total_s}, indent=2) + '\n', encoding='utf-8')
+    print(f'Wrote {MECHANISMS_RESULTS.relative_to(Path(__file__).resolve().parents[1])}')
 
 
 def _print_targets(targets):
