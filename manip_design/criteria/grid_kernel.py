@@ -58,9 +58,10 @@ from .criterion import aggregate_totals, range_margins
 from .sites import rest_sites, Sites
 from ..errors import InputError, ParameterError
 from ..model import domain
+from ..model.criterion_settings import Aggregate, CriterionName, CriterionSettings
 from ..model.dynamics import ArmModel, build_model
 from ..model.kinematics import Branch, igm
-from ..model.params import Aggregate, CriterionName, CriterionSettings, MassModel
+from ..model.params import MassModel
 from ..validation import as_vectors
 
 # An angle within this of a limit gets its margin computed exactly (rad); it dwarfs the
@@ -80,6 +81,8 @@ SPLIT_SHARE = 1e-2
 # cache, and each stays below glibc's threshold for mmap (128 KiB), which a Dask worker's
 # threads would otherwise pay in page faults.
 BLOCK_EVALUATIONS = 14000
+# The index of every design of a DesignTerms.
+EVERY_DESIGN = slice(None)
 
 
 @dataclass(frozen=True)
@@ -255,7 +258,7 @@ class DesignTerms:
         """Return the terms of the designs `index` (a slice: views)."""
         return DesignTerms(**{name: value[index] for name, value in vars(self).items()})
 
-    def model(self, index: Any = slice(None)) -> ArmModel:
+    def model(self, index: Any = EVERY_DESIGN) -> ArmModel:
         """Return the coefficients of designs `index` as costs.point_cost reads them."""
         return cast(ArmModel, SimpleNamespace(
             **{name: getattr(self, name)[index] for name in ('k0', 'k1', 'k2', 'g1', 'g2')}))

@@ -23,7 +23,13 @@ from .params import cut_link_angle, Design
 from ..errors import InputError, SingularityError
 from ..validation import as_vectors
 
+# The arm's joint names, here once: the actuated ones, the passive ones in the order of
+# eq. (20), every joint as the stream and the URDF name it, and the two cut chains' joints.
+ACTIVE_JOINT_NAMES = ('q1', 'q2')
 PASSIVE_JOINT_NAMES = ('q3', 'q1b', 'q2b', 'q3b', 'q4b')
+JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES
+CHAIN1_JOINT_NAMES = ACTIVE_JOINT_NAMES + PASSIVE_JOINT_NAMES[:1]
+CHAIN2_JOINT_NAMES = PASSIVE_JOINT_NAMES[1:]
 # dQ_passive / dQ_active of eq. (37): constant for this mechanism.
 PASSIVE_JACOBIAN = np.array([
     [-1.0, -1.0],
@@ -187,7 +193,7 @@ def igm_point(x: float, y: float, design: Design,
                             Branch(branch), SCALAR_MATH)
 
 
-def _two_link_angles(wrist_x: Any, wrist_y: Any, reach_sq: Any, c2: Any, L1: Any,  # noqa: N803
+def _two_link_angles(wrist_x: Any, wrist_y: Any, reach_sq: Any, c2: Any, L1: Any,
                      L2: Any, branch: Branch, ops: SimpleNamespace) -> tuple[Any, Any]:
     # Eq. (22): the two-link arm of links 1 and 4 reaching the wrist.
     sign = 1.0 if branch is Branch.REPORT else -1.0
@@ -237,7 +243,7 @@ def force_torques(q_active: Any, f_ee_n: Any, design: Design | Any) -> np.ndarra
         xi[..., 1], ARRAY_MATH)), axis=-1)
 
 
-def force_entries(q1: Any, q2: Any, fx: Any, fy: Any, L1: Any, L2: Any,  # noqa: N803
+def force_entries(q1: Any, q2: Any, fx: Any, fy: Any, L1: Any, L2: Any,
                   ops: SimpleNamespace) -> tuple[Any, Any]:
     """Return the two entries of J_man^T F (N m) for floats (SCALAR_MATH) or arrays."""
     q12 = q1 + q2

@@ -55,9 +55,13 @@ class RequestError(Exception):
     """
 
     def __init__(self, code: int, message: str, segment: int = 0) -> None:
-        super().__init__(shorten(message))
+        # Every argument in args, so that a copy rebuilds it (the message shortened once).
+        super().__init__(code, shorten(message), segment)
         self.code = ResultCode(code)
         self.segment = segment
+
+    def __str__(self) -> str:
+        return str(self.args[1])
 
 
 def request_error(error: BaseException,
@@ -210,7 +214,7 @@ def answer(response: Response, compute: Callable[[], Response], logger: Any, lab
     """
     try:
         return require_finite(compute())
-    except Exception as error:  # noqa: B902 (a bug must not take the node down)
+    except Exception as error:  # a bug must not take the node down
         failure = request_error(error)
         # rclpy's logger keys each call site to one severity: two sites.
         if failure.code is ResultCode.INTERNAL_ERROR:

@@ -14,10 +14,9 @@ from here, as `manip_design.ros.conversions.NAME`.
 """
 
 from .designs import (
-    ACTIVE_JOINT_NAMES, BASE_FRAME_ID, choice_text, DEFAULT_MAX_GOAL_DESIGNS, design_from_msg,
-    design_to_msg, JOINT_NAMES, joint_vector, legacy_xi, MAX_CHOICE_CHARS, MAX_GOAL_DESIGNS_LIMIT,
-    NANOSECONDS_PER_SECOND, Number, Pair, PALLET_LOADER_NAME, requested_design, requested_mass,
-    require_finite_point)
+    BASE_FRAME_ID, choice_text, DEFAULT_MAX_GOAL_DESIGNS, design_from_msg, design_to_msg,
+    joint_vector, legacy_xi, MAX_CHOICE_CHARS, MAX_GOAL_DESIGNS_LIMIT, NANOSECONDS_PER_SECOND,
+    Number, Pair, PALLET_LOADER_NAME, requested_design, requested_mass, require_finite_point)
 from .mechanism_goals import (
     fill_mechanism_result, GENERIC_METHODS, mechanism_feedback, mechanism_front_msg,
     mechanism_goal, mechanism_outcome, MechanismGoal, require_box_in_intervals)
@@ -48,16 +47,16 @@ from .visualisation import (
 from ..codes import fail, RequestError, ResultCode
 
 __all__ = [
-    'ACTIVE_JOINT_NAMES', 'ARM_RGBA', 'BASE_FRAME_ID', 'BRANCH_DECLARED', 'busy', 'choice_text',
-    'criterion_point', 'DEFAULT_MAX_GOAL_DESIGNS', 'design_from_msg', 'design_to_msg',
-    'dgm_request', 'duration_msg', 'end_effector_force', 'end_effector_point', 'evaluate_request',
-    'fail', 'fill_dgm_response', 'fill_evaluate_response', 'fill_generic_dgm_response',
-    'fill_generic_evaluate_response', 'fill_generic_idm_response', 'fill_generic_igm_response',
-    'fill_idm_response', 'fill_igm_response', 'fill_mechanism_result', 'fill_optimise_result',
-    'fill_plan_response', 'generic_dgm_request', 'generic_evaluate_request', 'generic_idm_request',
+    'ARM_RGBA', 'BASE_FRAME_ID', 'BRANCH_DECLARED', 'busy', 'choice_text', 'criterion_point',
+    'DEFAULT_MAX_GOAL_DESIGNS', 'design_from_msg', 'design_to_msg', 'dgm_request', 'duration_msg',
+    'end_effector_force', 'end_effector_point', 'evaluate_request', 'fail', 'fill_dgm_response',
+    'fill_evaluate_response', 'fill_generic_dgm_response', 'fill_generic_evaluate_response',
+    'fill_generic_idm_response', 'fill_generic_igm_response', 'fill_idm_response',
+    'fill_igm_response', 'fill_mechanism_result', 'fill_optimise_result', 'fill_plan_response',
+    'generic_dgm_request', 'generic_evaluate_request', 'generic_idm_request',
     'generic_igm_request', 'GENERIC_METHODS', 'generic_plan_request', 'generic_xi_from_msg',
     'GenericIdmRequest', 'GenericPlanRequest', 'goal_name', 'GRID_POINT_FRACTION', 'idm_request',
-    'IdmRequest', 'igm_request', 'IgmRequest', 'JOINT_NAMES', 'joint_state', 'joint_trajectory',
+    'IdmRequest', 'igm_request', 'IgmRequest', 'joint_state', 'joint_trajectory',
     'joint_trajectory_arrays', 'joint_vector', 'JointTrajectoryArrays', 'LABEL_HEIGHT_M',
     'LABEL_OFFSET_M', 'LABEL_RGBA', 'latch_rank', 'legacy_xi', 'load_served', 'marker_array',
     'MARKER_FRAME_ID', 'MAX_CHOICE_CHARS', 'MAX_DESIGN_PARAMETERS', 'MAX_GOAL_DESIGNS_LIMIT',

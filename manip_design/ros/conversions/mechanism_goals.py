@@ -23,7 +23,7 @@ from ..codes import fail, guard, RequestError, ResultCode
 from ...errors import ParameterError
 from ...mechanisms.criterion import (
     default_grid, MechanismCriterion, MechanismGrid, MechanismResult)
-from ...model.params import CriterionSettings
+from ...model.criterion_settings import CriterionSettings
 from ...optimise.pareto import ParetoFront
 from ...optimise.results import Progress
 

@@ -24,7 +24,8 @@ from ...errors import MechanismFileError, ParameterError
 from ...mechanisms.criterion import GENERIC_CRITERIA, MechanismCriterion
 from ...mechanisms.registry import load_mechanism, PALLET_LOADER, resolve_solver, Solver
 from ...mechanisms.solver import Mechanism
-from ...model.params import CriterionSettings, DESIGN_NAMES
+from ...model.criterion_settings import CriterionSettings
+from ...model.params import DESIGN_NAMES
 from ...motion.trajectory import TrajectoryConfig, TrajectoryPlan
 
 # The bounds of the Design message's arrays and strings (msg/Design.msg).

@@ -10,9 +10,9 @@ from sensor_msgs.msg import JointState
 
 from manip_design.action import OptimiseDesign
 from manip_design.srv import EvaluateDesign, PlanTrajectory, SolveDGM, SolveIDM, SolveIGM
-from .designs import BASE_FRAME_ID, JOINT_NAMES, NANOSECONDS_PER_SECOND
+from .designs import BASE_FRAME_ID, NANOSECONDS_PER_SECOND
 from ...mechanisms.solver import Mechanism
-from ...model.kinematics import PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
+from ...model.kinematics import JOINT_NAMES, PASSIVE_JACOBIAN, PASSIVE_JOINT_NAMES
 from ...motion.mechanism_trajectory import MechanismSamples
 from ...motion.trajectory import TrajectorySamples
 
