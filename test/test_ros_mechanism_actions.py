@@ -18,7 +18,9 @@ from manip_design.action import OptimiseDesign, OptimisePareto
 from manip_design.mechanisms import criterion as generic
 from manip_design.mechanisms.registry import load_mechanism
 from manip_design.msg import Design as DesignMsg, OptimisationResult
-from manip_design.optimise.mechanism_front import mechanism_grid_front
+from manip_design.optimise.mechanism_front import (
+    mechanism_grid_front, mechanism_measured_beside_grid, mechanism_nsga2_front)
+from manip_design.optimise.nsga2 import Nsga2Settings
 from manip_design.ros.conversions import ResultCode
 from manip_design.ros.names import RESULT_QOS
 from manip_design.ros.optimiser_node import OptimiserNode
@@ -153,3 +155,20 @@ def test_the_trade_off_front_equals_the_core(ros):
         assert (member.tau_max, member.moving_mass) == pytest.approx(
             (core.tau_max, core.moving_mass), rel=1e-12)
     assert front.hypervolume == pytest.approx(expected.hypervolume, rel=1e-12)
+
+
+def test_the_nsga2_front_equals_the_cores_with_its_seed(ros):
+    settings = Nsga2Settings(population=8, generations=3, seed=4)
+    runs = (FIVE_BAR, small_grid(), generic.MechanismCriterion())
+    expected = mechanism_measured_beside_grid(
+        mechanism_nsga2_front(*runs, settings=settings), *runs)
+    status, result = run(ros, ros.pareto, OptimisePareto.Goal(
+        method='nsga2', population=8, generations=3, seed=4, **SMALL_GOAL))
+    assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
+    front = result.front
+    assert len(front.members) == len(expected.members) > 0
+    for member, core in zip(front.members, expected.members):
+        assert member.design.mechanism == 'five-bar' and member.grid_index == -1
+        np.testing.assert_allclose(member.design.xi, core.xi_full, atol=1e-12)
+    assert front.grid_hypervolume == pytest.approx(expected.extra['grid_hypervolume'],
+                                                   rel=1e-12)

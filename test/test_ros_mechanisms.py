@@ -179,3 +179,26 @@ def test_a_bad_mechanism_fails_configure_in_one_line(tmp_path):
         assert 'broken.yaml' in str(node.configure_error)
     finally:
         manual.close()
+
+
+def test_the_pallet_loader_by_the_generic_solver_equals_its_closed_forms():
+    generic_node = RosHarness([lambda **kwargs: ModelNode(
+        parameter_overrides=[Parameter('solver', value='generic')], **kwargs)])
+    closed = RosHarness([ModelNode], namespace='/closed_form')
+    try:
+        by_generic = generic_node.call(EvaluateDesign, PREFIX + 'evaluate_design',
+                                       EvaluateDesign.Request())
+        by_closed = closed.call(EvaluateDesign, '/closed_form/evaluate_design',
+                                EvaluateDesign.Request())
+        assert by_generic.code == by_closed.code == ResultCode.SUCCESS
+        assert by_generic.tau_max == pytest.approx(by_closed.tau_max, rel=1e-10)
+        assert round(by_generic.tau_max, 2) == 749.05
+        request = SolveIGM.Request(x=-0.5, y=0.4)
+        generic_igm = generic_node.call(SolveIGM, PREFIX + 'solve_igm', request)
+        closed_igm = closed.call(SolveIGM, '/closed_form/solve_igm', request)
+        np.testing.assert_allclose(generic_igm.q, closed_igm.q, rtol=1e-10)
+        assert list(generic_igm.passive_names) == list(closed_igm.passive_names)
+        np.testing.assert_allclose(generic_igm.q_passive, closed_igm.q_passive, atol=1e-10)
+    finally:
+        generic_node.close()
+        closed.close()
