@@ -544,3 +544,12 @@ def test_a_five_bar_whose_path_is_out_of_reach_fails_configure(harness, short_pa
     assert not ros.transition('configure')
     assert 'outside the reach of five-bar' in str(ros.node.configure_error)
     assert ros.node.lifecycle_state == 'unconfigured'
+
+
+def test_design_xi_sets_the_pallet_loaders_design_or_fails_configure(harness, short_path_file):
+    ros = harness(trajectory_file=short_path_file, **{'design.xi': list(OPTIMUM.xi)})
+    assert ros.node.get_parameter('design.l1').value == pytest.approx(OPTIMUM.L1)
+    refused = harness(trajectory_file=short_path_file, autostart=False,
+                      **{'design.xi': list(SHORT_L1.xi)})
+    assert not refused.transition('configure')
+    assert 'design.xi' in str(refused.node.configure_error)

@@ -64,7 +64,7 @@ from .parameters import (
     ParameterSpec)
 from .runtime import run_nodes
 from .visualisation import ArmVisualisation
-from ..errors import ManipDesignError
+from ..errors import ManipDesignError, ParameterError
 from ..model.params import Design, ModelParams
 from ..motion.mechanism_trajectory import checked_mechanism_trajectory
 from ..motion.planning import checked_trajectory
@@ -227,7 +227,10 @@ class TrajectoryNode(ManagedNode):
             self._mechanism = None
             if self._choice.xi:
                 # The closed forms' design: design.xi sets design.l1 .. design.alpha.
-                self.set_parameters_atomically(design_parameters(Design.from_xi(served.xi)))
+                outcome = self.set_parameters_atomically(
+                    design_parameters(Design.from_xi(served.xi)))
+                if not outcome.successful:
+                    raise ParameterError(f'design.xi: {outcome.reason}')
             return
         cycle = self._sample_mechanism(served, tuple(served.xi.tolist()))
         with self._condition:
