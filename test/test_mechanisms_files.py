@@ -161,7 +161,7 @@ def test_the_five_bar_through_every_command(capsys):
     optimised = run_json(capsys, 'optimise', *xi, '--method', 'culling', '--count', 3)
     assert optimised['tau_max'] < evaluated['tau_max']
     assert optimised['names'] == ['a1', 'b1', 'a2', 'b2'] and optimised['grid']['size'] == 81
-    code, out, err = run(capsys, 'table', *xi)
+    code, out, err = run(capsys, 'view', *xi)
     assert code == 2 and 'closed forms only' in err
 
 
