@@ -25,6 +25,7 @@ Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in a ROS domain 
 own; the calls are counted and every wait has a deadline within a global one (--deadline),
 so the benchmark ends by itself. The bring-up is stopped with SIGINT (then killed if it
 does not end). Run: python bench/bench_soak.py [--calls N] [--clients C] [--deadline S]
+[--burst-rounds R] [--burst-wait S]
 """
 
 import argparse
@@ -530,15 +531,18 @@ def run_goals(ros, clients, pid, expected, deadline):
     return rows
 
 
-def request_burst(ros, qos):
-    """Send BURST_REQUESTS solve_igm requests at once; return (answered, seconds to all)."""
+def request_burst(ros, qos, wait_s=BURST_DEADLINE_S):
+    """Send BURST_REQUESTS solve_igm requests at once; return (answered, seconds to all).
+
+    A response lost (rclpy's default client queue drops some) is waited for wait_s (s).
+    """
     client = ros.node.create_client(SolveIGM, f'{ros.namespace}/solve_igm', qos_profile=qos)
     try:
-        ros.wait_until(client.service_is_ready, BURST_DEADLINE_S)
+        ros.wait_until(client.service_is_ready, wait_s)
         started = time.perf_counter()
         futures = [client.call_async(SolveIGM.Request(x=-0.5, y=0.2 + 0.01 * index))
                    for index in range(BURST_REQUESTS)]
-        ros.spin_until(lambda: all(future.done() for future in futures), BURST_DEADLINE_S)
+        ros.spin_until(lambda: all(future.done() for future in futures), wait_s)
         seconds = time.perf_counter() - started
         answered = sum(future.done() and future.result().code == 0 for future in futures)
         return answered, seconds
@@ -546,27 +550,30 @@ def request_burst(ros, qos):
         ros.node.destroy_client(client)
 
 
-def goal_burst(ros):
-    """Send BURST_GOALS goals at once and cancel the first; return what came back."""
+def goal_burst(ros, wait_s=BURST_DEADLINE_S):
+    """Send BURST_GOALS goals at once and cancel the first; return what came back.
+
+    Each of its waits lasts at most wait_s (s).
+    """
     action = ActionClient(ros.node, OptimiseDesign, f'{ros.namespace}/{ACTION_NAME}',
                           goal_service_qos_profile=SERVICE_QOS,
                           result_service_qos_profile=SERVICE_QOS,
                           cancel_service_qos_profile=SERVICE_QOS)
     try:
-        ros.wait_until(action.server_is_ready, BURST_DEADLINE_S)
+        ros.wait_until(action.server_is_ready, wait_s)
         started = time.perf_counter()
         goals = [action.send_goal_async(OptimiseDesign.Goal(**BURST_LONG_GOAL))]
         goals += [action.send_goal_async(OptimiseDesign.Goal(**BURST_SHORT_GOAL))
                   for _ in range(BURST_GOALS - 1)]
-        ros.spin_until(goals[0].done, BURST_DEADLINE_S)
+        ros.spin_until(goals[0].done, wait_s)
         cancel = goals[0].result().cancel_goal_async() if goals[0].done() else None
         ros.spin_until(lambda: all(goal.done() for goal in goals)
-                       and (cancel is None or cancel.done()), BURST_DEADLINE_S)
+                       and (cancel is None or cancel.done()), wait_s)
         seconds = time.perf_counter() - started
         handles = [goal.result() for goal in goals if goal.done()]
         accepted = [handle for handle in handles if handle.accepted]
         results = [handle.get_result_async() for handle in accepted]
-        ros.spin_until(lambda: all(result.done() for result in results), BURST_DEADLINE_S)
+        ros.spin_until(lambda: all(result.done() for result in results), wait_s)
         return {'responses': len(handles), 'accepted': len(accepted),
                 'rejected': len(handles) - len(accepted),
                 'results': sum(result.done() for result in results),
@@ -576,34 +583,35 @@ def goal_burst(ros):
         action.destroy()
 
 
-def run_bursts(ros):
-    """Run BURST_ROUNDS rounds of each burst; return the rows of the bursts table."""
+def run_bursts(ros, count=BURST_ROUNDS, wait_s=BURST_DEADLINE_S):
+    """Run `count` rounds of each burst (waits of wait_s, s); return the bursts table's rows."""
     rows = {'requests (deep client queue)': [], 'requests (default client queue 10)': [],
             'goals': []}
-    for _ in range(BURST_ROUNDS):
-        rows['requests (deep client queue)'].append(request_burst(ros, SERVICE_QOS))
+    for _ in range(count):
+        rows['requests (deep client queue)'].append(request_burst(ros, SERVICE_QOS, wait_s))
         rows['requests (default client queue 10)'].append(
-            request_burst(ros, QoSProfile(depth=DEFAULT_CLIENT_DEPTH)))
-        rows['goals'].append(goal_burst(ros))
+            request_burst(ros, QoSProfile(depth=DEFAULT_CLIENT_DEPTH), wait_s))
+        rows['goals'].append(goal_burst(ros, wait_s))
     return {
-        'requests': {name: {'sent': BURST_REQUESTS * BURST_ROUNDS,
+        'rounds': count,
+        'requests': {name: {'sent': BURST_REQUESTS * count,
                             'answered': sum(answered for answered, _ in rounds),
                             'max_seconds': max(seconds for _, seconds in rounds)}
                      for name, rounds in rows.items() if name != 'goals'},
-        'goals': {'sent': BURST_GOALS * BURST_ROUNDS,
+        'goals': {'sent': BURST_GOALS * count,
                   'responses': sum(row['responses'] for row in rows['goals']),
                   'accepted': sum(row['accepted'] for row in rows['goals']),
                   'rejected': sum(row['rejected'] for row in rows['goals']),
                   'results': sum(row['results'] for row in rows['goals']),
                   'cancels_replied': sum(row['cancel_replied'] for row in rows['goals']),
-                  'cancels_sent': BURST_ROUNDS,
+                  'cancels_sent': count,
                   'max_seconds': max(row['seconds_to_all_responses'] for row in rows['goals'])},
     }
 
 
 def burst_lines(bursts):
     """Return the bursts table as lines."""
-    lines = ['', f'Bursts after the load ({BURST_ROUNDS} rounds each)',
+    lines = ['', f'Bursts after the load ({bursts["rounds"]} rounds each)',
              f'  {"burst":<58}{"sent":>6}{"answered":>10}{"max s":>8}']
     for name, row in bursts['requests'].items():
         lines.append(f'  {f"{BURST_REQUESTS} solve_igm at once, " + name:<58}{row["sent"]:>6}'
@@ -700,7 +708,7 @@ def soak(args, expected, logs, deadline):
             results['rss_peak_mb'] = rss_mb(bringup.pid, 'VmHWM')
             results['rss_samples'] = sampler.stop()
             results['complete'] = complete and deadline.left() > 0.0
-            results['bursts'] = run_bursts(ros)
+            results['bursts'] = run_bursts(ros, args.burst_rounds, args.burst_wait)
     finally:
         if sampler is not None:
             sampler.stop()
@@ -768,10 +776,18 @@ def main():
                              f'{DEFAULT_DEADLINE_S:g})')
     parser.add_argument('--results', type=Path, default=RESULTS,
                         help='where the JSON results go (default bench/results/soak.json)')
+    parser.add_argument('--burst-rounds', type=int, default=BURST_ROUNDS,
+                        help=f'rounds of each burst after the load (default {BURST_ROUNDS})')
+    parser.add_argument('--burst-wait', type=float, default=BURST_DEADLINE_S,
+                        help='how long a burst waits for its answers (s, default '
+                             f'{BURST_DEADLINE_S:g}; a response lost by the default queue '
+                             'costs a round that long)')
     parser.add_argument('--client', type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if not (args.calls >= 1 and args.clients >= 1 and 0.0 < args.deadline < math.inf):
-        parser.error('--calls and --clients take a positive count, --deadline a positive time')
+    if not (args.calls >= 1 and args.clients >= 1 and args.burst_rounds >= 1
+            and 0.0 < args.deadline < math.inf and 0.0 < args.burst_wait < math.inf):
+        parser.error('--calls, --clients and --burst-rounds take a positive count, '
+                     '--deadline and --burst-wait a positive time')
     if args.client is not None:
         return run_client(args.client, args.calls, args.deadline)
     started = time.perf_counter()

@@ -1,5 +1,6 @@
 """The soak benchmark: its answer checks catch wrong answers, and a short run of the script
-itself (4 clients x 25 calls against the bring-up, both goals) ends clean with 0 failures."""
+itself (4 clients x 25 calls against the bring-up, both goals, one round of the bursts) ends
+clean with 0 failures."""
 
 import importlib.util
 import json
@@ -15,6 +16,10 @@ from manip_design.model.params import load_params
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'bench' / 'bench_soak.py'
 CLIENTS, CALLS = 4, 25
+# One round of each burst: the default queue's lost responses cost a round its whole wait,
+# which the benchmark's five rounds of 30 s turn into minutes. The deep queue's 50 answers
+# come within a second even on a loaded machine.
+BURST_ROUNDS, BURST_WAIT_S = 1, 10.0
 # Start-up, 100 calls, two goals and the stop take about 10 s; on a loaded machine more.
 RUN_DEADLINE_S = 240.0
 
@@ -76,7 +81,8 @@ def test_a_short_soak_run_ends_clean_with_no_failure(tmp_path):
     results = tmp_path / 'soak.json'
     run = subprocess.run(
         [sys.executable, str(SCRIPT), '--clients', str(CLIENTS), '--calls', str(CALLS),
-         '--results', str(results), '--deadline', str(RUN_DEADLINE_S - 30.0)],
+         '--results', str(results), '--deadline', str(RUN_DEADLINE_S - 30.0),
+         '--burst-rounds', str(BURST_ROUNDS), '--burst-wait', str(BURST_WAIT_S)],
         env=node_environment(LOCALHOST), capture_output=True, timeout=RUN_DEADLINE_S)
     log = results.with_suffix('.log')
     assert run.returncode == 0, (run.stdout.decode(), run.stderr.decode(),
@@ -97,4 +103,10 @@ def test_a_short_soak_run_ends_clean_with_no_failure(tmp_path):
     assert 10.0 < rss['start_mb'] <= rss['peak_mb'] and rss['end_mb'] <= rss['peak_mb']
     assert data['bringup_exit_code'] == 0 and data['client_exit_codes'] == [0] * CLIENTS
     assert data['problems'] == []
+    bursts = data['bursts']
+    assert bursts['rounds'] == BURST_ROUNDS
+    deep = bursts['requests']['requests (deep client queue)']
+    assert deep['answered'] == deep['sent'] == 50 * BURST_ROUNDS
+    assert bursts['goals']['responses'] == bursts['goals']['sent'] == 20 * BURST_ROUNDS
+    assert bursts['goals']['cancels_replied'] == BURST_ROUNDS
     assert 'total' in run.stdout.decode()
