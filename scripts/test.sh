@@ -16,18 +16,46 @@ fi
 "${ROOT}/scripts/setup.sh"
 cd "${ROOT}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=OFF
-echo "[test] flake8"
-.venv/bin/python -m flake8 manip_design test bench scripts setup.py
-echo "[test] pydocstyle"
-.venv/bin/python -m pydocstyle manip_design
-echo "[test] mypy (the core; settings in setup.cfg)"
-.venv/bin/python -m mypy
-echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type information)"
-# A cache of its own: with the core's options in the same cache, each run of one would
-# invalidate the other's and check everything again (20 s or more).
-.venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
-  --cache-dir .mypy_cache/ros manip_design/ros/{codes,health,names,parameters}.py \
-  manip_design/ros/conversions/*.py manip_design/view/follow.py
+# Bytecode caches (__pycache__, ignored by git): without them each pytest worker rewrites and
+# compiles every test module again, and each process a test starts compiles the package.
+unset PYTHONDONTWRITEBYTECODE
+
+lint() {
+  echo "[test] flake8"
+  .venv/bin/python -m flake8 manip_design test bench scripts setup.py
+  echo "[test] pydocstyle"
+  .venv/bin/python -m pydocstyle manip_design
+  echo "[test] mypy (the core; settings in setup.cfg)"
+  .venv/bin/python -m mypy
+  echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type information)"
+  # A cache of its own: with the core's options in the same cache, each run of one would
+  # invalidate the other's and check everything again (20 s or more).
+  .venv/bin/python -m mypy --follow-imports=silent --ignore-missing-imports \
+    --cache-dir .mypy_cache/ros manip_design/ros/{codes,health,names,parameters}.py \
+    manip_design/ros/conversions/*.py manip_design/view/follow.py
+}
+
+# The linters run beside pytest (which waits on processes and sockets much of its time);
+# their output comes after pytest's first phase, and their failure fails the run.
+LINT_LOG="$(mktemp)"
+lint >"${LINT_LOG}" 2>&1 &
+LINT_PID=$!
+LINT_STATUS=
+finish_lint() {
+  if [ -z "${LINT_STATUS}" ]; then
+    LINT_STATUS=0
+    wait "${LINT_PID}" || LINT_STATUS=$?
+    cat "${LINT_LOG}"
+    rm -f "${LINT_LOG}"
+    if [ "${LINT_STATUS}" -ne 0 ]; then
+      echo "[test] the linters failed (exit ${LINT_STATUS})"
+    fi
+  fi
+  return "${LINT_STATUS}"
+}
+# A failed pytest exits at once: the linters' output still comes.
+trap 'finish_lint || true' EXIT
+
 echo "[test] pytest"
 # pytest's exit code 5 is "no test selected" (a file filter without any): not a failure.
 run_pytest() {
@@ -50,9 +78,11 @@ if [ "${WORKERS}" = "0" ]; then
   else
     run_pytest "$@"
   fi
+  finish_lint || exit 1
   exit 0
 fi
 run_pytest -n "${WORKERS}" --dist loadfile -m "${MARKS}" "$@"
+finish_lint || exit 1
 if [ "${FAST}" = "0" ]; then
   # The timing-sensitive tests, after the others and alone.
   echo "[test] pytest: the tests marked serial, alone"
