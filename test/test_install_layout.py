@@ -40,7 +40,7 @@ COLCON_DEADLINE_S = 300.0
 NODE_DEADLINE_S = 30.0
 # Files of the source tree that are not the package's (virtual environment, build output).
 NOT_SOURCE = ('.venv', 'build', 'install', 'log', '.git', '__pycache__', '*.egg-info',
-              'results', '.pytest_cache')
+              'results', '.pytest_cache', '.mypy_cache', '.hypothesis')
 
 
 def launch_tree():
