@@ -37,6 +37,7 @@ LAUNCH_ARGUMENTS = {'namespace': 'manip_design', 'params_file': None, 'use_sim_t
                     'log_level': 'info', 'autostart': 'true'}
 # What a colcon build may take here at most (it takes about 30 s on two busy cores).
 COLCON_DEADLINE_S = 300.0
+BUILD_JOBS = max(2, len(os.sched_getaffinity(0)))
 NODE_DEADLINE_S = 30.0
 # Files of the source tree that are not the package's (virtual environment, build output).
 NOT_SOURCE = ('.venv', 'build', 'install', 'log', '.git', '__pycache__', '*.egg-info',
@@ -174,6 +175,10 @@ def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
     colcon = Path(sys.prefix) / 'bin' / 'colcon'
     # As scripts/setup_ros.sh: Ninja where it is installed.
     generator = ['-G', 'Ninja'] if shutil.which('ninja') else []
+    # colcon's own job limits, -j<cores> -l<cores>, hold ninja to one job at a time while the
+    # load average is above the core count: always so beside the other tests of a parallel
+    # run. A -j in MAKEFLAGS replaces them (colcon then adds none); cmake passes the level on.
+    env.update(MAKEFLAGS=f'-j{BUILD_JOBS}', CMAKE_BUILD_PARALLEL_LEVEL=str(BUILD_JOBS))
     log = tmp_path / 'colcon.log'
     with open(log, 'w', encoding='utf-8') as stream:
         result = subprocess.run(
