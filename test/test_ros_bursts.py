@@ -33,7 +33,8 @@ SHORT_GOAL = {'method': 'brute', 'n_min': [1], 'n_max': [1]}
 LONG_GOAL = {'method': 'brute', 'n_min': [20], 'n_max': [20], 'step': [0.001]}
 # The same with a path criterion, 476 samples a design (1.3e9 evaluations, minutes with the
 # grid kernel): it runs far longer than the graph takes to see a killed client gone (the
-# lease of its participant, about 20 s). Its suite allows that many evaluations.
+# lease of its participant, 2 s with SHORT_LEASE_PROFILE, 20 s by default). Its suite allows
+# that many evaluations.
 DOOMED_GOAL = dict(LONG_GOAL, criterion='path-peak')
 DOOMED_PARAMETERS = '/**/optimiser:\n  ros__parameters:\n    max_goal_evaluations: 1000000000000\n'
 # A client that sends that goal, says so, then sleeps until it is killed.
@@ -55,6 +56,18 @@ while True:
 # How long the node may take to see a killed client gone: its check (optimiser_node
 # CLIENT_GONE_S) plus the graph's discovery of the loss.
 CLIENT_LOSS_DEADLINE_S = 60.0
+# The doomed client's DDS participant announces a lease of 2 s instead of Fast DDS's 20 s:
+# the graph drops it that much sooner once it is killed, and its goal computes that much less.
+SHORT_LEASE_PROFILE = '''<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="short_lease" is_default_profile="true">
+    <rtps><builtin><discovery_config>
+      <leaseDuration><sec>2</sec></leaseDuration>
+      <leaseAnnouncement><nanosec>500000000</nanosec></leaseAnnouncement>
+    </discovery_config></builtin></rtps>
+  </participant>
+</profiles>
+'''
 
 
 @pytest.fixture(scope='module')
@@ -106,13 +119,18 @@ def test_a_killed_clients_goal_ends_and_frees_the_optimiser(ros, tmp_path):
                                  env=node_environment(), stdout=log, stderr=subprocess.STDOUT)
     try:
         ros.find(f'{DOOMED_NAMESPACE}/optimise_design', [Kind.ACTION], START_DEADLINE_S)
-        kill_a_client_mid_goal(ros, log_path)
+        kill_a_client_mid_goal(ros, log_path, tmp_path)
     finally:
         stop_processes([suite], STOP_DEADLINE_S)
 
 
-def kill_a_client_mid_goal(ros, log_path):
-    doomed = subprocess.Popen([sys.executable, '-c', GOAL_CLIENT], env=node_environment(),
+def kill_a_client_mid_goal(ros, log_path, tmp_path):
+    profile = tmp_path / 'short_lease.xml'
+    profile.write_text(SHORT_LEASE_PROFILE)
+    env = node_environment()
+    env.update(FASTRTPS_DEFAULT_PROFILES_FILE=str(profile),
+               FASTDDS_DEFAULT_PROFILES_FILE=str(profile))
+    doomed = subprocess.Popen([sys.executable, '-c', GOAL_CLIENT], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         assert doomed.stdout.readline().decode().strip() == 'accepted'
