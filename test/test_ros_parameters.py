@@ -6,6 +6,7 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.parameter import Parameter
+from ros_processes import DUPLICATE_WAIT_VARIABLE, QUICK_DUPLICATE_WAIT_S
 import yaml
 
 from manip_design.errors import ManipDesignError, ParameterError
@@ -117,6 +118,8 @@ def write_yaml(tmp_path, name, data):
 
 def test_a_grid_no_goal_can_search_refuses_the_start(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    # With discovery off no other node can be found: the test processes' short look for one.
+    monkeypatch.setenv(DUPLICATE_WAIT_VARIABLE, str(QUICK_DUPLICATE_WAIT_S))
     # 2001^4 = 1.6e13 designs: every default goal would abort.
     huge = write_yaml(tmp_path, 'huge.yaml', {'grid': {'n_min': 1000, 'n_max': 1000}})
     code = optimiser_node.main(['optimiser', '--ros-args', '-p', f'optimise_file:={huge}'])
