@@ -1,6 +1,7 @@
 """Helpers of the in-process ROS tests: a private context, bounded spinning, service calls."""
 
 import os
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -10,8 +11,34 @@ from rclpy.executors import MultiThreadedExecutor
 from manip_design.ros.runtime import stop_executor
 
 DEADLINE_S = 10.0
+# How long a spinning thread waits for work before it looks at its stop flag (s).
+SPIN_PERIOD_S = 0.05
 # The nodes' namespace, given as the launch file and the bring-up give it.
 NAMESPACE = '/manip_design'
+
+
+class SpinThread:
+    """An executor spun in a thread of its own until `stop`.
+
+    `stop` returns once the thread has left the executor: shutting the executor down after
+    it destroys nothing the thread still waits on (rclpy's spin() in a thread, stopped by
+    shutdown(), could raise InvalidHandle there).
+    """
+
+    def __init__(self, executor):
+        self._executor = executor
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+
+    def stop(self):
+        """Stop spinning and wait for the thread to end."""
+        self._stop.set()
+        self._thread.join()
 
 
 class RosHarness:

@@ -12,6 +12,7 @@ import rclpy
 from rclpy.action import ActionServer, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
+from ros_helpers import SpinThread
 from std_srvs.srv import Trigger
 
 from manip_design.action import OptimiseDesign
@@ -50,8 +51,7 @@ class FlakyServers:
                                    goal_callback=self._goal, callback_group=group)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinning = SpinThread(self.executor)
 
     def _trigger(self, request, response):
         with self._busy():
@@ -89,11 +89,11 @@ class FlakyServers:
             self.idle.wait_for(lambda: self.active == 0, timeout=2 * LATE_S)
         # Let the executor send what the last callbacks returned.
         time.sleep(0.1)
+        self.spinning.stop()
         self.executor.shutdown()
         self.server.destroy()
         self.node.destroy_node()
         self.context.try_shutdown()
-        self.thread.join()
 
 
 @pytest.fixture

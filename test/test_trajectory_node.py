@@ -15,6 +15,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import SpinThread
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 import yaml
@@ -83,8 +84,7 @@ class StreamHarness:
         self.executor = SingleThreadedExecutor(context=self.context)
         for node in (self.node, self.listener):
             self.executor.add_node(node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinning = SpinThread(self.executor)
 
     def wait_until(self, done, deadline_s=DEADLINE_S):
         """Poll done() until it holds; fail after deadline_s."""
@@ -133,8 +133,8 @@ class StreamHarness:
 
     def close(self):
         """Stop spinning, destroy the nodes, shut the context down."""
+        self.spinning.stop()
         self.executor.shutdown()
-        self.thread.join()
         self.node.destroy_node()
         self.listener.destroy_node()
         self.context.try_shutdown()

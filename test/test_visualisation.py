@@ -2,7 +2,6 @@
 robot_description. Conversions without rclpy.init(), then the trajectory node in-process."""
 
 from pathlib import Path
-import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -12,6 +11,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_helpers import SpinThread
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
@@ -253,8 +253,7 @@ class Harness:
         self.executor = SingleThreadedExecutor(context=self.context)
         for node in (self.node, self.listener):
             self.executor.add_node(node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinning = SpinThread(self.executor)
 
     def wait_until(self, done, deadline_s=DEADLINE_S):
         deadline = time.monotonic() + deadline_s
@@ -269,8 +268,8 @@ class Harness:
         return future.result()
 
     def close(self):
+        self.spinning.stop()
         self.executor.shutdown()
-        self.thread.join()
         self.node.destroy_node()
         self.listener.destroy_node()
         self.context.try_shutdown()
