@@ -19,13 +19,19 @@ import yaml
 
 from manip_design.criteria.criterion import evaluate_design
 from manip_design.errors import AngleLimitError, ParameterError, SegmentUnreachableError
+from manip_design.mechanisms import criterion as generic
+from manip_design.mechanisms.registry import load_mechanism
+from manip_design.mechanisms.urdf import mechanism_description
 from manip_design.model.kinematics import dgm
 from manip_design.model.params import Design, load_params
 from manip_design.model.urdf import base_link_points, robot_description
+from manip_design.motion.mechanism_trajectory import checked_mechanism_trajectory
 from manip_design.motion.planning import checked_trajectory
 from manip_design.motion.trajectory import (
     load_trajectory_config, plan_trajectory, sample_trajectory)
-from manip_design.report.scene import arm_scene, criterion_colours, PENALISED_RGBA
+from manip_design.report.mechanism_scene import mechanism_scene
+from manip_design.report.scene import (
+    arm_scene, criterion_colours, PENALISED_RGBA, UNREACHABLE_RGBA)
 from manip_design.ros import conversions
 from manip_design.ros.conversions import RequestError, ResultCode
 from manip_design.ros.names import DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC
@@ -136,6 +142,45 @@ def test_markers_are_the_scene_in_base_link(params, demo):
     assert f'{evaluation.tau_max:.1f} N m' in by_name['label', 0].text
 
 
+def marker_points(marker):
+    """The points of a marker, shape (n, 3) (m, base_link)."""
+    return np.array([[p.x, p.y, p.z] for p in marker.points])
+
+
+def five_bar_scene(trajectory_file, index):
+    """The five-bar's nominal design along a trajectory file's path, at sample `index`."""
+    mechanism = load_mechanism('five-bar')
+    config = load_trajectory_config(trajectory_file)
+    motion = checked_mechanism_trajectory(mechanism, mechanism.spec.nominal, config.plan(),
+                                          config.rate_hz)
+    x_ee = motion.samples.x_ee
+    return mechanism, mechanism_scene(mechanism, mechanism.spec.nominal, x_ee[index], x_ee,
+                                      config.points)
+
+
+def test_a_declared_mechanisms_markers_are_its_chains_bodies_and_grid():
+    mechanism, scene = five_bar_scene(None, 40)
+    # Both legs end where the end effector is, on the path; each starts at its base joint.
+    for chain in scene.chains:
+        np.testing.assert_allclose(chain[-1], scene.path_points[40], atol=1e-9)
+    d = mechanism.spec.nominal[4]
+    np.testing.assert_allclose([scene.chains[0][0], scene.chains[1][0]],
+                               [[-0.545 - d / 2, -0.2], [-0.545 + d / 2, -0.2]], atol=1e-12)
+    markers = conversions.mechanism_marker_array(scene, Time(sec=3)).markers
+    by_name = {(marker.ns, marker.id): marker for marker in markers}
+    assert len(by_name) == len(markers) and {m.header.frame_id for m in markers} == {'base_link'}
+    links = by_name['arm', 0]
+    assert links.type == Marker.LINE_LIST
+    segments = np.vstack([np.repeat(chain, 2, axis=0)[1:-1] for chain in scene.chains])
+    np.testing.assert_allclose(marker_points(links), base_link_points(segments), atol=1e-15)
+    grid = by_name['workspace', 0]
+    values = generic.evaluate(mechanism, mechanism.spec.nominal, generic.MechanismCriterion())
+    assert len(grid.colors) == 45
+    reachable = np.array([colour.r for colour in grid.colors]) != UNREACHABLE_RGBA[0]
+    np.testing.assert_array_equal(reachable, values.reachable[0])
+    assert by_name['label', 0].text.startswith('five-bar [a1 b1 a2 b2 d] = [0.5 0.7 0.5 0.7 0.2]')
+
+
 def test_criterion_colours_order_the_torque_bound(params):
     evaluation = evaluate_design(params.design, params.mass, params.criterion)
     colours = criterion_colours(evaluation)
@@ -236,7 +281,7 @@ def test_checked_trajectory_of_a_good_path_is_the_sampled_one(params, demo):
 class Harness:
     """The trajectory node and a listener of its latched topics, spun in a thread."""
 
-    def __init__(self, trajectory_file):
+    def __init__(self, trajectory_file, **parameters):
         self.context = rclpy.Context()
         # The node's namespace, as the launch file gives it.
         rclpy.init(context=self.context, args=['test', '--ros-args', '-r', '__ns:=/manip_design'])
@@ -249,7 +294,8 @@ class Harness:
         self.plan_client = self.listener.create_client(PlanTrajectory,
                                                        PREFIX + 'plan_trajectory')
         self.node = TrajectoryNode(context=self.context, parameter_overrides=[
-            Parameter('trajectory_file', value=trajectory_file)])
+            Parameter(name, value=value) for name, value in
+            {'trajectory_file': trajectory_file, **parameters}.items()])
         self.executor = SingleThreadedExecutor(context=self.context)
         for node in (self.node, self.listener):
             self.executor.add_node(node)
@@ -371,3 +417,28 @@ def test_the_rviz_view_shows_the_nodes_topics():
         assert topics[display]['Value'] == PREFIX + topic
         # The node latches both: a late RViz gets them only as a transient-local subscriber.
         assert topics[display]['Durability Policy'] == 'Transient Local'
+
+
+def test_a_five_bar_node_shows_its_own_description_trajectory_and_markers(monkeypatch):
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    ros = Harness('', mechanism='five-bar')
+    try:
+        received = ros.received
+        ros.wait_until(lambda: all(received.values()))
+        mechanism = load_mechanism('five-bar')
+        assert received['robot_description'][-1].data == mechanism_description(
+            mechanism, mechanism.spec.nominal)
+        assert list(received['joint_trajectory'][-1].joint_names) == ['q1', 'q2']
+        # The legs at the sample streamed when the markers were made: where they meet is
+        # a sample of the path, and the whole scene is that sample's.
+        markers = {(m.ns, m.id): m for m in received['markers'][-1].markers}
+        meeting = marker_points(markers['arm', 0])[-1]
+        _, scene = five_bar_scene(None, 0)
+        index = int(np.argmin(np.linalg.norm(
+            base_link_points(scene.path_points) - meeting, axis=1)))
+        _, scene = five_bar_scene(None, index)
+        np.testing.assert_allclose(
+            marker_points(markers['arm', 0]), marker_points(
+                conversions.mechanism_marker_array(scene, Time()).markers[0]), atol=1e-9)
+    finally:
+        ros.close()

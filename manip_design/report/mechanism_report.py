@@ -22,8 +22,9 @@ import numpy.typing as npt
 from .figures import (
     ARM_PANEL_SIZE_IN, ARM_VIEW_MARGIN, design_label, draw_workspace_scene, LABEL_SIZE,
     new_figure, POSE_COLOURS, save_figure, TITLE_SIZE, torque_figure)
+from .mechanism_scene import body_outlines
 from ..criteria.criterion import summary_of
-from ..errors import ParameterError, UnreachableError
+from ..errors import ParameterError
 from ..mechanisms import criterion as generic
 from ..mechanisms.solver import Mechanism
 from ..motion.mechanism_trajectory import mechanism_trajectory_at
@@ -54,46 +55,6 @@ class MechanismArmData:
     bodies: tuple[list[np.ndarray], ...]
     chains: tuple[list[np.ndarray], ...]
     path: str
-
-
-def body_outlines(mechanism: Mechanism, xi: npt.ArrayLike, points: npt.ArrayLike
-                  ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Return the chains' polylines and the bodies' outlines at end-effector points (P, 2).
-
-    Raises
-    ------
-    UnreachableError
-        If the design cannot reach a point in its declared modes.
-    """
-    points = np.atleast_2d(np.asarray(points, dtype=float))
-    design = np.asarray(xi, dtype=float)
-    designs = np.repeat(design[None], len(points), axis=0)
-    configuration = mechanism.solve_inverse(designs, points.T)
-    if not np.all(configuration.ok):
-        index = int(np.flatnonzero(~configuration.ok)[0])
-        raise UnreachableError(f'{mechanism.spec.name} at {design.tolist()} cannot reach the '
-                               f'pose at {points[index].tolist()} m in its declared modes')
-    values = mechanism.values(designs)
-    frames = configuration.frames
-    spec = mechanism.spec
-    chains, outlines = [], []
-    for pose in range(len(points)):
-        for chain in spec.chains:
-            first = chain.joints[0]
-            xs = [frames.px[first, pose]] + [frames.ox[j, pose] for j in chain.joints]
-            ys = [frames.py[first, pose]] + [frames.oy[j, pose] for j in chain.joints]
-            chains.append(np.column_stack([xs, ys]))
-        for joint in range(mechanism.n):
-            corners = [(frames.px[joint, pose], frames.py[joint, pose]),
-                       (frames.ox[joint, pose], frames.oy[joint, pose])]
-            for attachment in spec.points.values():
-                if attachment.joint == joint:
-                    _, u, v, _ = mechanism.attachment(attachment, values, len(points))
-                    x, y = mechanism.point(frames, joint, u, v)
-                    corners.append((x[pose], y[pose]))
-            if len(corners) > 2:
-                outlines.append(np.array(corners))
-    return chains, outlines
 
 
 def mechanism_figure(mechanism: Mechanism, designs: Sequence[tuple[str, npt.ArrayLike]],

@@ -151,13 +151,23 @@ def arm_pose(q_active: npt.ArrayLike, design: Design) -> ArmPose:
 def criterion_colours(evaluation: DesignEvaluation) -> np.ndarray:
     """Return the RGBA of each workspace point of a DesignEvaluation, shape (M, 4).
 
-    The torque bound J_obj goes on the ramp from its smallest value over the reachable,
-    unpenalised points (the ramp's first colour) to its largest (the last).
+    The torque bound J_obj on the ramp (see `point_colours`).
     """
     values = evaluation.values
-    bound = np.asarray(values.J_obj, dtype=float)
-    penalised = np.asarray(values.J_pen) > 0.0
-    reachable = np.asarray(values.reachable, dtype=bool)
+    return point_colours(values.J_obj, values.J_pen, values.reachable)
+
+
+def point_colours(bound: npt.ArrayLike, penalty: npt.ArrayLike,
+                  reachable: npt.ArrayLike) -> np.ndarray:
+    """Return the RGBA of points from their torque measure, penalty and reach, shape (M, 4).
+
+    The measure goes on the ramp from its smallest value over the reachable, unpenalised
+    points (the ramp's first colour) to its largest (the last); penalised points are red,
+    points out of reach grey.
+    """
+    bound = np.asarray(bound, dtype=float)
+    penalised = np.asarray(penalty) > 0.0
+    reachable = np.asarray(reachable, dtype=bool)
     usable = reachable & ~penalised & np.isfinite(bound)
     colours = np.tile(np.array(UNREACHABLE_RGBA), (len(bound), 1))
     if np.any(usable):

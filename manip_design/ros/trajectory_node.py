@@ -255,9 +255,10 @@ class TrajectoryNode(ManagedNode):
         return streamed.params if streamed is not None else self._sampled.params
 
     def _show(self, cycle: Cycle) -> None:
-        # The robot description, markers and joint_trajectory are the pallet loader's.
         if cycle.mechanism is None:
             self._visualisation.show(cycle.params, cycle.samples)
+        else:
+            self._visualisation.show_mechanism(cycle.mechanism, cycle.xi, cycle.samples)
 
     def activate_work(self) -> None:
         """Show the streamed design and stream its cycle from the first sample."""

@@ -14,15 +14,17 @@ node's (in its namespace, /manip_design in the launch file and the bring-up):
                                                        torques as effort (transient local)
   plan_trajectory    manip_design/srv/PlanTrajectory   the same for given points and limits
 
-Everything follows the design the node streams: `show` is called with each design the
-stream switches to, and the three topics are published again; the markers are also published
-every MARKER_PERIOD_S, with the arm at the sample being streamed. A design whose robot
-description cannot be made (one that cannot be assembled) is refused with a warning and the
-last valid description stays published.
+Everything follows the design the node streams: `show` (the pallet loader) or
+`show_mechanism` (a declared mechanism: its URDF from mechanisms.urdf, its chains and bodies
+as markers) is called with each design the stream switches to, and the three topics are
+published again; the markers are also published every MARKER_PERIOD_S, with the arm at the
+sample being streamed. A design whose robot description cannot be made (one that cannot be
+assembled) is refused with a warning and the last valid description stays published.
 """
 
 from dataclasses import dataclass, replace
 import threading
+from typing import Any, Callable, Optional
 
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -35,9 +37,12 @@ from .names import (
     DESCRIPTION_TOPIC, LATCHED_QOS, MARKER_TOPIC, PLAN_SERVICE, SERVICE_QOS, TRAJECTORY_TOPIC)
 from ..criteria.criterion import evaluate_design
 from ..errors import ManipDesignError
+from ..mechanisms.urdf import mechanism_description
+from ..model.kinematics import ACTIVE_JOINT_NAMES
 from ..model.urdf import load_actuator_limits, robot_description
 from ..motion.mechanism_trajectory import checked_mechanism_trajectory
 from ..motion.planning import checked_trajectory
+from ..report.mechanism_scene import mechanism_scene
 from ..report.scene import arm_scene
 
 # The markers' low rate: the moving arm is robot_state_publisher's job.
@@ -46,12 +51,18 @@ MARKER_PERIOD_S = 1.0
 
 @dataclass(frozen=True)
 class Shown:
-    """The design on display and what was made of it."""
+    """The design on display and what was made of it.
 
-    params: object
-    samples: object
+    `key` tells designs apart (the pallet loader's ModelParams, or a declared mechanism's
+    name and xi); `params` is the pallet loader's (None for a declared mechanism);
+    `markers(index, stamp)` makes the MarkerArray with the arm at sample index.
+    """
+
+    key: Any
+    params: Optional[Any]
+    samples: Any
     description: str
-    evaluation: object
+    markers: Callable[[int, Any], MarkerArray]
 
 
 class ArmVisualisation:
@@ -104,7 +115,17 @@ class ArmVisualisation:
             Its demo trajectory, as streamed.
         """
         with self._lock:
-            self._pending = (params, samples)
+            self._pending = (params, samples, None)
+        self._wake.trigger()
+
+    def show_mechanism(self, served: conversions.Served, xi: Any, samples: Any) -> None:
+        """Publish the robot description, demo trajectory and markers of a declared design.
+
+        As `show`, for the mechanism `served` at design `xi` (the file's parameter order)
+        and its demo trajectory's samples.
+        """
+        with self._lock:
+            self._pending = (None, samples, (served, tuple(float(v) for v in xi)))
         self._wake.trigger()
 
     def _show_pending(self):
@@ -113,23 +134,44 @@ class ArmVisualisation:
             shown = self._shown
         if pending is None:
             return
-        params, samples = pending
-        if shown is not None and shown.params == params and shown.samples is samples:
+        params, samples, declared = pending
+        key = params if declared is None else (declared[0].name, declared[1])
+        if shown is not None and shown.key == key and shown.samples is samples:
             return
         try:
-            description = robot_description(
-                params.design, params.mass, params.criterion, self._actuators)
-            evaluation = evaluate_design(params.design, params.mass, params.criterion)
+            made = (self._pallet_loader(params, samples) if declared is None
+                    else self._declared(*declared, samples))
         except ManipDesignError as error:
+            design = params.design.xi.tolist() if declared is None else list(declared[1])
             self._node.get_logger().warning(
-                f'no robot description of design {params.design.xi.tolist()}: {error}; '
-                'keeping the last one')
+                f'no robot description of design {design}: {error}; keeping the last one')
             return
+        description, markers, joint_names = made
         with self._lock:
-            self._shown = Shown(params, samples, description, evaluation)
+            self._shown = Shown(key, params, samples, description, markers)
         self._description.publish(conversions.robot_description_msg(description))
-        self._trajectory.publish(conversions.joint_trajectory(samples))
+        self._trajectory.publish(conversions.joint_trajectory(samples, joint_names=joint_names))
         self._publish_markers()
+
+    def _pallet_loader(self, params, samples):
+        description = robot_description(
+            params.design, params.mass, params.criterion, self._actuators)
+        evaluation = evaluate_design(params.design, params.mass, params.criterion)
+
+        def markers(index, stamp):
+            scene = arm_scene(params, samples, index, evaluation, self._config.points)
+            return conversions.marker_array(scene, stamp)
+        return description, markers, ACTIVE_JOINT_NAMES
+
+    def _declared(self, served, xi, samples):
+        mechanism = served.mechanism
+        description = mechanism_description(mechanism, xi, self._actuators)
+
+        def markers(index, stamp):
+            scene = mechanism_scene(mechanism, xi, samples.x_ee[index], samples.x_ee,
+                                    self._config.points)
+            return conversions.mechanism_marker_array(scene, stamp)
+        return description, markers, served.active_names
 
     def _publish_markers(self):
         with self._lock:
@@ -138,10 +180,8 @@ class ArmVisualisation:
         if shown is None or not self._node.is_active:
             return
         index = min(self._pose_index(), len(shown.samples.t_s) - 1)
-        scene = arm_scene(shown.params, shown.samples, index, shown.evaluation,
-                          self._config.points)
         stamp = self._node.get_clock().now().to_msg()
-        self._markers.publish(conversions.marker_array(scene, stamp))
+        self._markers.publish(shown.markers(index, stamp))
 
     def _plan(self, request, response):
         if not self._node.is_active:

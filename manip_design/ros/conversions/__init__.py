@@ -41,9 +41,10 @@ from .stream import (
 from .visualisation import (
     ARM_RGBA, duration_msg, fill_plan_response, GRID_POINT_FRACTION, joint_trajectory,
     joint_trajectory_arrays, JointTrajectoryArrays, LABEL_HEIGHT_M, LABEL_OFFSET_M, LABEL_RGBA,
-    marker_array, MARKER_FRAME_ID, MAX_PLAN_POINTS, MAX_PLAN_SAMPLES, OUTLINE_RGBA, PARALLEL_RGBA,
-    PATH_RGBA, PATH_WIDTH_FRACTION, plan_error, plan_of, plan_path_fields, plan_request,
-    PlanRequest, PLATE_RGBA, robot_description_msg, STOP_SIZE_FRACTION)
+    marker_array, MARKER_FRAME_ID, MAX_PLAN_POINTS, MAX_PLAN_SAMPLES, mechanism_marker_array,
+    OUTLINE_RGBA, PARALLEL_RGBA, PATH_RGBA, PATH_WIDTH_FRACTION, plan_error, plan_of,
+    plan_path_fields, plan_request, PlanRequest, PLATE_RGBA, robot_description_msg,
+    STOP_SIZE_FRACTION)
 from ..codes import fail, RequestError, ResultCode
 
 __all__ = [
@@ -62,14 +63,14 @@ __all__ = [
     'MARKER_FRAME_ID', 'MAX_CHOICE_CHARS', 'MAX_DESIGN_PARAMETERS', 'MAX_GOAL_DESIGNS_LIMIT',
     'MAX_NAME_CHARS', 'MAX_PLAN_POINTS', 'MAX_PLAN_SAMPLES', 'mechanism_criterion',
     'mechanism_design_msg', 'mechanism_feedback', 'mechanism_front_msg', 'mechanism_goal',
-    'mechanism_of_msg', 'mechanism_outcome', 'mechanism_stream_frames', 'MechanismGoal',
-    'NANOSECONDS_PER_SECOND', 'Number', 'one_design', 'optimisation_outcome', 'optimise_feedback',
-    'optimise_request', 'OptimiserDefaults', 'OptimiseRequest', 'OUTLINE_RGBA', 'Pair',
-    'PALLET_LOADER_NAME', 'PARALLEL_RGBA', 'PATH_RGBA', 'PATH_WIDTH_FRACTION', 'plan_error',
-    'plan_of', 'plan_path_fields', 'plan_request', 'PlanRequest', 'PLATE_RGBA',
-    'ranked_design_msg', 'requested_criterion', 'requested_design', 'requested_mass',
-    'requested_xi', 'RequestError', 'require_box_in_intervals', 'require_finite_point',
-    'require_grid_in_domain', 'require_grid_size', 'RESPONSE_TYPES', 'ResultCode',
-    'robot_description_msg', 'Served', 'served_xi', 'stamp_of', 'STOP_SIZE_FRACTION',
+    'mechanism_marker_array', 'mechanism_of_msg', 'mechanism_outcome', 'mechanism_stream_frames',
+    'MechanismGoal', 'NANOSECONDS_PER_SECOND', 'Number', 'one_design', 'optimisation_outcome',
+    'optimise_feedback', 'optimise_request', 'OptimiserDefaults', 'OptimiseRequest',
+    'OUTLINE_RGBA', 'Pair', 'PALLET_LOADER_NAME', 'PARALLEL_RGBA', 'PATH_RGBA',
+    'PATH_WIDTH_FRACTION', 'plan_error', 'plan_of', 'plan_path_fields', 'plan_request',
+    'PlanRequest', 'PLATE_RGBA', 'ranked_design_msg', 'requested_criterion', 'requested_design',
+    'requested_mass', 'requested_xi', 'RequestError', 'require_box_in_intervals',
+    'require_finite_point', 'require_grid_in_domain', 'require_grid_size', 'RESPONSE_TYPES',
+    'ResultCode', 'robot_description_msg', 'Served', 'served_xi', 'stamp_of', 'STOP_SIZE_FRACTION',
     'stream_frames', 'StreamFrames', 'unreachable', 'xi_of_msg'
 ]

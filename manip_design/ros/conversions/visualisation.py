@@ -17,6 +17,7 @@ from .designs import (
 from ..codes import guard, RequestError, ResultCode
 from ..parameters import DOMAIN, require_in_domain
 from ...errors import AngleLimitError, PathSegmentError, SingularityError, UnreachableError
+from ...mechanisms.urdf import RADIUS_M as MECHANISM_ROD_RADIUS_M
 from ...model.kinematics import ACTIVE_JOINT_NAMES
 from ...model.params import ModelParams
 from ...model.urdf import base_link_points, MATERIALS
@@ -278,7 +279,6 @@ def marker_array(scene: Any, stamp: Time) -> MarkerArray:
     """
     pose = scene.pose
     rod, parallel = 2.0 * scene.rod_radius_m, 2.0 * scene.parallel_radius_m
-    grid_size = GRID_POINT_FRACTION * min(scene.grid_step_m)
     markers = [
         _marker('arm', 0, Marker.LINE_STRIP, stamp, rod, ARM_RGBA, [pose.O0, pose.O1, pose.O2]),
         _marker('arm', 1, Marker.LINE_LIST, stamp, parallel, PARALLEL_RGBA,
@@ -289,20 +289,49 @@ def marker_array(scene: Any, stamp: Time) -> MarkerArray:
         # (links 4, 5).
         _marker('arm', 3, Marker.LINE_LIST, stamp, 0.25 * parallel, OUTLINE_RGBA,
                 [pose.O1, pose.P, pose.O1, pose.Q, pose.O2, pose.R]),
+    ]
+    return MarkerArray(markers=markers + _surroundings(scene, stamp, parallel))
+
+
+def mechanism_marker_array(scene: Any, stamp: Time) -> MarkerArray:
+    """Return the MarkerArray of a declared mechanism's MechanismScene, in base_link.
+
+    Namespaces as `marker_array`'s: 'arm' (every chain as lines as thick as the rods
+    mechanisms.urdf draws, every body's outline as thin lines), 'workspace', 'path' and
+    'label'.
+    """
+    rod = 2.0 * MECHANISM_ROD_RADIUS_M
+    chains = [point for chain in scene.chains for point in _segments(chain)]
+    outlines = [point for outline in scene.outlines
+                for point in _segments(np.vstack([outline, outline[:1]]))]
+    markers = [
+        _marker('arm', 0, Marker.LINE_LIST, stamp, rod, ARM_RGBA, chains),
+        _marker('arm', 1, Marker.LINE_LIST, stamp, 0.25 * rod, OUTLINE_RGBA, outlines),
+    ]
+    return MarkerArray(markers=markers + _surroundings(scene, stamp, rod))
+
+
+def _segments(polyline: np.ndarray) -> List[np.ndarray]:
+    """Return a polyline's (k, 2) points as a LINE_LIST's pairs: each segment's two ends."""
+    return [end for start, stop in zip(polyline[:-1], polyline[1:]) for end in (start, stop)]
+
+
+def _surroundings(scene: Any, stamp: Time, width: float) -> List[Marker]:
+    """Return the markers of the workspace, the path and the label, lines scaled on `width`."""
+    grid_size = GRID_POINT_FRACTION * min(scene.grid_step_m)
+    markers = [
         _marker('workspace', 0, Marker.SPHERE_LIST, stamp, grid_size, (1.0, 1.0, 1.0, 1.0),
                 scene.grid_points),
-        _marker('workspace', 1, Marker.LINE_STRIP, stamp, 0.25 * parallel, OUTLINE_RGBA,
+        _marker('workspace', 1, Marker.LINE_STRIP, stamp, 0.25 * width, OUTLINE_RGBA,
                 scene.rectangle),
-        _marker('path', 0, Marker.LINE_STRIP, stamp, PATH_WIDTH_FRACTION * parallel,
+        _marker('path', 0, Marker.LINE_STRIP, stamp, PATH_WIDTH_FRACTION * width,
                 PATH_RGBA, scene.path_points),
-        _marker('path', 1, Marker.SPHERE_LIST, stamp, STOP_SIZE_FRACTION * parallel,
+        _marker('path', 1, Marker.SPHERE_LIST, stamp, STOP_SIZE_FRACTION * width,
                 PATH_RGBA, scene.stops),
     ]
-    markers[4].colors = [_colour(rgba) for rgba in scene.grid_rgba]
+    markers[0].colors = [_colour(rgba) for rgba in scene.grid_rgba]
     label = _marker('label', 0, Marker.TEXT_VIEW_FACING, stamp, LABEL_HEIGHT_M, LABEL_RGBA)
     corner = np.array([scene.rectangle[:, 0].min(), scene.rectangle[:, 1].max()])
-    position = _points(corner + np.array(LABEL_OFFSET_M))[0]
-    label.pose.position = position
+    label.pose.position = _points(corner + np.array(LABEL_OFFSET_M))[0]
     label.text = scene.label
-    markers.append(label)
-    return MarkerArray(markers=markers)
+    return markers + [label]
