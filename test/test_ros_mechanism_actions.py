@@ -92,6 +92,21 @@ def test_grid_searches_equal_the_core(ros, method):
     assert result.criterion == 'torque-bound' and list(result.designs) == []
 
 
+def test_the_pipeline_equals_the_core_culling_then_nelder_mead(ros):
+    grid = replace(generic.default_grid(FIVE_BAR, None, ['a1', 'a2']), count=(3, 3))
+    expected = generic.optimise_mechanism(FIVE_BAR, grid, generic.MechanismCriterion(),
+                                          'pipeline')
+    status, result = run(ros, ros.optimise, OptimiseDesign.Goal(
+        method='pipeline', optimise=['a1', 'a2'], **SMALL_GOAL))
+    assert (status, result.code) == (GoalStatus.STATUS_SUCCEEDED, ResultCode.SUCCESS)
+    outcome = result.outcome
+    np.testing.assert_allclose(outcome.design.xi, expected.xi_full, rtol=0.0, atol=1e-12)
+    assert outcome.tau_max == pytest.approx(expected.summary.tau_max, rel=1e-12)
+    assert outcome.evaluations == expected.evaluations
+    # Nelder-Mead improved on the grid optimum it started from.
+    assert outcome.tau_max < expected.stages[0].summary.tau_max
+
+
 def test_a_centre_and_fewer_parameters(ros):
     centre = [0.42, 0.7, 0.46, 0.74, 0.2]
     grid = replace(generic.default_grid(FIVE_BAR, centre, ['a1', 'b2'], [0.02]),
