@@ -316,3 +316,15 @@ def test_table_3_of_the_five_bar_is_the_report_method_on_its_grid(capsys):
     assert culling['evaluations'] < brute['evaluations'] == 9 * 45
     # Nelder-Mead keeps the best design it steps to: never worse than its start.
     assert local['tau_max'] <= culling['tau_max'] and local['feasible']
+
+
+def test_the_five_bars_shortlist_from_culling_is_brute_forces(capsys):
+    args = ('optimise', '--mechanism', 'five-bar', '--count', 3, '--top', 3)
+    culling = run_json(capsys, *args, '--method', 'culling')
+    brute = run_json(capsys, *args, '--method', 'brute')
+    assert [entry['rank'] for entry in culling['designs']] == [1, 2, 3]
+    assert culling['designs'] == brute['designs']
+    assert culling['designs'][0]['xi_full'] == culling['xi_full']
+    assert culling['evaluations'] < brute['evaluations']
+    values = [entry['min_J'] for entry in brute['designs']]
+    assert values == sorted(values, reverse=True)

@@ -92,6 +92,23 @@ def test_grid_searches_equal_the_core(ros, method):
     assert result.criterion == 'torque-bound' and list(result.designs) == []
 
 
+def test_the_shortlist_of_culling_is_the_core_brute_forces(ros):
+    expected = generic.grid_search(FIVE_BAR, small_grid(), generic.MechanismCriterion(),
+                                   'brute', top=4)
+    status, result = run(ros, ros.optimise, OptimiseDesign.Goal(method='culling', top=4,
+                                                                **SMALL_GOAL))
+    assert result.code == ResultCode.SUCCESS, result.message
+    assert [entry.rank for entry in result.designs] == [1, 2, 3, 4]
+    for entry, core in zip(result.designs, expected.designs, strict=True):
+        assert entry.grid_index == core.index and entry.design.mechanism == 'five-bar'
+        np.testing.assert_allclose(entry.design.xi, core.xi_full, rtol=0.0, atol=1e-12)
+        assert entry.tau_max == pytest.approx(core.tau_max, rel=1e-12)
+        assert entry.feasible == core.feasible
+    assert result.designs[0].tau_max == pytest.approx(result.outcome.tau_max, rel=1e-12)
+    # Ranked: each no better than the one before.
+    assert all(a.min_j >= b.min_j for a, b in zip(result.designs, result.designs[1:]))
+
+
 def test_the_pipeline_equals_the_core_culling_then_nelder_mead(ros):
     grid = replace(generic.default_grid(FIVE_BAR, None, ['a1', 'a2']), count=(3, 3))
     expected = generic.optimise_mechanism(FIVE_BAR, grid, generic.MechanismCriterion(),
@@ -148,7 +165,7 @@ def test_cancel_ends_with_the_best_five_bar_design_so_far(ros):
     ({'n_min': [1], 'n_max': [2]}, ResultCode.INVALID_GRID, 'centred'),
     ({'optimise': ['l1']}, ResultCode.INVALID_INPUT, 'unknown parameter'),
     ({'payloads': [10.0]}, ResultCode.INVALID_INPUT, 'payloads'),
-    ({'top': 3}, ResultCode.INVALID_INPUT, 'top must be 1'),
+    ({'top': 0}, ResultCode.INVALID_INPUT, 'top must be at least 1'),
     ({'optimise': ['d']}, ResultCode.INVALID_GRID, 'no grid step'),
     ({'step': [1.0]}, ResultCode.INVALID_GRID, 'beyond its interval'),
 ])

@@ -24,6 +24,7 @@ from ..mechanisms.dynamics import idm, pinocchio_idm
 from ..mechanisms.registry import FAST_PATHS, load_mechanism, resolve_solver, SHIPPED, Solver
 from ..mechanisms.solver import iik, Mechanism
 from ..model.criterion_settings import CriterionName
+from ..optimise.results import shortlist_size
 
 # The options only the pallet loader's closed forms take.
 CLOSED_FORM_OPTIONS = (('params', '--params'), ('criterion_payload', '--payload'),
@@ -266,7 +267,8 @@ def run_optimise(args: argparse.Namespace, on_progress: Any = None,
         raise ParameterError("the epigraph method is the pallet loader's; use brute, "
                              'culling, nelder-mead or pipeline')
     result = generic.optimise_mechanism(selection.mechanism, grid, selection.criterion,
-                                        method, on_progress, should_stop)
+                                        method, on_progress, should_stop,
+                                        shortlist_size(1 if args.top is None else args.top))
     payload = {**result.as_dict(), 'criterion': selection.criterion.describe(),
                'grid': {'names': grid.names, 'center': grid.center, 'step': grid.step,
                         'count': grid.count, 'shape': grid.shape, 'size': grid.size},

@@ -26,7 +26,7 @@ gives every value to the bit (test_mechanisms_fast_path).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import functools
 import math
 import time
@@ -44,6 +44,7 @@ from ..errors import ParameterError
 from ..model.criterion_settings import (
     Aggregate, CriterionName, force_vector, parse_aggregate, parse_criterion_name)
 from ..optimise.grid import require_grid_size
+from ..optimise.results import RankedDesign
 from ..validation import finite_number, positive_number
 
 # The criteria the generic path computes (the path criteria need the task path's IIK).
@@ -470,6 +471,9 @@ class MechanismResult:
     cancelled : bool
     message : str
     stages : tuple of MechanismResult
+    designs : tuple of optimise.results.RankedDesign
+        The shortlist of a grid search asked for more than one design (`top`), best first,
+        its xi the optimised parameters and xi_full in the file's order; empty otherwise.
     """
 
     mechanism: str
@@ -483,6 +487,7 @@ class MechanismResult:
     cancelled: bool
     message: str
     stages: tuple[MechanismResult, ...] = ()
+    designs: tuple[RankedDesign, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         """Return the result as plain values, with the keys of `optimise --json`."""
@@ -490,7 +495,8 @@ class MechanismResult:
                 'xi': self.xi, 'xi_full': self.xi_full, **self.summary.as_dict(),
                 'evaluations': self.evaluations, 'seconds': self.seconds,
                 'cancelled': self.cancelled, 'message': self.message,
-                'stages': [stage.as_dict() for stage in self.stages]}
+                'stages': [stage.as_dict() for stage in self.stages],
+                'designs': [design.as_dict() for design in self.designs]}
 
 
 def evaluate(mechanism: Mechanism, xi: Any, criterion: MechanismCriterion) -> PointValues:
@@ -512,8 +518,13 @@ def _result(mechanism, grid, method, xi_full, evaluations, started, cancelled, m
 
 def grid_search(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismCriterion,
                 method: str = 'brute', on_progress: Callable[..., None] | None = None,
-                should_stop: Callable[[], bool] | None = None) -> MechanismResult:
-    """Run brute force (Algorithm 1) or culling (Algorithm 2) over a mechanism's grid."""
+                should_stop: Callable[[], bool] | None = None,
+                top: int = 1) -> MechanismResult:
+    """Run brute force (Algorithm 1) or culling (Algorithm 2) over a mechanism's grid.
+
+    With `top` above 1 the result's `designs` holds the `top` best designs, ranked as brute
+    force ranks them (optimise.brute, optimise.culling).
+    """
     from ..optimise.brute import brute_force
     from ..optimise.culling import cull
 
@@ -521,14 +532,29 @@ def grid_search(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismC
     matrix = MechanismMatrix(mechanism, grid, criterion)
     if method == 'brute':
         search = brute_force(matrix, CHUNK_EVALUATIONS, on_progress, should_stop,
-                             first_guess=grid.center_index)
+                             first_guess=grid.center_index, top=top)
     elif method == 'culling':
-        search = cull(matrix, grid.center_index, CHUNK_EVALUATIONS, on_progress, should_stop)
+        search = cull(matrix, grid.center_index, CHUNK_EVALUATIONS, on_progress, should_stop,
+                      top=top)
     else:
         raise ParameterError(f'unknown grid search {method!r}; use brute or culling')
-    return _result(mechanism, grid, method, grid.designs(search.index), search.evaluations,
-                   started, search.cancelled, f'grid optimum over {grid.size} designs',
-                   criterion)
+    result = _result(mechanism, grid, method, grid.designs(search.index), search.evaluations,
+                     started, search.cancelled, f'grid optimum over {grid.size} designs',
+                     criterion)
+    if top == 1:
+        return result
+    return replace(result, designs=tuple(
+        _ranked(mechanism, grid, criterion, rank, index)
+        for rank, (index, _) in enumerate(search.shortlist, start=1)))
+
+
+def _ranked(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismCriterion,
+            rank: int, index: int) -> RankedDesign:
+    xi_full = grid.designs(index)
+    return RankedDesign(
+        rank=rank, index=int(index), xi=tuple(xi_full[list(grid.indices)].tolist()),
+        xi_full=tuple(xi_full.tolist()),
+        summary=summary_of(evaluate(mechanism, xi_full, criterion)))
 
 
 def nelder_mead(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismCriterion,
@@ -570,25 +596,27 @@ def nelder_mead(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismC
 def optimise_mechanism(mechanism: Mechanism, grid: MechanismGrid,
                        criterion: MechanismCriterion, method: str = 'pipeline',
                        on_progress: Callable[..., None] | None = None,
-                       should_stop: Callable[[], bool] | None = None) -> MechanismResult:
+                       should_stop: Callable[[], bool] | None = None,
+                       top: int = 1) -> MechanismResult:
     """Optimise a mechanism: brute, culling, nelder-mead (from the grid's base) or pipeline.
 
-    The pipeline is culling, then Nelder-Mead from the grid optimum.
+    The pipeline is culling, then Nelder-Mead from the grid optimum. `top`: the grid
+    searches' shortlist (the pipeline's, its culling's).
     """
     if method in ('brute', 'culling'):
-        return grid_search(mechanism, grid, criterion, method, on_progress, should_stop)
+        return grid_search(mechanism, grid, criterion, method, on_progress, should_stop, top)
     if method == 'nelder-mead':
         return nelder_mead(mechanism, grid, criterion, grid.base_xi, should_stop=should_stop)
     if method != 'pipeline':
         raise ParameterError(f'unknown method {method!r} for a declared mechanism; use '
                              'brute, culling, nelder-mead or pipeline')
     started = time.perf_counter()
-    first = grid_search(mechanism, grid, criterion, 'culling', on_progress, should_stop)
+    first = grid_search(mechanism, grid, criterion, 'culling', on_progress, should_stop, top)
     second = nelder_mead(mechanism, grid, criterion, first.xi_full, should_stop=should_stop)
-    return _result(mechanism, grid, 'pipeline', second.xi_full,
-                   first.evaluations + second.evaluations, started,
-                   first.cancelled or second.cancelled, 'culling, then Nelder-Mead',
-                   criterion, (first, second))
+    return replace(_result(mechanism, grid, 'pipeline', second.xi_full,
+                           first.evaluations + second.evaluations, started,
+                           first.cancelled or second.cancelled, 'culling, then Nelder-Mead',
+                           criterion, (first, second)), designs=first.designs)
 
 
 __all__ = ['default_grid', 'design_values', 'evaluate', 'GENERIC_CRITERIA',

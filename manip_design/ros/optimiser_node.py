@@ -462,7 +462,8 @@ class OptimiserNode(ManagedNode):
             f'{" ".join(request.grid.names)}, a grid of {request.grid.size} designs, criterion '
             f'{request.criterion.name.value}')
         result = optimise_mechanism(served.mechanism, request.grid, request.criterion,
-                                    request.method, run.store, lambda: self._should_stop(run))
+                                    request.method, run.store, lambda: self._should_stop(run),
+                                    request.top)
         return conversions.fill_mechanism_result(OptimiseDesign.Result(), result, served,
                                                  request.criterion)
 

@@ -14,7 +14,8 @@ import numpy as np
 
 from manip_design.action import OptimiseDesign
 from manip_design.msg import (
-    OptimisationResult, ParetoFront as ParetoFrontMsg, ParetoMember)
+    OptimisationResult, ParetoFront as ParetoFrontMsg, ParetoMember,
+    RankedDesign as RankedDesignMsg)
 from .designs import choice_text
 from .mechanisms import (
     generic_xi_from_msg, MAX_DESIGN_PARAMETERS, mechanism_criterion, mechanism_design_msg,
@@ -25,7 +26,7 @@ from ...mechanisms.criterion import (
     default_grid, MechanismCriterion, MechanismGrid, MechanismResult)
 from ...model.criterion_settings import CriterionSettings
 from ...optimise.pareto import ParetoFront
-from ...optimise.results import Progress
+from ...optimise.results import Progress, shortlist_size
 
 # The methods of mechanisms.criterion.optimise_mechanism, as OptimiseDesign names them.
 GENERIC_METHODS = ('brute', 'culling', 'nelder-mead', 'pipeline')
@@ -38,6 +39,7 @@ class MechanismGoal:
     method: str
     grid: MechanismGrid
     criterion: MechanismCriterion
+    top: int = 1
 
 
 def mechanism_goal(goal: Any, served: Served, default: CriterionSettings,
@@ -68,10 +70,8 @@ def mechanism_goal(goal: Any, served: Served, default: CriterionSettings,
         raise RequestError(ResultCode.INVALID_INPUT,
                            f"inertia is the pallet loader's closed-form reading; {served.name} "
                            'declares its masses in its file: leave it empty')
-    if getattr(goal, 'top', 1) != 1:
-        raise RequestError(ResultCode.INVALID_INPUT,
-                           f'top must be 1 for {served.name}: the shortlist belongs to the '
-                           'pallet loader')
+    # OptimisePareto's goals, which share the grid fields, have no shortlist.
+    top = guard(ResultCode.INVALID_INPUT, shortlist_size, getattr(goal, 'top', 1))
     criterion = mechanism_criterion(goal, default, served)
     base = (guard(ResultCode.INVALID_DESIGN, generic_xi_from_msg, goal.centre,
                   served.mechanism, 'centre') if goal.use_centre else served.xi)
@@ -82,7 +82,7 @@ def mechanism_goal(goal: Any, served: Served, default: CriterionSettings,
                            f'the grid holds {grid.size} designs, more than the '
                            f'{max_designs} this node accepts (max_grid_designs)')
     guard(ResultCode.INVALID_GRID, require_box_in_intervals, grid, served)
-    return MechanismGoal(method, grid, criterion)
+    return MechanismGoal(method, grid, criterion, top)
 
 
 def _names(given: Sequence[str], served: Served) -> Optional[Tuple[str, ...]]:
@@ -173,7 +173,12 @@ def fill_mechanism_result(result_msg: OptimiseDesign.Result, result: MechanismRe
                           ) -> OptimiseDesign.Result:
     """Fill an OptimiseDesign result with a MechanismResult (codes as the pallet loader's)."""
     result_msg.outcome = mechanism_outcome(result, served)
-    result_msg.designs = []
+    result_msg.designs = [
+        RankedDesignMsg(rank=entry.rank, grid_index=entry.index,
+                        design=mechanism_design_msg(served.mechanism, entry.xi_full),
+                        min_j=float(entry.min_J), tau_max=float(entry.tau_max),
+                        feasible=bool(entry.feasible), min_margin=float(entry.min_margin))
+        for entry in result.designs]
     result_msg.criterion = criterion.name.value
     result_msg.message = result.message or ('cancelled' if result.cancelled else 'done')
     if result.cancelled:
