@@ -23,17 +23,16 @@ from typing import Any, Callable, Optional, Sequence
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from manip_design.action import OptimiseDesign, OptimisePareto
-from manip_design.msg import ParetoFront as ParetoFrontMsg, ParetoMember
+from manip_design.msg import ParetoFront as ParetoFrontMsg
 from . import conversions
 from .codes import answer, guard, RequestError, ResultCode, settle_goal
-from .conversions import design_to_msg, OptimiserDefaults
+from .conversions import OptimiserDefaults
 from .names import PARETO_ACTION, PARETO_TOPIC, RESULT_QOS, SERVICE_QOS
-from .parameters import ros_design_name
 from ..model.params import ModelParams
 from ..optimise import mechanism_front
 from ..optimise.nsga2 import measured_beside_grid, nsga2_front, Nsga2Settings
 from ..optimise.objectives import parse_objectives
-from ..optimise.pareto import FrontMethod, FrontProgress, grid_front, ParetoFront
+from ..optimise.pareto import FrontMethod, FrontProgress, grid_front
 from ..optimise.settings import OptimiseConfig
 from ..validation import parse_choice
 
@@ -156,22 +155,13 @@ class ParetoServer:
             _design_goal(goal), OptimiserDefaults(design=params.design, mass=params.mass,
                                                   grid=config.grid, max_designs=max_designs,
                                                   criterion=params.criterion))
-        method = guard(ResultCode.INVALID_INPUT, parse_choice, 'method',
-                       conversions.choice_text('method', goal.method) or FrontMethod.GRID.value,
-                       FrontMethod)
-        objectives = guard(ResultCode.INVALID_INPUT, parse_objectives,
-                           [conversions.choice_text('objective', name)
-                            for name in goal.objectives] or None)
-        reference = _reference(goal.reference_point, len(objectives))
-        defaults = Nsga2Settings()
-        settings = guard(ResultCode.INVALID_INPUT, Nsga2Settings,
-                         goal.population or defaults.population,
-                         goal.generations or defaults.generations, goal.seed)
+        method, objectives, reference, settings = _choices(goal)
         params = replace(params, design=request.base_design, mass=request.mass,
                          criterion=request.criterion)
 
         def on_progress(progress: FrontProgress) -> None:
-            goal_handle.publish_feedback(_feedback(progress, time.monotonic() - started))
+            goal_handle.publish_feedback(
+                conversions.pareto_feedback(progress, time.monotonic() - started))
 
         def should_stop() -> bool:
             return (self._stopping() or not self._node.context.ok()
@@ -191,7 +181,9 @@ class ParetoServer:
                                 should_stop)
             front = guard(ResultCode.INVALID_INPUT, measured_beside_grid, front,
                           request.grid, params, chunk, reference, should_stop)
-        return fill_result(OptimisePareto.Result(), front, request.criterion.name.value)
+        return conversions.fill_pareto_result(
+            OptimisePareto.Result(), front,
+            conversions.pareto_front_msg(front, request.criterion.name.value))
 
     def _search_mechanism(self, goal_handle: Any, started: float, params: ModelParams,
                           config: OptimiseConfig, max_designs: int,
@@ -203,7 +195,8 @@ class ParetoServer:
         method, objectives, reference, settings = _choices(goal)
 
         def on_progress(progress: FrontProgress) -> None:
-            goal_handle.publish_feedback(_feedback(progress, time.monotonic() - started))
+            goal_handle.publish_feedback(
+                conversions.pareto_feedback(progress, time.monotonic() - started))
 
         def should_stop() -> bool:
             return (self._stopping() or not self._node.context.ok()
@@ -225,9 +218,9 @@ class ParetoServer:
             front = guard(ResultCode.INVALID_INPUT,
                           mechanism_front.mechanism_measured_beside_grid, front, *runs[:3],
                           chunk, reference, should_stop)
-        return fill_result(OptimisePareto.Result(), front, request.criterion.name.value,
-                           lambda front, criterion: conversions.mechanism_front_msg(
-                               front, criterion, served))
+        return conversions.fill_pareto_result(
+            OptimisePareto.Result(), front,
+            conversions.mechanism_front_msg(front, request.criterion.name.value, served))
 
 
 def _choices(goal: Any) -> tuple:
@@ -260,47 +253,3 @@ def _reference(values: Sequence[float], size: int) -> Optional[list]:
                            f'reference_point needs {size} values, one per objective, got '
                            f'{len(values)}')
     return [float(value) for value in values]
-
-
-def _feedback(progress: FrontProgress, seconds: float) -> OptimisePareto.Feedback:
-    # Plain ints: the generated C conversion takes no numpy integers.
-    return OptimisePareto.Feedback(
-        method=progress.method.value, evaluations=int(progress.evaluations),
-        designs=int(progress.designs), total_designs=int(progress.total_designs),
-        front_size=int(progress.front_size), generation=int(progress.generation),
-        seconds=float(seconds))
-
-
-def front_msg(front: ParetoFront, criterion: str) -> ParetoFrontMsg:
-    """Return the ParetoFront message of a core ParetoFront."""
-    grid_hypervolume = front.extra.get('grid_hypervolume') or 0.0
-    return ParetoFrontMsg(
-        complete=not front.cancelled, method=front.method.value,
-        objectives=[objective.value for objective in front.objectives],
-        optimised=[ros_design_name(name) for name in front.names],
-        members=[ParetoMember(grid_index=member.index, design=design_to_msg(member.xi_full),
-                              tau_max=member.tau_max, moving_mass=member.moving_mass,
-                              min_margin=member.min_margin, feasible=member.feasible)
-                 for member in front.members],
-        knee=front.knee, reference_point=list(front.reference_point),
-        hypervolume=front.hypervolume if front.members else 0.0,
-        grid_hypervolume=float(grid_hypervolume), evaluations=front.evaluations,
-        designs=front.designs, seconds=front.seconds, criterion=criterion)
-
-
-def fill_result(result: OptimisePareto.Result, front: ParetoFront, criterion: str,
-                to_msg: Optional[Callable[[ParetoFront, str], ParetoFrontMsg]] = None
-                ) -> OptimisePareto.Result:
-    """Fill a result message with `front`: SUCCESS, or CANCELED for a stopped search.
-
-    `to_msg` makes its ParetoFront message (front_msg, the pallet loader's, by default).
-    """
-    result.front = (to_msg or front_msg)(front, criterion)
-    if front.cancelled:
-        result.code = int(ResultCode.CANCELED)
-        result.message = (f'cancelled: the front of the {front.designs} designs evaluated so '
-                          f'far ({len(front.members)} on it)')
-    else:
-        result.code = int(ResultCode.SUCCESS)
-        result.message = front.message + ('' if front.members else '; no feasible design')
-    return result

@@ -38,6 +38,7 @@ from .services import (
 from .stream import (
     end_effector_point, joint_state, mechanism_stream_frames, RESPONSE_TYPES, stamp_of,
     stream_frames, StreamFrames)
+from .tradeoffs import fill_pareto_result, pareto_feedback, pareto_front_msg
 from .visualisation import (
     ARM_RGBA, duration_msg, fill_plan_response, GRID_POINT_FRACTION, joint_trajectory,
     joint_trajectory_arrays, JointTrajectoryArrays, LABEL_HEIGHT_M, LABEL_OFFSET_M, LABEL_RGBA,
@@ -53,8 +54,8 @@ __all__ = [
     'end_effector_force', 'end_effector_point', 'evaluate_request', 'fail', 'fill_dgm_response',
     'fill_evaluate_response', 'fill_generic_dgm_response', 'fill_generic_evaluate_response',
     'fill_generic_idm_response', 'fill_generic_igm_response', 'fill_idm_response',
-    'fill_igm_response', 'fill_mechanism_result', 'fill_optimise_result', 'fill_plan_response',
-    'generic_dgm_request', 'generic_evaluate_request', 'generic_idm_request',
+    'fill_igm_response', 'fill_mechanism_result', 'fill_optimise_result', 'fill_pareto_result',
+    'fill_plan_response', 'generic_dgm_request', 'generic_evaluate_request', 'generic_idm_request',
     'generic_igm_request', 'GENERIC_METHODS', 'generic_plan_request', 'generic_xi_from_msg',
     'GenericIdmRequest', 'GenericPlanRequest', 'goal_name', 'GRID_POINT_FRACTION', 'idm_request',
     'IdmRequest', 'igm_request', 'IgmRequest', 'joint_state', 'joint_trajectory',
@@ -66,11 +67,12 @@ __all__ = [
     'mechanism_marker_array', 'mechanism_of_msg', 'mechanism_outcome', 'mechanism_stream_frames',
     'MechanismGoal', 'NANOSECONDS_PER_SECOND', 'Number', 'one_design', 'optimisation_outcome',
     'optimise_feedback', 'optimise_request', 'OptimiserDefaults', 'OptimiseRequest',
-    'OUTLINE_RGBA', 'Pair', 'PALLET_LOADER_NAME', 'PARALLEL_RGBA', 'PATH_RGBA',
-    'PATH_WIDTH_FRACTION', 'plan_error', 'plan_of', 'plan_path_fields', 'plan_request',
-    'PlanRequest', 'PLATE_RGBA', 'ranked_design_msg', 'requested_criterion', 'requested_design',
-    'requested_mass', 'requested_xi', 'RequestError', 'require_box_in_intervals',
-    'require_finite_point', 'require_grid_in_domain', 'require_grid_size', 'RESPONSE_TYPES',
-    'ResultCode', 'robot_description_msg', 'Served', 'served_xi', 'stamp_of', 'STOP_SIZE_FRACTION',
-    'stream_frames', 'StreamFrames', 'unreachable', 'xi_of_msg'
+    'OUTLINE_RGBA', 'Pair', 'PALLET_LOADER_NAME', 'PARALLEL_RGBA', 'pareto_feedback',
+    'pareto_front_msg', 'PATH_RGBA', 'PATH_WIDTH_FRACTION', 'plan_error', 'plan_of',
+    'plan_path_fields', 'plan_request', 'PlanRequest', 'PLATE_RGBA', 'ranked_design_msg',
+    'requested_criterion', 'requested_design', 'requested_mass', 'requested_xi', 'RequestError',
+    'require_box_in_intervals', 'require_finite_point', 'require_grid_in_domain',
+    'require_grid_size', 'RESPONSE_TYPES', 'ResultCode', 'robot_description_msg', 'Served',
+    'served_xi', 'stamp_of', 'STOP_SIZE_FRACTION', 'stream_frames', 'StreamFrames', 'unreachable',
+    'xi_of_msg'
 ]

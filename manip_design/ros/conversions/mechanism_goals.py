@@ -14,12 +14,12 @@ import numpy as np
 
 from manip_design.action import OptimiseDesign
 from manip_design.msg import (
-    OptimisationResult, ParetoFront as ParetoFrontMsg, ParetoMember,
-    RankedDesign as RankedDesignMsg)
+    OptimisationResult, ParetoFront as ParetoFrontMsg, RankedDesign as RankedDesignMsg)
 from .designs import choice_text
 from .mechanisms import (
     generic_xi_from_msg, MAX_DESIGN_PARAMETERS, mechanism_criterion, mechanism_design_msg,
     Served)
+from .tradeoffs import pareto_front_msg
 from ..codes import fail, guard, RequestError, ResultCode
 from ...errors import ParameterError
 from ...mechanisms.criterion import (
@@ -211,21 +211,9 @@ def mechanism_feedback(progress: Progress, grid: MechanismGrid, served: Served,
 
 
 def mechanism_front_msg(front: ParetoFront, criterion: str, served: Served) -> ParetoFrontMsg:
-    """Return the ParetoFront message of a declared mechanism's front."""
-    grid_hypervolume = front.extra.get('grid_hypervolume') or 0.0
-    return ParetoFrontMsg(
-        complete=not front.cancelled, method=front.method.value,
-        objectives=[objective.value for objective in front.objectives],
-        optimised=list(front.names),
-        members=[ParetoMember(grid_index=member.index,
-                              design=mechanism_design_msg(served.mechanism, member.xi_full),
-                              tau_max=member.tau_max, moving_mass=member.moving_mass,
-                              min_margin=member.min_margin, feasible=member.feasible)
-                 for member in front.members],
-        knee=front.knee, reference_point=list(front.reference_point),
-        hypervolume=front.hypervolume if front.members else 0.0,
-        grid_hypervolume=float(grid_hypervolume), evaluations=front.evaluations,
-        designs=front.designs, seconds=front.seconds, criterion=criterion)
+    """Return the ParetoFront message of a declared mechanism's front (members as xi)."""
+    return pareto_front_msg(front, criterion,
+                            lambda xi: mechanism_design_msg(served.mechanism, xi), front.names)
 
 
 __all__ = ['fill_mechanism_result', 'GENERIC_METHODS', 'mechanism_feedback',
