@@ -35,13 +35,10 @@ LAUNCH_FILE = ROOT / 'launch' / LAUNCH_NAME
 PARAMS_FILE = ROOT / 'config' / 'nodes.yaml'
 LAUNCH_ARGUMENTS = {'namespace': 'manip_design', 'params_file': None, 'use_sim_time': 'false',
                     'log_level': 'info', 'autostart': 'true', 'mechanism': 'pallet-loader'}
-# What a colcon build may take here at most (it takes about 30 s on two busy cores).
+# What a colcon build from nothing may take here at most (55 s on two idle cores; built
+# again on the set-up's workspace, a few seconds).
 COLCON_DEADLINE_S = 300.0
-BUILD_JOBS = max(2, len(os.sched_getaffinity(0)))
 NODE_DEADLINE_S = 30.0
-# Files of the source tree that are not the package's (virtual environment, build output).
-NOT_SOURCE = ('.venv', 'build', 'install', 'log', '.git', '__pycache__', '*.egg-info',
-              'results', '.pytest_cache', '.mypy_cache', '.hypothesis')
 
 
 def launch_tree():
@@ -160,36 +157,22 @@ def test_installed_node_executables_run():
         assert error.count('\n') == 1 and 'Traceback' not in error
 
 
-def copy_source(destination):
-    """Copy the package's source tree (no venv, no build output) to `destination`."""
-    shutil.copytree(ROOT, destination, ignore=shutil.ignore_patterns(*NOT_SOURCE))
-
-
 @pytest.mark.slow
 def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
-    """colcon build in a fresh workspace: interfaces, launch layout, executables, the CLI."""
-    copy_source(tmp_path / 'src' / PACKAGE)
+    """colcon build: interfaces, launch layout, executables, the CLI.
+
+    The set-up has built the workspace build/colcon from nothing; built again here, colcon
+    rebuilds what the source has changed since (all of it where the set-up has not run).
+    """
+    workspace = ROOT / 'build' / 'colcon'
     env = node_environment('OFF', duplicate_wait_s=0)
-    # The ROS 2 wheels of the virtual environment are the underlay.
-    env.update(AMENT_PREFIX_PATH=sys.prefix, CMAKE_PREFIX_PATH=sys.prefix)
-    colcon = Path(sys.prefix) / 'bin' / 'colcon'
-    # As scripts/setup_ros.sh: Ninja where it is installed.
-    generator = ['-G', 'Ninja'] if shutil.which('ninja') else []
-    # colcon's own job limits, -j<cores> -l<cores>, hold ninja to one job at a time while the
-    # load average is above the core count: always so beside the other tests of a parallel
-    # run. A -j in MAKEFLAGS replaces them (colcon then adds none); cmake passes the level on.
-    env.update(MAKEFLAGS=f'-j{BUILD_JOBS}', CMAKE_BUILD_PARALLEL_LEVEL=str(BUILD_JOBS))
     log = tmp_path / 'colcon.log'
     with open(log, 'w', encoding='utf-8') as stream:
         result = subprocess.run(
-            [str(colcon), 'build', '--base-paths', 'src', '--event-handlers', 'console_direct+',
-             '--cmake-args', *generator,
-             f'-DPython3_EXECUTABLE={Path(sys.prefix) / "bin" / "python3"}',
-             '-DBUILD_TESTING=OFF'],
-            cwd=tmp_path, env=env, stdout=stream, stderr=subprocess.STDOUT,
-            timeout=COLCON_DEADLINE_S)
+            ['bash', str(ROOT / 'scripts' / 'colcon_build.sh')], env=env, stdout=stream,
+            stderr=subprocess.STDOUT, timeout=COLCON_DEADLINE_S)
     assert result.returncode == 0, log.read_text(encoding='utf-8')[-4000:]
-    prefix = tmp_path / 'install' / PACKAGE
+    prefix = workspace / 'install' / PACKAGE
     monkeypatch.setenv('AMENT_PREFIX_PATH', f'{prefix}{os.pathsep}{sys.prefix}')
     assert_layout(prefix)
     assert os.access(prefix / 'bin' / 'manip-design', os.X_OK)
@@ -204,7 +187,7 @@ def test_colcon_build_installs_the_same_layout(tmp_path, monkeypatch):
               'manip-design dgm 0.5 1.2 --json && '
               f'{prefix / "lib" / PACKAGE / "manip-design-model-node"} --ros-args '
               '-p design.l1:=-1.0; echo "exit $?"')
-    result = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env, capture_output=True,
+    result = subprocess.run(['bash', '-c', script], cwd=workspace, env=env, capture_output=True,
                             text=True, timeout=NODE_DEADLINE_S)
     lines = result.stdout.splitlines()
     assert result.returncode == 0, result.stderr

@@ -229,10 +229,15 @@ def test_a_slider_moves_the_arm_but_not_the_end_effector(demo_page, demo):
 
 def test_an_infeasible_design_is_shown_as_such(demo_page, demo):
     # alpha = 0.6 rad: the path leaves the parallelogram angle limits.
-    assert drag_slider(demo_page, 'alpha (rad)', 0.6) == pytest.approx(0.6)
-    wait_for(lambda: 'INFEASIBLE' in demo_page.inner_text('body'), UPDATE_DEADLINE_S,
-             'the infeasible design is not flagged')
-    assert 'angle limits' in demo_page.inner_text('body')
+    alpha = drag_slider(demo_page, 'alpha (rad)', 0.6)
+    assert alpha == pytest.approx(0.6)
+    # The drag passes other designs on its way (the viewer solves one a frame), infeasible
+    # ones among them for other reasons: the page is read once it shows the last.
+    wait_for(lambda: demo.viewer.view.params.design.alpha == pytest.approx(alpha),
+             UPDATE_DEADLINE_S, "the viewer did not take the slider's last design")
+    wait_for(lambda: all(words in demo_page.inner_text('body')
+                         for words in ('INFEASIBLE', 'angle limits')),
+             UPDATE_DEADLINE_S, 'the infeasible design is not flagged with its reason')
     assert not demo.viewer.view.feasible
 
 

@@ -6,8 +6,11 @@ recorded, and the browser resolves no host name but loopback's.
 """
 
 import io
+from pathlib import Path
+import shlex
 import shutil
 import socket
+import tempfile
 import threading
 import time
 
@@ -22,6 +25,12 @@ CHROMIUM_ARGS = [
     '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1, EXCLUDE localhost',
 ]
 VIEWPORT = {'width': 1000, 'height': 700}
+# Software rendering draws as many frames as it gets CPU for: viser draws for 250 ms after
+# every change, and the demo changes 20 times a second. Under the idle scheduling policy
+# (nice values do not hold: Chromium sets its own) the browser draws with what the other
+# tests of a parallel run leave, not in their place; a test waits for the frame it needs
+# either way.
+IDLE_POLICY = ('chrt', '--idle', '0')
 LAUNCH_TIMEOUT_MS = 60_000
 ACTION_TIMEOUT_MS = 60_000
 LOOPBACK_HOSTS = ('127.0.0.1', 'localhost')
@@ -61,13 +70,15 @@ class Browser:
 
     def __init__(self):
         from playwright.sync_api import sync_playwright
+        self._folder = tempfile.TemporaryDirectory(prefix='view_browser_')
         self._playwright = sync_playwright().start()
         try:
             self._browser = self._playwright.chromium.launch(
-                executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True,
-                timeout=LAUNCH_TIMEOUT_MS)
+                executable_path=idle(CHROMIUM, Path(self._folder.name)), args=CHROMIUM_ARGS,
+                headless=True, timeout=LAUNCH_TIMEOUT_MS)
         except Exception:
             self._playwright.stop()
+            self._folder.cleanup()
             raise
         self.refused = []
         self.errors = []
@@ -93,6 +104,16 @@ class Browser:
     def close(self):
         self._browser.close()
         self._playwright.stop()
+        self._folder.cleanup()
+
+
+def idle(executable, folder):
+    """Return a script in `folder` that runs `executable` under IDLE_POLICY."""
+    script = folder / 'chromium'
+    command = shlex.join([*IDLE_POLICY, executable])
+    script.write_text(f'#!/bin/sh\nexec {command} "$@"\n', encoding='utf-8')
+    script.chmod(0o755)
+    return str(script)
 
 
 def screenshot(page):

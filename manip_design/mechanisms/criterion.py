@@ -33,7 +33,6 @@ import time
 from typing import Any, Callable
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .dynamics import bodies, dynamics_terms, take_bodies
 from .solver import BlockStore, Mechanism, SharedFrames, singular, take_values
@@ -582,6 +581,8 @@ def nelder_mead(mechanism: Mechanism, grid: MechanismGrid, criterion: MechanismC
             best.update(value=value, xi=xi)
         return -value
 
+    # scipy.optimize costs a process 0.2 s to import: only where Nelder-Mead runs.
+    from scipy.optimize import minimize
     cancelled = False
     try:
         minimize(objective, start[indices], method='Nelder-Mead',

@@ -29,11 +29,11 @@ cut link of Chain 2 points the way eq. (4) assumes), and |alpha| < pi/2.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..errors import AssemblyError, InputError, ManipDesignError, ParameterError, SingularityError
 from ..validation import as_vectors, finite_number, numeric_vectors
@@ -282,6 +282,14 @@ def solve_regular(matrix: np.ndarray, rhs: np.ndarray, name: str) -> np.ndarray:
     return solution
 
 
+@functools.cache
+def _dgesv() -> Any:
+    # Imported on first use: scipy.linalg costs a process 0.2 s to import, and most
+    # processes (the ROS nodes, the CLI) never integrate a motion.
+    from scipy.linalg import lapack
+    return lapack.dgesv
+
+
 def solve_regular_one(matrix: np.ndarray, rhs: np.ndarray, name: str) -> np.ndarray:
     """Return matrix^-1 rhs for one matrix (n, n) and rhs (n,): `solve_regular`'s hot path.
 
@@ -293,7 +301,7 @@ def solve_regular_one(matrix: np.ndarray, rhs: np.ndarray, name: str) -> np.ndar
     SingularityError
         As solve_regular.
     """
-    _, _, solution, info = lapack.dgesv(matrix, rhs)
+    _, _, solution, info = _dgesv()(matrix, rhs)
     if info != 0 or not np.isfinite(solution).all():
         raise SingularityError(f'{name} is singular in floating point: its entries differ by '
                                'more orders of magnitude than a double holds')

@@ -17,7 +17,6 @@ from typing import Any, Callable
 
 import numpy as np
 import numpy.typing as npt
-from scipy.integrate import DOP853
 
 from . import chain_dynamics, dynamics
 from .chains import ACTIVE_COUNT
@@ -177,6 +176,8 @@ def integrate(rate: Callable[[float, np.ndarray], np.ndarray], start: np.ndarray
     `rate(t, state)` returns [qd_active, qdd_active]; `samples` are checked sample times
     (s) or None for the accepted steps. Any mechanism's DDM integrates through here.
     """
+    # scipy.integrate costs a process 0.2 s to import: only where a motion is integrated.
+    from scipy.integrate import DOP853
     solver = DOP853(rate, 0.0, start, duration, rtol=rtol, atol=atol, max_step=MAX_STEP_S)
     record, cancelled = _run(solver, samples, on_progress, should_stop, max_steps)
     states = np.reshape(record.states, (-1, 2 * ACTIVE_COUNT))

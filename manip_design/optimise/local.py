@@ -37,7 +37,6 @@ import time
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import minimize
 
 from .grid import DesignGrid
 from .results import (ignore_progress, make_result, Method, never_stop, OptimisationResult,
@@ -183,6 +182,7 @@ def refine_nelder_mead(grid: DesignGrid, params: ModelParams, start_xi: npt.Arra
         values, _ = tracker.evaluate(x[None, :])
         return -float(values.design_values()[0])
 
+    from scipy.optimize import minimize  # as in _slsqp
     bounds = list(zip(grid.lower, grid.upper)) if settings.bounds is Bounds.GRID else None
     options = {'xatol': settings.xatol, 'fatol': settings.fatol,
                'maxfev': settings.max_evaluations_per_parameter * len(x0)}
@@ -262,6 +262,8 @@ def refine_epigraph(grid: DesignGrid, params: ModelParams, start_xi: npt.ArrayLi
 
 
 def _slsqp(problem, z0, box, settings):
+    # scipy.optimize costs a process 0.2 s to import: only where a local method runs.
+    from scipy.optimize import minimize
     return minimize(
         _last, z0, jac=_last_gradient, method='SLSQP', bounds=box,
         constraints=[{'type': 'ineq', 'fun': problem.constraints, 'jac': problem.jacobian}],
