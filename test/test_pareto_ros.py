@@ -209,7 +209,9 @@ goals = st.builds(
     reference_point=some(st.just([]), st.lists(st.floats(allow_nan=True, allow_infinity=True),
                                                max_size=4)),
     population=some(st.integers(0, 30), st.integers(0, 2 ** 32 - 1)),
-    generations=st.integers(0, 3),
+    # 0 would ask for the default 200 generations: seconds of NSGA-II per example, not what
+    # this test is about.
+    generations=st.integers(1, 3),
     seed=st.integers(0, 2 ** 32 - 1),
     inertia=some(st.sampled_from(['', 'report', 'physical']), st.text(max_size=40)))
 
