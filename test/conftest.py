@@ -110,24 +110,24 @@ def private_ros_domain():
         yield
 
 
-# The suite's longest files (measured with --durations on 2 workers), longest first: they
+# The suite's longest files (measured on 3 workers, once set up), longest first: they
 # start first, so that the workers of a parallel run (pytest-xdist, --dist loadfile) finish
 # together; the slow files' order for the whole suite, then the others' for --fast.
-LONGEST_FILES = ('test_install_layout.py', 'test_view_browser.py', 'test_ros_lifecycle.py',
-                 'test_pareto_ros.py', 'test_figures.py', 'test_ros_stop_cycles.py',
-                 'test_distributed.py', 'test_ros_bursts.py', 'test_bench_soak.py',
-                 'test_ros_client.py', 'test_ros_call_options.py', 'test_mechanisms.py',
-                 'test_optimise_family.py', 'test_mechanisms_commands.py',
-                 'test_optimiser_node.py', 'test_ros_fuzz.py', 'test_pareto.py',
-                 'test_pareto_mechanisms.py', 'test_ros_multiprocess.py', 'test_simulate.py',
-                 'test_trajectory_node.py', 'test_fuzz_cli.py', 'test_cli.py')
+LONGEST_FILES = ('test_view_browser.py', 'test_ros_lifecycle.py', 'test_ros_stop_cycles.py',
+                 'test_figures.py', 'test_ros_fuzz.py', 'test_distributed.py', 'test_pareto.py',
+                 'test_install_layout.py', 'test_ros_client.py', 'test_bench_soak.py',
+                 'test_ros_bursts.py', 'test_ros_call_options.py', 'test_trajectory_node.py',
+                 'test_optimiser_node.py', 'test_mechanisms.py', 'test_mechanisms_commands.py',
+                 'test_optimise_family.py', 'test_ros_multiprocess.py', 'test_fuzz_cli.py',
+                 'test_pareto_ros.py', 'test_pareto_mechanisms.py', 'test_simulate.py',
+                 'test_cli.py')
 
 
 def pytest_configure(config):
     """Keep the order of LONGEST_FILES in a parallel run.
 
     pytest-xdist's --dist loadfile would otherwise start the files with the most tests first
-    (its loadscope reorder): the colcon build, 5 tests, started last of all.
+    (its loadscope reorder), whatever their length: the long files of a few tests came last.
     """
     if hasattr(config.option, 'loadscopereorder'):
         config.option.loadscopereorder = False
