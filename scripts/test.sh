@@ -21,10 +21,12 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=OFF
 unset PYTHONDONTWRITEBYTECODE
 
 lint() {
+  # Each file of the two per-file linters once, until it or their settings change
+  # (scripts/lint_cached.py): flake8 takes 17 s of CPU over the whole tree.
   echo "[test] flake8"
-  .venv/bin/python -m flake8 manip_design test bench scripts setup.py
+  .venv/bin/python scripts/lint_cached.py flake8 manip_design test bench scripts setup.py
   echo "[test] pydocstyle"
-  .venv/bin/python -m pydocstyle manip_design
+  .venv/bin/python scripts/lint_cached.py pydocstyle manip_design
   echo "[test] mypy (the core; settings in setup.cfg)"
   .venv/bin/python -m mypy
   echo "[test] mypy (the ROS layer's typed modules; rclpy ships no type information)"
