@@ -108,7 +108,12 @@ class Browser:
 
 
 def idle(executable, folder):
-    """Return a script in `folder` that runs `executable` under IDLE_POLICY."""
+    """Return a script in `folder` that runs `executable` under IDLE_POLICY.
+
+    Where util-linux's chrt is missing, `executable` itself, at the normal policy.
+    """
+    if shutil.which(IDLE_POLICY[0]) is None:
+        return executable
     script = folder / 'chromium'
     command = shlex.join([*IDLE_POLICY, executable])
     script.write_text(f'#!/bin/sh\nexec {command} "$@"\n', encoding='utf-8')
