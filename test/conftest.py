@@ -5,6 +5,7 @@ import contextlib
 import io
 import json
 import os
+import signal
 
 import numpy as np
 import pytest
@@ -131,6 +132,17 @@ def pytest_configure(config):
     """
     if hasattr(config.option, 'loadscopereorder'):
         config.option.loadscopereorder = False
+
+
+def pytest_sessionstart(session):
+    """Give SIGINT back its default action where the run inherited it ignored.
+
+    A shell ignores SIGINT in the jobs it starts in the background, and every process they
+    start inherits that: the tests that press Ctrl-C on a command or a node would then
+    press it on processes that ignore it. The processes the tests start get the default.
+    """
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_collection_modifyitems(items):

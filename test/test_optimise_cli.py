@@ -106,6 +106,7 @@ def test_table_text(capsys):
 
 def test_ctrl_c_becomes_a_stop_request(monkeypatch, capsys):
     # SIGINT arrives during the run: the best design so far is printed, exit code 130.
+    handler_before = signal.getsignal(signal.SIGINT)
     calls = []
 
     def interrupt_after_a_few_checks():
@@ -127,7 +128,8 @@ def test_ctrl_c_becomes_a_stop_request(monkeypatch, capsys):
     result = json.loads(capsys.readouterr().out)
     assert code == optimise_commands.INTERRUPTED_EXIT_CODE
     assert result['cancelled'] and result['evaluations'] < 658845
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # The command's own handler is gone again.
+    assert signal.getsignal(signal.SIGINT) is handler_before
 
 
 @pytest.mark.parametrize('argv, named', [
